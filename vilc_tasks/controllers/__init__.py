@@ -1,0 +1,69 @@
+"""Backend-neutral control laws (VIC, adaptive VIC, HFMC, energy tank) and their configs.
+
+``load_config(name, robot="Panda", **overrides)`` returns a composite
+controller config for ``robosuite.make(..., controller_configs=...)``; the
+shipped JSON files under ``configs/`` also load by path through robosuite's
+``load_composite_controller_config(controller=path)``.
+"""
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any, Dict
+
+from vilc_tasks.controllers.config import (
+    CONFIG_CLASSES,
+    CONFIG_DIR,
+    ConfigError,
+    HFMCConfig,
+    TankConfig,
+    VICConfig,
+    VICForceConfig,
+)
+
+CONFIG_NAMES = {"vic": "VIC", "vic_force": "VIC_FORCE", "hfmc": "HFMC"}
+# robots robosuite ships whose gripper mounts the default parallel-jaw controller
+SINGLE_ARM_ROBOTS = ("Panda", "Sawyer", "UR5e", "IIWA", "Kinova3", "Jaco")
+
+
+def config_path(name: str) -> Path:
+    """Path of the shipped JSON file for controller ``name`` ("vic", "vic_force", "hfmc")."""
+    if name not in CONFIG_NAMES:
+        raise ConfigError(f"unknown controller config {name!r}; valid names are {sorted(CONFIG_NAMES)}")
+    return CONFIG_DIR / f"{name}.json"
+
+
+def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, Any]:
+    """Composite controller config dict for robosuite, with the arm part validated.
+
+    Args:
+        name: "vic", "vic_force" or "hfmc".
+        robot: robosuite robot name; single-arm robots use the "right" arm part.
+        overrides: fields of the arm's config dataclass (e.g. ``stiffness_max=1500``,
+            ``reference="task"``); an unknown field raises :class:`ConfigError`.
+    Returns:
+        {"type": "VILC", "body_parts": {"right": {...}}} as robosuite's loader returns it.
+    """
+    if not isinstance(robot, str) or not robot:
+        raise ConfigError(f"robot must be a robosuite robot name, got {robot!r}")
+    with open(config_path(name)) as f:
+        raw = json.load(f)
+    arms = raw["body_parts"].pop("arms")
+    part = copy.deepcopy(arms["right"])
+    part.update(overrides)
+    kind = part["type"]
+    settings = {k: v for k, v in part.items() if k not in ("type", "gripper")}
+    cfg = CONFIG_CLASSES[kind].from_dict(settings)
+    part = {"type": kind, **_jsonable(cfg.to_dict()), "gripper": part.get("gripper", {"type": "GRIP"})}
+    return {"type": raw["type"], "body_parts": {"right": part}}
+
+
+def _jsonable(d: Dict[str, Any]) -> Dict[str, Any]:
+    return json.loads(json.dumps(d))
+
+
+__all__ = [
+    "CONFIG_NAMES", "SINGLE_ARM_ROBOTS", "ConfigError", "HFMCConfig", "TankConfig", "VICConfig",
+    "VICForceConfig", "config_path", "load_config",
+]

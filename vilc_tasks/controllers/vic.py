@@ -1,0 +1,116 @@
+"""Force-based Cartesian variable impedance control with inertia shaping (SPEC 1.1).
+
+Pure functions over arrays; leading batch dimensions broadcast, so a planner
+can evaluate many stiffness candidates in one call. Works on numpy arrays and,
+where only arithmetic is involved, on torch tensors.
+
+Sign convention (as in the thesis and SPEC 1.1): ``f_ext`` in these formulas
+is the wrench the *robot exerts on the environment*, i.e. minus the push it
+receives. At rest ``K (x_r - x) = f_ext``, so a push of +f along x moves the
+end-effector by +f / K. The public API reports the opposite sign (force of the
+environment on the robot); the simulator adapters convert once.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+Array = Any  # numpy array or torch tensor
+
+
+def critical_damping(K: Array, M: Array) -> Array:
+    """Damping D = 2 sqrt(K M) (N s/m) for stiffness K (N/m) and mass M (kg)."""
+    return 2.0 * (K * M) ** 0.5
+
+
+def action_to_stiffness(action: Array, k_min: Array, k_max: Array) -> Array:
+    """Map a normalised action in [-1, 1] linearly to stiffness in [k_min, k_max] (N/m).
+
+    Values outside [-1, 1] are clipped (the clip is part of the map, so the
+    planner and the environment agree on out-of-range samples).
+    """
+    if isinstance(action, np.ndarray) or np.isscalar(action):
+        a = np.clip(action, -1.0, 1.0)
+    else:
+        a = action.clamp(-1.0, 1.0)
+    return k_min + 0.5 * (a + 1.0) * (k_max - k_min)
+
+
+def stiffness_to_action(K: Array, k_min: Array, k_max: Array) -> Array:
+    """Inverse of :func:`action_to_stiffness` (bounds with k_max == k_min map to 0)."""
+    span = np.where(np.asarray(k_max) > np.asarray(k_min), np.asarray(k_max) - np.asarray(k_min), 1.0)
+    return np.clip(2.0 * (np.asarray(K) - k_min) / span - 1.0, -1.0, 1.0)
+
+
+def impedance_acceleration(
+    pose_err: Array,
+    vel_err: Array,
+    K: Array,
+    D: Array,
+    M: Array,
+    f_ext: Array,
+    acc_ref: Array = 0.0,
+) -> Array:
+    """Commanded task acceleration alpha (thesis eq. 6.6).
+
+    alpha = ddx_r + M^-1 (D d(dx)/dt + K dx - f_ext), all diagonal.
+
+    Args:
+        pose_err: x_r - x (m, or rad for orientation entries), shape (..., n).
+        vel_err: dx_r/dt - dx/dt (m/s, rad/s), shape (..., n).
+        K, D, M: diagonal stiffness (N/m), damping (N s/m), inertia (kg), shape (..., n).
+        f_ext: wrench the robot exerts on the environment (N, N m), shape (..., n).
+        acc_ref: reference acceleration (m/s^2).
+    """
+    return acc_ref + (D * vel_err + K * pose_err - f_ext) / M
+
+
+def task_wrench(Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray) -> np.ndarray:
+    """Task-space control wrench without bias terms: Lambda alpha + f_ext (eq. 6.4).
+
+    Args:
+        Lambda: task-space inertia (..., 6, 6).
+        alpha: commanded acceleration (..., 6).
+        f_ext: wrench the robot exerts on the environment (..., 6) (zero disables inertia shaping).
+    """
+    return np.einsum("...ij,...j->...i", Lambda, alpha) + f_ext
+
+
+def task_space_inertia(H: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Task-space inertia Lambda = (J H^-1 J^T)^-1 and the dynamically consistent J-bar.
+
+    Uses Cholesky factorisations only (batched inv/solve are unreliable on some
+    MKL builds). Returns (Lambda (6, 6), Jbar (n, 6)) with Jbar = H^-1 J^T Lambda.
+    """
+    L = np.linalg.cholesky(H)
+    HinvJT = _chol_solve(L, J.T)
+    Lam_inv = J @ HinvJT
+    Lam_inv = 0.5 * (Lam_inv + Lam_inv.T)
+    try:
+        Lc = np.linalg.cholesky(Lam_inv)
+        Lam = _chol_solve(Lc, np.eye(Lam_inv.shape[0]))
+    except np.linalg.LinAlgError:  # near a singular configuration
+        Lam = np.linalg.pinv(Lam_inv, rcond=1e-6)
+    return Lam, HinvJT @ Lam
+
+
+def _chol_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    y = np.linalg.solve(L, B)
+    return np.linalg.solve(L.T, y)
+
+
+def nullspace_torque(
+    H: np.ndarray, J: np.ndarray, Jbar: np.ndarray, q0: np.ndarray, q: np.ndarray, qd: np.ndarray, kp: float
+) -> np.ndarray:
+    """Posture torque projected into the nullspace of the task (N m).
+
+    tau = (I - J^T Jbar^T) H (kp (q0 - q) - 2 sqrt(kp) qd).
+    """
+    tau0 = H @ (kp * (q0 - q) - 2.0 * np.sqrt(kp) * qd)
+    return tau0 - J.T @ (Jbar.T @ tau0)
+
+
+def orientation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Axis-angle-like orientation error (rad, world frame) driving R towards R_des."""
+    return 0.5 * (np.cross(R[:, 0], R_des[:, 0]) + np.cross(R[:, 1], R_des[:, 1]) + np.cross(R[:, 2], R_des[:, 2]))

@@ -1,0 +1,277 @@
+"""robosuite glue for the VIC / VIC-force / HFMC controllers.
+
+robosuite has no registry for new arm part-controller types, so a composite
+controller ``VILC`` (registered with ``register_composite_controller``) builds
+our arm parts and hands every other part (the gripper) to robosuite's own
+factory. The control math lives in :mod:`vilc_tasks.controllers`; this module
+only reads the simulator (Jacobian, mass matrix, bias torques, wrist sensor)
+and writes torques.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional
+
+import mujoco
+import numpy as np
+from robosuite.controllers.composite.composite_controller import CompositeController, register_composite_controller
+from robosuite.controllers.parts.controller import Controller
+from robosuite.controllers.parts.controller_factory import controller_factory
+
+from vilc_tasks.controllers import vic
+from vilc_tasks.controllers.config import CONFIG_CLASSES, VICConfig
+from vilc_tasks.controllers.sensing import external_wrench
+
+# Keys robosuite injects into every arm part config; they are not controller settings.
+_ROBOSUITE_KEYS = {
+    "type", "robot_name", "sim", "ref_name", "part_name", "naming_prefix", "eef_rot_offset", "ndim",
+    "policy_freq", "lite_physics", "joint_indexes", "actuator_range", "load_urdf", "gripper",
+}
+
+
+class ArmState:
+    """Simulator reads for one arm, shared by the part controllers (composition, not inheritance).
+
+    The Jacobian, joint-space inertia H, task inertia Lambda and nullspace map
+    are refreshed at ``model_rate``; pose, velocity and the sensed wrench are
+    read every simulation step.
+    """
+
+    def __init__(self, ctrl: Controller, model_rate: float) -> None:
+        self.sim = ctrl.sim
+        self.m = ctrl.sim.model._model
+        self.d = ctrl.sim.data._data
+        self.qpos_index = np.asarray(ctrl.qpos_index)
+        self.qvel_index = np.asarray(ctrl.qvel_index)
+        self.site_id = self.m.site(ctrl.ref_name).id
+        sim_rate = 1.0 / self.m.opt.timestep
+        self.refresh_every = max(1, int(round(sim_rate / model_rate)))
+        self._calls = 0
+        self._jacp = np.zeros((3, self.m.nv))
+        self._jacr = np.zeros((3, self.m.nv))
+        self._H_full = np.zeros((self.m.nv, self.m.nv))
+        self._find_wrist_sensor(ctrl.ref_name)
+        self.refresh_model()
+
+    def _find_wrist_sensor(self, ref_name: str) -> None:
+        ft_name = ref_name.replace("grip_site", "ft_frame")
+        try:
+            ft_site = self.m.site(ft_name).id
+        except KeyError:
+            raise ValueError(f"end-effector {ref_name!r} has no wrist force/torque site {ft_name!r}") from None
+        self.ft_site = ft_site
+        self.force_adr = self.torque_adr = None
+        for i in range(self.m.nsensor):
+            if self.m.sensor_objid[i] != ft_site or self.m.sensor_objtype[i] != mujoco.mjtObj.mjOBJ_SITE:
+                continue
+            if self.m.sensor_type[i] == mujoco.mjtSensor.mjSENS_FORCE:
+                self.force_adr = int(self.m.sensor_adr[i])
+            elif self.m.sensor_type[i] == mujoco.mjtSensor.mjSENS_TORQUE:
+                self.torque_adr = int(self.m.sensor_adr[i])
+        if self.force_adr is None or self.torque_adr is None:
+            raise ValueError(f"no force and torque sensors on site {ft_name!r}")
+        self.ft_body = int(self.m.site_bodyid[ft_site])
+        self.sub_mass = float(self.m.body_subtreemass[self.ft_body])
+        self._acc6 = np.zeros(6)
+
+    def refresh_model(self) -> None:
+        m, d = self.m, self.d
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
+        self.J = np.vstack([self._jacp[:, self.qvel_index], self._jacr[:, self.qvel_index]])
+        mujoco.mj_fullM(m, self._H_full, d.qM)
+        self.H = self._H_full[np.ix_(self.qvel_index, self.qvel_index)]
+        self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
+
+    def step(self) -> None:
+        """Call once per simulation step: refreshes the model at its rate."""
+        if self._calls % self.refresh_every == 0 and self._calls > 0:
+            self.refresh_model()
+        self._calls += 1
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.d.qpos[self.qpos_index]
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.d.qvel[self.qvel_index]
+
+    @property
+    def pos(self) -> np.ndarray:
+        return self.d.site_xpos[self.site_id].copy()
+
+    @property
+    def rot(self) -> np.ndarray:
+        return self.d.site_xmat[self.site_id].reshape(3, 3).copy()
+
+    def twist(self) -> np.ndarray:
+        """End-effector twist [v (m/s), w (rad/s)], world frame."""
+        return self.J @ self.qd
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Gravity + Coriolis joint torques (N m)."""
+        return self.d.qfrc_bias[self.qvel_index]
+
+    def external_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
+        m, d = self.m, self.d
+        R = d.site_xmat[self.ft_site].reshape(3, 3)
+        p_site = d.site_xpos[self.ft_site]
+        com = d.subtree_com[self.ft_body]
+        mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, self.ft_body, self._acc6, 0)
+        # linear acceleration of the attachment (MuJoCo's accelerations carry the gravity offset: the
+        # world accelerates at -g); the rotational terms are left out: they made the estimate worse
+        a_com = self._acc6[3:] + m.opt.gravity
+        force, torque = external_wrench(
+            d.sensordata[self.force_adr : self.force_adr + 3],
+            d.sensordata[self.torque_adr : self.torque_adr + 3],
+            R, p_site, self.sub_mass, com, a_com, d.site_xpos[self.site_id], m.opt.gravity,
+        )
+        return np.concatenate([force, torque])
+
+
+def _split_params(params: Dict[str, Any]) -> tuple[Dict[str, Any], Dict[str, Any]]:
+    robosuite_params = {k: v for k, v in params.items() if k in _ROBOSUITE_KEYS}
+    ours = {k: v for k, v in params.items() if k not in _ROBOSUITE_KEYS}
+    return robosuite_params, ours
+
+
+def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
+    angle = float(np.linalg.norm(rv))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = rv / angle
+    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
+
+
+class VICArm(Controller):
+    """Variable impedance arm controller (type ``"VIC"``), see :class:`VICConfig`.
+
+    Action layout: ``[pose increment (6, "delta" mode only), normalised stiffness of adapted axes]``.
+    The orientation impedance is fixed; translational damping is D = 2 sqrt(K M).
+    """
+
+    def __init__(self, **params: Any) -> None:
+        rs, ours = _split_params(params)
+        self.config: VICConfig = VICConfig.from_dict(ours)
+        super().__init__(
+            rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
+            part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
+        )
+        cfg = self.config
+        self.state = ArmState(self, cfg.model_rate)
+        self.adapted = np.array(cfg.adapted_index, dtype=int)
+        self.k_min = np.array(cfg.stiffness_min)
+        self.k_max = np.array(cfg.stiffness_max)
+        self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
+        self.control_dim = cfg.pose_dim + len(self.adapted)
+        self.input_min, self.input_max = -1.0, 1.0
+        self.tank = None
+        if cfg.tank is not None:
+            from vilc_tasks.controllers.tank import EnergyTank
+
+            self.tank = EnergyTank(cfg.tank)
+        self.reset_goal()
+
+    # --- robosuite part-controller interface -------------------------------------------------
+    @property
+    def name(self) -> str:
+        return "VIC"
+
+    @property
+    def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        return -np.ones(self.control_dim), np.ones(self.control_dim)
+
+    def reset_goal(self) -> None:
+        """Hold the current pose with the configured initial stiffness."""
+        self.goal_pos = self.state.pos
+        self.goal_ori = self.state.rot
+        self.stiffness = np.array(self.config.stiffness, dtype=float)
+        self.last_wrench = np.zeros(6)
+        self.last_torques = np.zeros(len(self.qvel_index))
+
+    def set_goal(self, action: np.ndarray) -> None:
+        action = np.asarray(action, dtype=float)
+        if action.shape != (self.control_dim,):
+            raise ValueError(f"VIC action must have shape ({self.control_dim},), got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"VIC action contains NaN or inf: {action}")
+        n_pose = self.config.pose_dim
+        if n_pose:
+            a = np.clip(action[:6], -1.0, 1.0)
+            lin, ang = self.config.delta_scale
+            self.goal_pos = self.goal_pos + lin * a[:3]
+            self.goal_ori = _rotvec_to_mat(ang * a[3:6]) @ self.goal_ori
+        self.set_normalised_stiffness(action[n_pose:])
+
+    def set_normalised_stiffness(self, a: np.ndarray) -> None:
+        """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
+        idx = self.adapted
+        self.stiffness[idx] = vic.action_to_stiffness(np.asarray(a, dtype=float), self.k_min[idx], self.k_max[idx])
+
+    def set_stiffness(self, K: np.ndarray) -> None:
+        """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
+        self.stiffness = np.clip(np.asarray(K, dtype=float), self.k_min, self.k_max)
+
+    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
+        """Set the world-frame pose reference (m, rotation matrix)."""
+        self.goal_pos = np.array(pos, dtype=float)
+        if ori is not None:
+            self.goal_ori = np.array(ori, dtype=float)
+
+    def run_controller(self) -> np.ndarray:
+        st = self.state
+        st.step()
+        cfg = self.config
+        pos, rot, twist = st.pos, st.rot, st.twist()
+        pose_err = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
+        wrench = st.external_wrench()
+        self.last_wrench = wrench
+        K_cmd = self.stiffness
+        if self.tank is not None:
+            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], vic.critical_damping(K_cmd, self.mass6[:3]),
+                                   self.model_timestep)
+        self.applied_stiffness = K_cmd
+        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
+        D6 = vic.critical_damping(K6, self.mass6)
+        # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
+        f_robot = np.zeros(6)
+        if cfg.fext_feedback:
+            f_robot[:3] = -wrench[:3]
+        alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
+        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
+        tau = st.J.T @ f_c + st.bias
+        if cfg.nullspace_kp > 0:
+            tau = tau + vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, cfg.nullspace_kp)
+        self.torques = self.clip_torques(tau)
+        self.last_torques = self.torques
+        super().run_controller()
+        return self.torques
+
+    def update_initial_joints(self, initial_joints: np.ndarray) -> None:
+        super().update_initial_joints(initial_joints)
+        self.state.refresh_model()
+        self.reset_goal()
+
+
+PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm}
+
+
+@register_composite_controller
+class VILC(CompositeController):
+    """Composite controller: our arm parts (VIC, VIC_FORCE, HFMC), robosuite's factory for the rest."""
+
+    name = "VILC"
+
+    def _init_controllers(self) -> None:
+        for part_name, params in self.part_controller_config.items():
+            kind = params["type"]
+            if part_name in self.arms and kind in PART_CONTROLLERS:
+                self.part_controllers[part_name] = PART_CONTROLLERS[kind](**params)
+            elif part_name in self.arms and kind in CONFIG_CLASSES:
+                raise ValueError(f"controller type {kind!r} is not available for robosuite yet")
+            else:
+                self.part_controllers[part_name] = controller_factory(
+                    part_name=part_name, controller_type=kind, controller_params=params
+                )
