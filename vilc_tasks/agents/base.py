@@ -24,8 +24,6 @@ import dataclasses
 import importlib
 import json
 import math
-import zipfile
-import zlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
@@ -428,7 +426,9 @@ def _read_agent_file(path: Path) -> Tuple[Dict[str, Any], Dict[str, np.ndarray]]
                 raise ValueError(f"no {_META_KEY!r} entry")
             meta = json.loads(str(data[_META_KEY]))
             arrays = {k: np.array(data[k]) for k in data.files if k != _META_KEY}
-    except (OSError, EOFError, ValueError, KeyError, UnicodeDecodeError, zipfile.BadZipFile, zlib.error) as exc:
+    # Damaged archives fail in many ways (BadZipFile, CRC, zlib, NotImplementedError for a
+    # garbled compression method, ...); to the caller they all mean "this file is corrupt".
+    except Exception as exc:
         raise ValueError(f"{path}: not a readable {FILE_FORMAT} file (corrupt or truncated?): {exc}") from exc
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: {_META_KEY} is not a JSON object")

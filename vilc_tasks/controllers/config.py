@@ -186,8 +186,8 @@ class VICForceConfig(VICConfig):
 
     Attributes:
         desired_force: contact force to track along -z, i.e. pushing down (N).
-        gamma_p_bounds: bounds of gamma_P (N^2 s / m^2 ... see adaptive law; larger = slower adaptation).
-        gamma_d_bounds: bounds of gamma_D.
+        gamma_p_bounds: bounds of gamma_P (m^2 s; larger = slower adaptation).
+        gamma_d_bounds: bounds of gamma_D (m^2/s).
         gamma_p, gamma_d: values used when the action does not set them.
         damping_bounds: bounds on the adapted z damping (N s/m).
     """
@@ -196,9 +196,9 @@ class VICForceConfig(VICConfig):
 
     adapted_dofs: Tuple[str, ...] = ()
     desired_force: float = 3.0
-    gamma_p_bounds: Tuple[float, float] = (1e-4, 1e-1)
+    gamma_p_bounds: Tuple[float, float] = (1e-5, 1e-1)
     gamma_d_bounds: Tuple[float, float] = (1e-3, 1.0)
-    gamma_p: float = 5e-3
+    gamma_p: float = 3e-4
     gamma_d: float = 5e-2
     damping_bounds: Tuple[float, float] = (1.0, 200.0)
 

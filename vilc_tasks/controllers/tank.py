@@ -112,35 +112,52 @@ class EnergyTank:
 
     Args:
         config: tank settings (initial, floor, ceiling in J).
-        K_init: (..., n) stiffness applied before the first step (N/m).
+        K_init: (..., n) stiffness applied before the first step (N/m). ``None``
+            takes the first requested stiffness as the initial condition: it is
+            applied unchanged and costs nothing, since it sets the spring's
+            initial energy rather than changing it.
     """
 
-    def __init__(self, config: TankConfig, K_init: ArrayLike) -> None:
+    def __init__(self, config: TankConfig, K_init: Optional[ArrayLike] = None) -> None:
         self.config = config
-        self.K = np.array(K_init, dtype=float)
-        self.energy = np.full(self.K.shape[:-1], float(config.initial)) if self.K.ndim > 1 else float(config.initial)
+        self.reset(K_init)
+
+    def reset(self, K_init: Optional[ArrayLike] = None) -> None:
+        """Refill the tank to ``config.initial`` (J) and set the previous stiffness (N/m).
+
+        With ``K_init=None`` the next requested stiffness is taken as the initial condition.
+        """
+        self.K: Optional[np.ndarray] = None if K_init is None else np.array(K_init, dtype=float)
+        self.energy: Any = self._full(self.K)
         self.history: List[Any] = [self._copy(self.energy)]
+
+    def _full(self, K: Optional[np.ndarray]) -> Any:
+        if K is not None and K.ndim > 1:
+            return np.full(K.shape[:-1], float(self.config.initial))
+        return float(self.config.initial)
 
     @staticmethod
     def _copy(energy: Any) -> Any:
         return energy.copy() if isinstance(energy, np.ndarray) else float(energy)
 
-    def reset(self, K_init: Optional[ArrayLike] = None) -> None:
-        """Refill the tank to ``config.initial`` (J), optionally resetting the stiffness (N/m)."""
-        if K_init is not None:
-            self.K = np.array(K_init, dtype=float)
-        self.energy = (
-            np.full(self.K.shape[:-1], float(self.config.initial)) if self.K.ndim > 1 else float(self.config.initial)
-        )
-        self.history = [self._copy(self.energy)]
-
     def step(self, K_des: ArrayLike, dx: ArrayLike, v: ArrayLike, D: ArrayLike, dt: float) -> np.ndarray:
         """Apply the tank to a requested stiffness; see :func:`tank_step`.
+
+        Args:
+            K_des: (..., n) requested diagonal stiffness (N/m).
+            dx: (..., n) spring deflection ``x_r - x`` (m).
+            v: (..., n) velocity across the damper (m/s); its sign does not matter.
+            D: (..., n) damping that acted over the last step (N s/m).
+            dt: step length (s).
 
         Returns:
             The stiffness to apply (N/m); the new energy (J) is in ``self.energy``
             and appended to ``self.history``.
         """
+        if self.K is None:
+            self.K = np.array(K_des, dtype=float)
+            if self.K.ndim > 1 and not isinstance(self.energy, np.ndarray):
+                self.energy = self._full(self.K)
         K_applied, energy = tank_step(
             self.energy, self.K, K_des, dx, v, D, dt, self.config.floor, self.config.ceiling
         )

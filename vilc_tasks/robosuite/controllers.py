@@ -188,6 +188,7 @@ class VICArm(Controller):
         self.goal_pos = self.state.pos
         self.goal_ori = self.state.rot
         self.stiffness = np.array(self.config.stiffness, dtype=float)
+        self.applied_stiffness = self.stiffness.copy()
         self.last_wrench = np.zeros(6)
         self.last_torques = np.zeros(len(self.qvel_index))
 
@@ -230,8 +231,9 @@ class VICArm(Controller):
         self.last_wrench = wrench
         K_cmd = self.stiffness
         if self.tank is not None:
-            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], vic.critical_damping(K_cmd, self.mass6[:3]),
-                                   self.model_timestep)
+            # the tank is filled by the damping that acted, i.e. that of the last applied stiffness
+            D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
+            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, self.model_timestep)
         self.applied_stiffness = K_cmd
         K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
         D6 = vic.critical_damping(K6, self.mass6)

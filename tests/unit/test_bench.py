@@ -1,0 +1,208 @@
+"""Leaderboard: profiles, runner (JSONL, resume), report (CSV, Markdown, PNG) and CLI, on the toy env."""
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import runpy
+import sys
+from pathlib import Path
+from typing import Any, List
+
+import pytest
+
+from vilc_tasks.agents.base import UnknownNameError
+from vilc_tasks.bench import PROFILES, Profile, get_profile, read_records, run_benchmark, summarise, write_report
+from vilc_tasks.bench.cli import main
+from vilc_tasks.bench.profiles import BASELINE_AGENTS, BASELINE_TASKS
+from vilc_tasks.bench.runner import RESULTS_FILE, resolve_task_id
+
+# The toy env lives with the agent-protocol tests; load it by path so this works in any pytest import mode.
+_spec = importlib.util.spec_from_file_location("_vilc_toy_env", Path(__file__).with_name("test_agents_protocol.py"))
+_toy = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_toy)
+TOY_ID = _toy.TOY_ID
+
+AGENTS = ("compliant", "stiff", "force_scheduled", "adaptive")
+
+
+def toy_profile(**changes: Any) -> Profile:
+    fields = dict(name="toy", description="toy", tasks=(TOY_ID,), agents=AGENTS, seeds=(0, 1),
+                  eval_episodes=2, train_budget=0, env_kwargs={TOY_ID: {"horizon": 20, "adapted_dofs": ("x", "z")}})
+    fields.update(changes)
+    return Profile(**fields)
+
+
+def lines(path: Path) -> List[str]:
+    return [line for line in path.read_text().splitlines() if line.strip()]
+
+
+# -- profiles -----------------------------------------------------------------------
+def test_quick_and_full_profiles() -> None:
+    quick, full = get_profile("quick"), get_profile("full")
+    assert quick.tasks == BASELINE_TASKS and len(quick.tasks) == 4
+    assert quick.agents == BASELINE_AGENTS == ("compliant", "stiff", "force_scheduled", "adaptive")
+    assert len(quick.seeds) == 2 and 1 <= quick.eval_episodes <= 5
+    assert len(full.seeds) > len(quick.seeds) and full.eval_episodes > quick.eval_episodes
+    # Evaluation resets: same for every agent, distinct across seeds and episodes.
+    assert set(quick.eval_seeds(0)).isdisjoint(quick.eval_seeds(1))
+    assert len(set(full.eval_seeds(3))) == full.eval_episodes
+
+
+def test_unknown_profile_lists_the_valid_ones() -> None:
+    with pytest.raises(KeyError) as err:
+        get_profile("fast")
+    assert isinstance(err.value, UnknownNameError)
+    for name in PROFILES:
+        assert name in str(err.value)
+
+
+def test_profile_refuses_nonsense() -> None:
+    with pytest.raises(ValueError, match="seeds has duplicates"):
+        toy_profile(seeds=(0, 0))
+    with pytest.raises(ValueError, match="agents is empty"):
+        toy_profile(agents=())
+    with pytest.raises(ValueError, match="eval_episodes"):
+        toy_profile(eval_episodes=0)
+    assert toy_profile().with_overrides(seeds=[3], eval_episodes=1).seeds == (3,)
+
+
+def test_unknown_task_and_agent_are_refused_before_running(tmp_path) -> None:
+    with pytest.raises(UnknownNameError, match=r"unknown task 'Nope'.*vilc_test/ToySpring-v0"):
+        run_benchmark(toy_profile(tasks=("Nope",)), tmp_path, progress=False)
+    with pytest.raises(UnknownNameError, match=r"unknown agent 'soft'.*compliant"):
+        run_benchmark(toy_profile(agents=("soft",)), tmp_path, progress=False)
+    with pytest.raises(ValueError, match="unknown option"):
+        run_benchmark(toy_profile(agent_kwargs={"stiff": {"k": 1}}), tmp_path, progress=False)
+    assert not (tmp_path / RESULTS_FILE).exists()
+    assert resolve_task_id(TOY_ID) == TOY_ID
+
+
+# -- runner + report ----------------------------------------------------------------
+def test_end_to_end_run_writes_results_and_report(tmp_path) -> None:
+    log: List[str] = []
+    summary = run_benchmark(toy_profile(), tmp_path, progress=False, log=log.append)
+    assert summary.ran == 6 and summary.resumed == 0 and not summary.failed
+    assert any("adaptive" in m and "not applicable" in m for m in log)
+
+    records = read_records(tmp_path / RESULTS_FILE)
+    assert len(records) == 8 == len(lines(tmp_path / RESULTS_FILE))
+    ok = [r for r in records if r["status"] == "ok"]
+    assert {r["status"] for r in records} == {"ok", "not_applicable"} and len(ok) == 6
+    for rec in ok:
+        assert rec["samples"] == 0 and rec["wall_time_s"] > 0 and len(rec["episodes"]) == 2
+        ep = rec["episodes"][0]
+        assert ep["length"] == 20 and ep["return"] < 0
+        assert ep["mean_cost"] == pytest.approx(-ep["return"] / ep["length"])
+        assert {"max_deviation_m", "success"} <= set(ep["metrics"])
+        # Only the first evaluation episode of the lowest seed records a per-step trace.
+        assert (rec["trace"] is not None) == (rec["seed"] == 0)
+        if rec["trace"]:
+            assert len(rec["trace"]["stiffness"]) == 20 and len(rec["trace"]["f_ext"][0]) == 3
+
+    # Same seeded resets for every agent, so they face the same pushes: the stiff
+    # spring deflects less than the compliant one in every single episode.
+    by = {(r["agent"], r["seed"]): r for r in ok}
+    for seed in (0, 1):
+        stiff, compliant = by[("stiff", seed)], by[("compliant", seed)]
+        assert [e["reset_seed"] for e in stiff["episodes"]] == [e["reset_seed"] for e in compliant["episodes"]]
+        for s, c in zip(stiff["episodes"], compliant["episodes"]):
+            assert s["metrics"]["max_deviation_m"] < c["metrics"]["max_deviation_m"]
+
+    report = write_report(tmp_path)
+    rows = list(csv.DictReader(open(report.csv_path)))
+    assert len(rows) == 6 * 2 + 2 and "metric:max_deviation_m" in rows[0]
+    md = report.markdown_path.read_text()
+    assert md == report.markdown
+    assert f"## {TOY_ID}" in md and "| Agent | Return | Normalised" in md and "not applicable" in md
+    png = report.plot_paths[TOY_ID]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"]({png.relative_to(tmp_path).as_posix()})" in md
+
+    table = {s.agent: s for s in summarise(records)[TOY_ID]}
+    scores = [s.normalised for s in table.values() if s.status == "ok"]
+    assert min(scores) == 0.0 and max(scores) == 1.0
+    assert table["adaptive"].status == "not_applicable"
+    assert table["stiff"].metrics["max_deviation_m"][0] < table["compliant"].metrics["max_deviation_m"][0]
+
+
+def test_resume_skips_done_entries_and_survives_a_torn_line(tmp_path) -> None:
+    profile = toy_profile(agents=("compliant", "stiff"), eval_episodes=1)
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    path = tmp_path / RESULTS_FILE
+    first = lines(path)
+    assert len(first) == 4
+
+    again = run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    assert again.ran == 0 and again.resumed == 4 and lines(path) == first
+
+    # Drop one entry and leave a half-written line, as a killed run would.
+    kept = [l for l in first if not (json.loads(l)["agent"] == "stiff" and json.loads(l)["seed"] == 1)]
+    path.write_text("\n".join(kept) + '\n{"agent": "stiff", "ta')
+    log: List[str] = []
+    third = run_benchmark(profile, tmp_path, progress=False, log=log.append)
+    assert third.ran == 1 and third.resumed == 3
+    assert any("unreadable line" in m for m in log)
+    records = read_records(path)
+    assert sorted((r["agent"], r["seed"]) for r in records) == [("compliant", 0), ("compliant", 1), ("stiff", 0), ("stiff", 1)]
+    redone = next(r for r in records if (r["agent"], r["seed"]) == ("stiff", 1))
+    original = next(json.loads(l) for l in first if (json.loads(l)["agent"], json.loads(l)["seed"]) == ("stiff", 1))
+    assert redone["return_mean"] == original["return_mean"]  # seeded evaluation is reproducible
+
+    fresh = run_benchmark(profile, tmp_path, fresh=True, progress=False, log=lambda m: None)
+    assert fresh.ran == 4 and len(list(tmp_path.glob("results.*.jsonl"))) == 1
+
+
+def test_failures_are_recorded_and_retried(tmp_path) -> None:
+    broken = toy_profile(agents=("stiff",), seeds=(0,), env_kwargs={TOY_ID: {"adapted_dofs": ("q",)}})
+    log: List[str] = []
+    summary = run_benchmark(broken, tmp_path, progress=False, log=log.append)
+    assert len(summary.failed) == 1 and any("could not make" in m for m in log)
+    assert read_records(tmp_path / RESULTS_FILE)[0]["status"] == "error"
+    assert "failed" in write_report(tmp_path, plots=False).markdown
+    with pytest.raises(ValueError):
+        run_benchmark(broken, tmp_path, progress=False, fail_fast=True, log=lambda m: None)
+
+    fixed = run_benchmark(toy_profile(agents=("stiff",), seeds=(0,)), tmp_path, progress=False, log=lambda m: None)
+    assert fixed.ran == 1
+    table = summarise(read_records(tmp_path / RESULTS_FILE))[TOY_ID]
+    assert [s.status for s in table] == ["ok"]
+
+
+# -- CLI ----------------------------------------------------------------------------
+def test_cli_runs_and_prints_the_leaderboard(tmp_path, capsys) -> None:
+    out = tmp_path / "toy"
+    argv = ["--tasks", TOY_ID, "--agents", "compliant,stiff", "force_scheduled", "--seeds", "0",
+            "--episodes", "1", "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert f"leaderboard: {out / 'leaderboard.md'}" in printed
+    assert "| Agent | Return | Normalised" in printed and "force_scheduled" in printed
+    assert (out / "results.csv").exists() and list((out / "plots").glob("*.png"))
+
+    assert main(["--report-only", "--out", str(out), "--no-plots"]) == 0
+    assert main(["--report-only", "--out", str(tmp_path / "empty")]) == 2
+    assert "no results" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv,names", [
+    (["--profile", "fast"], ["quick", "full"]),
+    (["--agents", "softest", "--tasks", TOY_ID], ["compliant", "force_scheduled", "adaptive"]),
+    (["--tasks", "NoSuchTask"], [TOY_ID]),
+    (["--seeds", "zero"], ["--seeds"]),
+])
+def test_cli_usage_errors_name_the_valid_choices(tmp_path, capsys, argv, names) -> None:
+    assert main(argv + ["--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("vilc-bench: error:")
+    for name in names:
+        assert name in err
+
+
+def test_python_dash_m_entry_point(monkeypatch, capsys) -> None:
+    monkeypatch.setattr(sys, "argv", ["vilc-bench", "--list"])
+    sys.modules.pop("vilc_tasks.bench.__main__", None)
+    with pytest.raises(SystemExit) as exit_:
+        runpy.run_module("vilc_tasks.bench", run_name="__main__")
+    assert exit_.value.code == 0
+    printed = capsys.readouterr().out
+    assert "quick" in printed and "force_scheduled" in printed and TOY_ID in printed

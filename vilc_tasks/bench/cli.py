@@ -1,0 +1,99 @@
+"""``vilc-bench`` / ``python -m vilc_tasks.bench``: run a profile and print its leaderboard.
+
+Examples::
+
+    vilc-bench                                   # the "quick" profile -> results/quick/
+    vilc-bench --profile full --seeds 0 1 2
+    vilc-bench --tasks Push FallingObject --agents stiff,force_scheduled
+    vilc-bench --report-only --out results/quick # rebuild CSV / Markdown / plots
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+from vilc_tasks.agents.base import agent_names
+from vilc_tasks.bench.profiles import PROFILES, get_profile
+from vilc_tasks.bench.report import write_report
+from vilc_tasks.bench.runner import registered_tasks, run_benchmark
+
+
+def _split(values: Optional[Sequence[str]]) -> Optional[List[str]]:
+    """Accept both ``--agents a b`` and ``--agents a,b``."""
+    if values is None:
+        return None
+    return [v for value in values for v in value.split(",") if v]
+
+
+def _seeds(values: Optional[Sequence[str]]) -> Optional[List[int]]:
+    items = _split(values)
+    if items is None:
+        return None
+    try:
+        return [int(v) for v in items]
+    except ValueError:
+        raise ValueError(f"--seeds takes integers, got {items}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vilc-bench",
+        description="Run VILC agents x tasks x seeds, then write results.csv, leaderboard.md and plots.",
+    )
+    parser.add_argument("--profile", default="quick", help=f"benchmark profile, one of: {', '.join(PROFILES)} (default: quick)")
+    parser.add_argument("--tasks", nargs="+", metavar="TASK", help="task ids or short names (e.g. Push), replacing the profile's")
+    parser.add_argument("--agents", nargs="+", metavar="AGENT", help="agent names, replacing the profile's")
+    parser.add_argument("--seeds", nargs="+", metavar="SEED", help="training seeds, replacing the profile's")
+    parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes per (agent, task, seed)")
+    parser.add_argument("--budget", type=int, metavar="STEPS", help="training sample budget per (agent, task, seed), env steps")
+    parser.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: results/<profile>/)")
+    parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
+    parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG stiffness-profile plots")
+    parser.add_argument("--fail-fast", action="store_true", help="stop at the first failing entry instead of recording it")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--list", action="store_true", help="list profiles, agents and registered tasks, then exit")
+    return parser
+
+
+def _print_list() -> None:
+    print("profiles:")
+    for p in PROFILES.values():
+        print(f"  {p.name:8s} {p.description}")
+    print("agents:  " + ", ".join(agent_names()))
+    tasks = registered_tasks()
+    print("tasks:   " + (", ".join(tasks) if tasks else "(none registered)"))
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point; returns the exit status (0 ok, 1 some entries failed, 2 usage error)."""
+    args = build_parser().parse_args(argv)
+    if args.list:
+        _print_list()
+        return 0
+    try:
+        profile = get_profile(args.profile).with_overrides(
+            tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
+            eval_episodes=args.episodes, train_budget=args.budget,
+        )
+        out_dir = args.out or Path("results") / profile.name
+        failed = 0
+        if not args.report_only:
+            summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
+                                    progress=not args.no_progress)
+            failed = len(summary.failed)
+            print(f"ran {summary.ran} entries, {summary.resumed} already done, "
+                  f"{len(summary.not_applicable)} agent-task pairs not applicable, {failed} failed")
+        report = write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}", plots=not args.no_plots)
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        print(f"vilc-bench: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"leaderboard: {report.markdown_path}")
+    print(f"all records: {report.csv_path}")
+    for path in report.plot_paths.values():
+        print(f"plot:        {path}")
+    print()
+    print(report.markdown)
+    return 1 if failed else 0

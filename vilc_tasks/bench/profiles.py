@@ -1,0 +1,151 @@
+"""Benchmark profiles: which agents x tasks x seeds to run, with what budgets.
+
+A profile is a frozen dataclass; the CLI's ``--tasks/--agents/--seeds/...``
+flags derive a new one with :meth:`Profile.with_overrides`.
+
+Sizing of "quick" (about 5 minutes on 2 cores): 4 tasks x 3 applicable
+baselines ("adaptive" needs a force-tracking task) x 2 seeds x 3 episodes = 72
+episodes; at 30-100 steps of 15-25 ms that is 30-180 s of stepping, plus one env
+construction per task.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+
+from vilc_tasks.agents.base import UnknownNameError
+
+BASELINE_TASKS: Tuple[str, ...] = (
+    "vilc/CartesianCompliance-v0",
+    "vilc/FallingObject-v0",
+    "vilc/Push-v0",
+    "vilc/DrawerOpening-v0",
+)
+BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One leaderboard configuration.
+
+    Attributes:
+        name: profile name; also the default output folder ``results/<name>/``.
+        description: one line shown by ``vilc-bench --list``.
+        tasks: gymnasium ids of the tasks.
+        agents: registered agent names.
+        seeds: training seeds; each (agent, task, seed) is one independent run.
+        eval_episodes: evaluation episodes per (agent, task, seed).
+        train_budget: training sample budget per (agent, task, seed), in env steps.
+        env_kwargs: task id -> extra ``gym.make`` kwargs (e.g. ``alpha_R``, ``horizon``).
+        agent_kwargs: agent name -> options passed to ``make_agent``.
+        max_episode_steps: safety cap on an evaluation episode's length (env steps),
+            against an env whose episode never ends.
+        eval_seed_offset: evaluation episode i of seed s resets the env with seed
+            ``eval_seed_offset + 1000 * s + i``: the same conditions for every agent,
+            and apart from the training seeds.
+    """
+
+    name: str
+    description: str
+    tasks: Tuple[str, ...]
+    agents: Tuple[str, ...]
+    seeds: Tuple[int, ...]
+    eval_episodes: int
+    train_budget: int
+    env_kwargs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    agent_kwargs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    max_episode_steps: int = 10_000
+    eval_seed_offset: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        problems = []
+        for attr in ("tasks", "agents", "seeds"):
+            values = tuple(getattr(self, attr))
+            object.__setattr__(self, attr, values)
+            if not values:
+                problems.append(f"{attr} is empty")
+            if len(set(values)) != len(values):
+                problems.append(f"{attr} has duplicates: {list(values)}")
+        if not all(isinstance(s, int) and s >= 0 for s in self.seeds):
+            problems.append(f"seeds must be non-negative integers, got {list(self.seeds)}")
+        elif any(s >= 1000 for s in self.seeds):
+            problems.append("seeds must be below 1000 (evaluation seeds are spaced 1000 apart)")
+        if self.eval_episodes < 1 or self.eval_episodes > 1000:
+            problems.append(f"eval_episodes must be in [1, 1000], got {self.eval_episodes}")
+        if self.train_budget < 0:
+            problems.append(f"train_budget must be >= 0 env steps, got {self.train_budget}")
+        if self.max_episode_steps < 1:
+            problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        if problems:
+            raise ValueError(f"profile {self.name!r}: " + "; ".join(problems))
+
+    def with_overrides(
+        self,
+        *,
+        tasks: Optional[Sequence[str]] = None,
+        agents: Optional[Sequence[str]] = None,
+        seeds: Optional[Sequence[int]] = None,
+        eval_episodes: Optional[int] = None,
+        train_budget: Optional[int] = None,
+    ) -> "Profile":
+        """A copy with the given fields replaced (``None`` keeps the profile's value)."""
+        changes: Dict[str, Any] = {
+            "tasks": None if tasks is None else tuple(tasks),
+            "agents": None if agents is None else tuple(agents),
+            "seeds": None if seeds is None else tuple(int(s) for s in seeds),
+            "eval_episodes": eval_episodes,
+            "train_budget": train_budget,
+        }
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    def eval_seeds(self, seed: int) -> Tuple[int, ...]:
+        """Env reset seeds of the evaluation episodes of training seed ``seed``."""
+        return tuple(self.eval_seed_offset + 1000 * seed + i for i in range(self.eval_episodes))
+
+    @property
+    def n_entries(self) -> int:
+        """Number of (agent, task, seed) entries, applicable or not."""
+        return len(self.tasks) * len(self.agents) * len(self.seeds)
+
+
+PROFILES: Dict[str, Profile] = {
+    "quick": Profile(
+        name="quick",
+        description="smoke leaderboard: 4 tasks x 4 baselines x 2 seeds x 3 episodes (~5 min on 2 cores)",
+        tasks=BASELINE_TASKS,
+        agents=BASELINE_AGENTS,
+        seeds=(0, 1),
+        eval_episodes=3,
+        train_budget=2_000,
+    ),
+    "full": Profile(
+        name="full",
+        description="reported leaderboard: 4 tasks x 4 baselines x 5 seeds x 20 episodes (thesis: 20 trials)",
+        tasks=BASELINE_TASKS,
+        agents=BASELINE_AGENTS,
+        seeds=(0, 1, 2, 3, 4),
+        eval_episodes=20,
+        # The thesis's PETS / MPVIC budget (ch. 11); the baselines use none of it.
+        train_budget=100_000,
+    ),
+}
+
+
+def profile_names() -> Tuple[str, ...]:
+    """Names of the built-in profiles."""
+    return tuple(PROFILES)
+
+
+def get_profile(name: str) -> Profile:
+    """The built-in profile ``name``.
+
+    Raises:
+        UnknownNameError: (a KeyError and ValueError) listing the valid profiles.
+    """
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise UnknownNameError(
+            f"unknown profile {name!r}; valid profiles are: {', '.join(PROFILES)}"
+        ) from None

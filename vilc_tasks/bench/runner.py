@@ -1,0 +1,388 @@
+"""Run agents x tasks x seeds and append one JSON line per (agent, task, seed).
+
+Each entry: build the agent, ``train`` it with the profile's sample budget,
+then evaluate ``eval_episodes`` deterministic episodes whose env resets are
+seeded (the same seeds for every agent, see :meth:`Profile.eval_seeds`).
+One env per task is shared by all its entries: gymnasium's seeded ``reset``
+restores a clean state, and robosuite env construction costs seconds.
+
+Results go to ``<out>/results.jsonl``, one record per entry, flushed as soon as
+the entry ends, so an interrupted run resumes by skipping the (agent, task,
+seed) entries already recorded as done ("ok" or "not_applicable"); failed
+entries are recorded too and retried on the next run.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+import traceback
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Set, Tuple
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+import vilc_tasks  # noqa: F401  (registers the tasks)
+from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_agent, why_not_applicable
+from vilc_tasks.bench.profiles import Profile
+
+RESULTS_FILE = "results.jsonl"
+RECORD_SCHEMA = 1
+DONE_STATUSES = ("ok", "not_applicable")
+# Per-step info entries kept in the recorded trace (the thesis's fig. 10.3 / 11.3 rows).
+TRACE_INFO_KEYS = ("stiffness", "f_ext", "eef_pos", "goal_pos", "deviation")
+
+Log = Callable[[str], None]
+EntryKey = Tuple[str, str, int]
+
+
+# -- tasks --------------------------------------------------------------------------
+def registered_tasks() -> Tuple[str, ...]:
+    """Registered gymnasium ids in a ``vilc*`` namespace, sorted."""
+    return tuple(sorted(k for k in gym.registry if k.split("/")[0].startswith("vilc") and "/" in k))
+
+
+def resolve_task_id(name: str) -> str:
+    """Full gymnasium id for ``name``: an id, or a short name like ``"Push"``.
+
+    Raises:
+        UnknownNameError: listing the registered vilc tasks.
+    """
+    for candidate in (name, f"vilc/{name}-v0", f"vilc/{name}"):
+        if candidate in gym.registry:
+            return candidate
+    known = registered_tasks()
+    raise UnknownNameError(
+        f"unknown task {name!r}; registered vilc tasks are: {', '.join(known) if known else '(none registered)'}"
+    )
+
+
+def validate_profile(profile: Profile) -> Profile:
+    """Resolve task names and check agent names and options before anything runs.
+
+    Raises:
+        UnknownNameError: for an unknown task or agent (listing the valid ones).
+        ValueError: for an unknown agent option.
+    """
+    tasks = tuple(resolve_task_id(t) for t in profile.tasks)
+    env_kwargs = {}
+    for key, kwargs in profile.env_kwargs.items():
+        try:
+            env_kwargs[resolve_task_id(key)] = dict(kwargs)
+        except UnknownNameError:
+            # Settings for a task that is not registered (yet) only matter if it runs.
+            if key in profile.tasks:
+                raise
+    for name in profile.agents:
+        agent_class(name)
+        make_agent(name, **profile.agent_kwargs.get(name, {}))
+    return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs)
+
+
+# -- results file -------------------------------------------------------------------
+def read_records(path: Path, log: Optional[Log] = None) -> List[Dict[str, Any]]:
+    """All records of a JSONL results file; unreadable lines (a run killed mid-write) are skipped."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    records = []
+    with open(path, encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError:
+                if log is not None:
+                    log(f"{path}:{lineno}: ignoring an unreadable line (interrupted write?)")
+                continue
+            if isinstance(record, dict) and {"agent", "task", "seed", "status"} <= set(record):
+                records.append(record)
+    return records
+
+
+def append_record(path: Path, record: Mapping[str, Any]) -> None:
+    """Append ``record`` as one JSON line and flush it to disk."""
+    path = Path(path)
+    text = json.dumps(_jsonable(record)) + "\n"
+    # A run killed mid-line leaves no newline; start afresh so this record stays parseable.
+    if path.exists() and path.stat().st_size > 0:
+        with open(path, "rb") as fh:
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                text = "\n" + text
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def entry_key(record: Mapping[str, Any]) -> EntryKey:
+    """The (agent, task, seed) identity of a record."""
+    return str(record["agent"]), str(record["task"]), int(record["seed"])
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value)
+    return value
+
+
+def _numeric(mapping: Mapping[str, Any]) -> Dict[str, float]:
+    """The scalar numeric entries of ``mapping`` as floats (bools become 0 / 1)."""
+    out = {}
+    for key, value in mapping.items():
+        if isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating)) or (
+            isinstance(value, np.ndarray) and value.size == 1
+        ):
+            out[str(key)] = float(np.asarray(value).reshape(()))
+    return out
+
+
+# -- one entry ----------------------------------------------------------------------
+def run_episode(
+    agent: Agent,
+    env: gym.Env,
+    reset_seed: int,
+    *,
+    max_steps: int,
+    record_trace: bool = False,
+) -> Tuple[Dict[str, Any], Optional[Dict[str, Any]]]:
+    """One deterministic evaluation episode.
+
+    Returns:
+        The episode record (return, mean cost per step, length, task metrics from
+        ``env.unwrapped.episode_metrics()``) and, if ``record_trace``, the per-step
+        trace (time in s, action, reward and the info entries of TRACE_INFO_KEYS).
+    """
+    obs, info = env.reset(seed=reset_seed)
+    agent.reset()
+    dt = float(getattr(env.unwrapped, "control_dt", 1.0))
+    trace: Optional[Dict[str, Any]] = None
+    if record_trace:
+        trace = {"dt": dt, "adapted_dofs": list(getattr(env.unwrapped, "adapted_dofs", ())),
+                 "t": [], "action": [], "reward": [], **{k: [] for k in TRACE_INFO_KEYS}}
+    rewards: List[float] = []
+    terminated = truncated = False
+    while not (terminated or truncated) and len(rewards) < max_steps:
+        action = agent.act(obs, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        rewards.append(float(reward))
+        if trace is not None:
+            trace["t"].append(len(rewards) * dt)
+            trace["action"].append(np.asarray(action, dtype=float).tolist())
+            trace["reward"].append(float(reward))
+            for key in TRACE_INFO_KEYS:
+                if key in info:
+                    trace[key].append(np.asarray(info[key], dtype=float).tolist())
+    metrics_fn = getattr(env.unwrapped, "episode_metrics", None)
+    metrics = _numeric(metrics_fn()) if callable(metrics_fn) else {}
+    episode = {
+        "reset_seed": reset_seed,
+        "return": float(np.sum(rewards)),
+        # Reward is -cost, so the mean cost per step is minus the mean reward.
+        "mean_cost": float(-np.mean(rewards)) if rewards else math.nan,
+        "length": len(rewards),
+        "terminated": bool(terminated),
+        "truncated": bool(truncated),
+        "capped": not (terminated or truncated),
+        "metrics": metrics,
+    }
+    return episode, trace
+
+
+def run_entry(
+    agent_name: str,
+    task_id: str,
+    seed: int,
+    profile: Profile,
+    env: gym.Env,
+    *,
+    record_trace: bool = False,
+    on_episode: Optional[Callable[[], None]] = None,
+) -> Dict[str, Any]:
+    """Train and evaluate one (agent, task, seed) on ``env``; returns its "ok" record."""
+    started = time.perf_counter()
+    agent_kwargs = dict(profile.agent_kwargs.get(agent_name, {}))
+    agent = make_agent(agent_name, **agent_kwargs)
+    train_stats = agent.train(env, profile.train_budget, seed)
+    if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
+        raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
+    samples = int(train_stats["samples"])
+    trained = time.perf_counter()
+    episodes, trace = [], None
+    for i, reset_seed in enumerate(profile.eval_seeds(seed)):
+        episode, ep_trace = run_episode(
+            agent, env, reset_seed, max_steps=profile.max_episode_steps, record_trace=record_trace and i == 0
+        )
+        episodes.append(episode)
+        trace = trace or ep_trace
+        if on_episode is not None:
+            on_episode()
+    finished = time.perf_counter()
+    metric_names = sorted({k for ep in episodes for k in ep["metrics"]})
+    return {
+        "schema": RECORD_SCHEMA,
+        "status": "ok",
+        "profile": profile.name,
+        "agent": agent_name,
+        "task": task_id,
+        "seed": seed,
+        "agent_kwargs": agent_kwargs,
+        "env_kwargs": dict(profile.env_kwargs.get(task_id, {})),
+        "budget": profile.train_budget,
+        "samples": samples,
+        "train_stats": _jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
+        "adapted_dofs": list(agent.binding.adapted_dofs) if agent.binding else [],
+        "episodes": episodes,
+        "return_mean": float(np.mean([ep["return"] for ep in episodes])),
+        "mean_cost_mean": float(np.mean([ep["mean_cost"] for ep in episodes])),
+        "metrics": {m: float(np.mean([ep["metrics"][m] for ep in episodes if m in ep["metrics"]])) for m in metric_names},
+        "train_time_s": trained - started,
+        "eval_time_s": finished - trained,
+        "wall_time_s": finished - started,
+        "trace": trace,
+        "finished_at": _now(),
+    }
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _status_record(status: str, agent: str, task: str, seed: int, profile: Profile, **extra: Any) -> Dict[str, Any]:
+    return {"schema": RECORD_SCHEMA, "status": status, "profile": profile.name, "agent": agent,
+            "task": task, "seed": seed, "finished_at": _now(), **extra}
+
+
+# -- the whole benchmark ------------------------------------------------------------
+@dataclass
+class RunSummary:
+    """What :func:`run_benchmark` did.
+
+    Attributes:
+        results_path: the JSONL results file.
+        ran: entries trained and evaluated in this run.
+        resumed: entries skipped because the file already recorded them as done.
+        not_applicable: (agent, task, reason) pairs skipped in this run.
+        failed: (agent, task, seed, error) entries that raised.
+    """
+
+    results_path: Path
+    ran: int = 0
+    resumed: int = 0
+    not_applicable: List[Tuple[str, str, str]] = field(default_factory=list)
+    failed: List[Tuple[str, str, int, str]] = field(default_factory=list)
+
+
+def run_benchmark(
+    profile: Profile,
+    out_dir: Path,
+    *,
+    fresh: bool = False,
+    fail_fast: bool = False,
+    progress: bool = True,
+    log: Optional[Log] = None,
+) -> RunSummary:
+    """Run every (agent, task, seed) of ``profile`` not yet in ``out_dir/results.jsonl``.
+
+    Args:
+        profile: what to run (validated first; task names are resolved to ids).
+        out_dir: output folder (created).
+        fresh: move an existing results file aside (timestamped) and start over.
+        fail_fast: re-raise the first error instead of recording it and going on.
+        progress: show a tqdm bar (one tick per evaluation episode).
+        log: where to say what is skipped or failed (default: ``tqdm.write``).
+    """
+    log = log or tqdm.write
+    profile = validate_profile(profile)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RESULTS_FILE
+    if fresh and path.exists():
+        backup = path.with_name(f"results.{datetime.now().strftime('%Y%m%d-%H%M%S')}.jsonl")
+        path.rename(backup)
+        log(f"moved the previous results to {backup}")
+    summary = RunSummary(results_path=path)
+
+    done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
+    wanted = [(a, t, s) for t in profile.tasks for a in profile.agents for s in profile.seeds]
+    pending = [k for k in wanted if k not in done]
+    summary.resumed = len(wanted) - len(pending)
+    if summary.resumed:
+        log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
+    trace_seed = min(profile.seeds)
+    episodes = profile.eval_episodes
+
+    with tqdm(total=len(pending) * episodes, unit="ep", desc=profile.name, disable=not progress) as bar:
+        for task in profile.tasks:
+            task_pending = [(a, s) for a, t, s in pending if t == task]
+            if not task_pending:
+                continue
+            try:
+                env = gym.make(task, **profile.env_kwargs.get(task, {}))
+            except Exception as exc:
+                if fail_fast:
+                    raise
+                message = f"{type(exc).__name__}: {exc}"
+                log(f"could not make {task}: {message}; its entries are recorded as errors")
+                for agent_name, seed in task_pending:
+                    append_record(path, _status_record("error", agent_name, task, seed, profile, error=message))
+                    summary.failed.append((agent_name, task, seed, message))
+                bar.update(len(task_pending) * episodes)
+                continue
+            try:
+                for agent_name in profile.agents:
+                    seeds = [s for a, s in task_pending if a == agent_name]
+                    if not seeds:
+                        continue
+                    reason = why_not_applicable(agent_name, env)
+                    if reason is not None:
+                        log(f"skipping {agent_name} on {task}: not applicable ({reason})")
+                        summary.not_applicable.append((agent_name, task, reason))
+                        for seed in seeds:
+                            append_record(path, _status_record("not_applicable", agent_name, task, seed, profile,
+                                                               reason=reason))
+                        bar.update(len(seeds) * episodes)
+                        continue
+                    for seed in seeds:
+                        bar.set_postfix_str(f"{agent_name} | {task} | seed {seed}")
+                        ticks = [0]
+
+                        def tick() -> None:
+                            ticks[0] += 1
+                            bar.update(1)
+
+                        try:
+                            record = run_entry(agent_name, task, seed, profile, env,
+                                               record_trace=seed == trace_seed, on_episode=tick)
+                            summary.ran += 1
+                        except Exception as exc:
+                            if fail_fast:
+                                raise
+                            message = f"{type(exc).__name__}: {exc}"
+                            log(f"{agent_name} on {task}, seed {seed} failed: {message}")
+                            record = _status_record("error", agent_name, task, seed, profile, error=message,
+                                                    traceback=traceback.format_exc(limit=8))
+                            summary.failed.append((agent_name, task, seed, message))
+                            bar.update(episodes - ticks[0])
+                        append_record(path, record)
+            finally:
+                env.close()
+    return summary

@@ -1,0 +1,136 @@
+"""Gymnasium API over the task environments: ``gym.make("vilc/<Task>-v0", backend="robosuite")``.
+
+Observation: float32 vector laid out by the task spec (``env.unwrapped.obs_layout``).
+Action: the normalised stiffness of the task's adapted axes, in [-1, 1].
+Reward: -C from :func:`vilc_tasks.specs.reward`, evaluated on the observations
+themselves, so a planner using the pure function optimises exactly the env reward.
+``terminated`` is never set by the regulation tasks; ``truncated`` marks the horizon.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+
+from vilc_tasks.controllers.vic import action_to_stiffness, stiffness_to_action
+from vilc_tasks.specs.base import TaskSpec, reward
+from vilc_tasks.specs.tasks import SPECS
+
+BACKENDS = ("robosuite",)
+
+
+class VilcEnv(gym.Env):
+    """One task on one backend behind the gymnasium interface.
+
+    Args:
+        task: task name (a key of :data:`vilc_tasks.specs.SPECS`).
+        backend: simulator backend; "robosuite" (MuJoCo).
+        **task_kwargs: keyword arguments of the task class (robot, alpha_Q, alpha_R, task
+            options and robosuite's standard keyword arguments); unknown ones raise TypeError.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, task: str, backend: str = "robosuite", render_mode: Optional[str] = None, **task_kwargs: Any):
+        if task not in SPECS:
+            raise ValueError(f"unknown task {task!r}; valid tasks are {sorted(SPECS)}")
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; valid backends are {list(BACKENDS)}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.task_name = task
+        self.backend = backend
+        self.render_mode = render_mode
+        self.task_spec: TaskSpec = SPECS[task]
+        from vilc_tasks.robosuite.tasks import TASKS
+
+        if "robot" in task_kwargs:
+            task_kwargs["robots"] = task_kwargs.pop("robot")
+        if render_mode == "rgb_array":
+            task_kwargs.setdefault("has_offscreen_renderer", True)
+        self.sim_env = TASKS[task](**task_kwargs)
+        spec = self.task_spec
+        self.weights = self.sim_env.core.weights
+        n = spec.n_adapted
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (spec.obs_dim,), np.float32)
+        self.stiffness_min = np.full(n, spec.k_min)
+        self.stiffness_max = np.full(n, spec.k_max)
+        self.control_dt = 1.0 / self.sim_env.control_freq
+        self._obs: Optional[np.ndarray] = None
+        self._needs_reset = True
+
+    # --- the vilc contract --------------------------------------------------------------------
+    @property
+    def obs_layout(self) -> Dict[str, slice]:
+        return self.task_spec.obs_layout
+
+    @property
+    def adapted_dofs(self) -> Tuple[str, ...]:
+        return self.task_spec.adapted_dofs
+
+    @property
+    def supports_adaptive_law(self) -> bool:
+        return False
+
+    def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
+        """Normalised action for stiffness K (N/m) of the adapted axes."""
+        return stiffness_to_action(np.asarray(K, dtype=float), self.stiffness_min, self.stiffness_max).astype(np.float32)
+
+    def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
+        """Stiffness (N/m) commanded by a normalised action."""
+        return action_to_stiffness(np.asarray(a, dtype=float), self.stiffness_min, self.stiffness_max)
+
+    def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
+        """The env's reward as a pure, batched function (numpy or torch)."""
+        return reward(obs, action, next_obs, self.task_spec, self.weights)
+
+    def episode_metrics(self) -> Dict[str, float]:
+        """Task metrics of the episode so far (deviation, success, forces)."""
+        return self.sim_env.episode_metrics()
+
+    # --- gymnasium ----------------------------------------------------------------------------
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        self.sim_env.core.seed(int(self.np_random.integers(2**63 - 1)))
+        self.sim_env.reset()
+        self._obs = self.sim_env.vilc_observation()
+        self._needs_reset = False
+        info = self.sim_env.core.step_info()
+        return self._obs.copy(), info
+
+    def step(self, action: np.ndarray):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (the episode has ended or not started)")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised stiffness in [-1, 1]")
+        a = np.clip(a, -1.0, 1.0)
+        full = np.concatenate([a, self.sim_env.gripper_action()])
+        _, _, done, info = self.sim_env.step(full)
+        next_obs = self.sim_env.vilc_observation()
+        r = float(self.reward_fn(self._obs.astype(np.float64), a, next_obs.astype(np.float64)))
+        self._obs = next_obs
+        terminated = bool(self.sim_env.terminated())
+        truncated = bool(done) and not terminated
+        if terminated or truncated:
+            self._needs_reset = True
+            info["episode_metrics"] = self.episode_metrics()
+        return next_obs.copy(), r, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        frame = self.sim_env.sim.render(camera_name="frontview", width=480, height=360)
+        return frame[::-1]
+
+    def close(self) -> None:
+        self.sim_env.close()
+
+
+def make_env(task: str, **kwargs: Any) -> VilcEnv:
+    """Entry point used by the gymnasium registry."""
+    return VilcEnv(task, **kwargs)

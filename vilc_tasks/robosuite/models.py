@@ -1,0 +1,54 @@
+"""Custom robosuite models: the cup end-effector and the drawer cabinet (assets under vilc_tasks/assets)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from robosuite.models.grippers import GRIPPER_MAPPING
+from robosuite.models.grippers.gripper_model import GripperModel
+from robosuite.models.objects import MujocoXMLObject
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+
+
+class CupGripper(GripperModel):
+    """Cup on an L-bracket, 0.2 m beside the flange; no actuated joints (dof 0).
+
+    The end-effector site ``grip_site`` sits at the centre of the cup floor, so
+    the impedance holds the cup and the sensed wrench is about that point.
+    Usable as ``gripper_types="CupGripper"`` in any robosuite env after ``import vilc_tasks``.
+    """
+
+    def __init__(self, idn: int | str = 0) -> None:
+        super().__init__(str(ASSETS / "grippers" / "cup_gripper.xml"), idn=idn)
+
+    def format_action(self, action: np.ndarray) -> np.ndarray:
+        return action
+
+    @property
+    def init_qpos(self) -> None:
+        return None
+
+    @property
+    def _important_geoms(self) -> dict:
+        return {"cup": ["cup_bottom", "cup_wall_px", "cup_wall_nx", "cup_wall_py", "cup_wall_ny"]}
+
+
+GRIPPER_MAPPING.setdefault("CupGripper", CupGripper)
+
+
+class DrawerObject(MujocoXMLObject):
+    """Cabinet with a drawer on a damped slide with dry friction and a U-shaped handle.
+
+    Args:
+        name: object name prefix.
+        damping: slide damping (N s/m).
+        friction: slide dry friction (N).
+    """
+
+    def __init__(self, name: str, damping: float = 10.0, friction: float = 8.0) -> None:
+        super().__init__(str(ASSETS / "objects" / "drawer.xml"), name=name, joints=None, obj_type="all",
+                         duplicate_collision_geoms=True)
+        slide = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("drawer_slide"))
+        slide.set("damping", str(damping))
+        slide.set("frictionloss", str(friction))

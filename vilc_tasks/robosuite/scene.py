@@ -1,0 +1,173 @@
+"""Shared pieces of the robosuite tasks, used by composition (each task subclasses
+robosuite's ``ManipulationEnv`` directly, one level deep).
+
+:class:`TaskCore` owns the task's spec, cost weights and random generator and
+knows how to read the VIC state, apply external pushes at the end-effector and
+assemble the flat observation.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional
+
+import mujoco
+import numpy as np
+
+from vilc_tasks.controllers import load_config
+from vilc_tasks.controllers.vic import action_to_stiffness, orientation_error
+from vilc_tasks.specs.base import CostWeights, TaskSpec, impedance_cost
+
+#: robosuite keyword arguments every task accepts and forwards unchanged
+ROBOSUITE_KWARGS = (
+    "env_configuration", "base_types", "initialization_noise", "use_camera_obs", "use_object_obs",
+    "reward_scale", "reward_shaping", "has_renderer", "has_offscreen_renderer", "render_camera",
+    "render_collision_mesh", "render_visual_mesh", "render_gpu_device_id", "lite_physics", "ignore_done",
+    "hard_reset", "camera_names", "camera_heights", "camera_widths", "camera_depths", "camera_segmentations",
+    "renderer", "renderer_config", "seed",
+)
+
+
+def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
+    """Our defaults for robosuite's keyword arguments (no cameras, no noise), overridable."""
+    out = dict(
+        initialization_noise=None, use_camera_obs=False, has_renderer=False, has_offscreen_renderer=False,
+    )
+    out.update(kwargs)
+    return out
+
+
+def level_orientation(R: np.ndarray) -> np.ndarray:
+    """Rotation with the tool z axis pointing straight down and the same heading as ``R``."""
+    z = np.array([0.0, 0.0, -1.0])
+    x = R[:, 0] - np.dot(R[:, 0], z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+class TaskCore:
+    """State and helpers shared by the task environments.
+
+    Args:
+        env: the robosuite environment that owns this core.
+        spec: the task's backend-neutral spec.
+        alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
+        controller: controller config name for the arm ("vic").
+        controller_overrides: extra config fields for the arm controller.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        spec: TaskSpec,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller: str = "vic",
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        robot: str = "Panda",
+    ) -> None:
+        self.env = env
+        self.spec = spec
+        self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
+        overrides = dict(
+            reference="task", adapted_dofs=spec.adapted_dofs, stiffness_min=spec.k_min,
+            stiffness_max=spec.k_max, stiffness=spec.fixed_stiffness,
+        )
+        overrides.update(controller_overrides or {})
+        self.controller_config = load_config(controller, robot=robot, **overrides)
+        self.rng = np.random.default_rng()
+        self.push = np.zeros(3)
+        self.goal_pos = np.zeros(3)
+        self.home_pos = np.zeros(3)
+        self._last_action = np.zeros(spec.n_adapted)
+        self.reset_stats()
+
+    # --- simulator access -----------------------------------------------------------------
+    @property
+    def arm(self) -> Any:
+        return self.env.robots[0].part_controllers["right"]
+
+    def seed(self, seed: Optional[int]) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def settle(self, seconds: float = 0.6) -> None:
+        """Level the tool, hold it stiffly for ``seconds`` and take that pose as home (before t = 0)."""
+        arm = self.arm
+        arm.set_reference(arm.state.pos, level_orientation(arm.state.rot))
+        saved = arm.stiffness.copy()
+        arm.set_stiffness(arm.k_max)
+        env = self.env
+        action = np.zeros(env.action_dim)
+        for _ in range(int(round(seconds / env.model_timestep))):
+            env.sim.step1()
+            env.robots[0].control(action, policy_step=False)
+            env.sim.step2()
+        arm.set_stiffness(saved)
+        arm.set_reference(arm.state.pos)
+        self.home_pos = arm.state.pos.copy()
+        self.goal_pos = self.home_pos.copy()
+        self.reset_stats()
+
+    def apply_push(self, force: np.ndarray) -> None:
+        """Apply ``force`` (N, world) as a pure force at the end-effector point (no torque about it)."""
+        st = self.arm.state
+        d = st.d
+        body = st.ft_body
+        d.xfrc_applied[body, :3] = force
+        d.xfrc_applied[body, 3:] = np.cross(st.pos - d.xipos[body], force)
+        self.push = np.asarray(force, dtype=float).copy()
+
+    # --- observation / reward --------------------------------------------------------------
+    def set_action(self, action: np.ndarray) -> None:
+        self._last_action = np.asarray(action, dtype=float)
+
+    def observation(self, extras: Optional[Dict[str, np.ndarray]] = None) -> np.ndarray:
+        arm = self.arm
+        st = arm.state
+        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, arm.stiffness[arm.adapted]]
+        for name, n in self.spec.extras:
+            parts.append(np.asarray(extras[name], dtype=float).reshape(n))
+        return np.concatenate(parts).astype(np.float32)
+
+    def cost(self) -> float:
+        arm = self.arm
+        st = arm.state
+        K = action_to_stiffness(self._last_action, self.spec.k_min, self.spec.k_max)
+        return float(impedance_cost(self.goal_pos - st.pos, -st.twist()[:3], K, self.weights))
+
+    def gripper_action(self, value: float) -> np.ndarray:
+        """Constant command for the gripper part (empty for the cup)."""
+        return np.full(self.env.robots[0].gripper["right"].dof, value)
+
+    def reset_stats(self) -> None:
+        self._stats = {"n": 0, "dev_sum": 0.0, "dev_max": 0.0, "k_sum": 0.0, "f_max": 0.0}
+
+    def record(self, info: Dict[str, Any]) -> Dict[str, Any]:
+        """Accumulate episode statistics from one step's info; returns the info."""
+        s = self._stats
+        s["n"] += 1
+        s["dev_sum"] += info["deviation"]
+        s["dev_max"] = max(s["dev_max"], info["deviation"])
+        s["k_sum"] += float(np.mean(info["stiffness"][list(self.spec.adapted_index)]))
+        s["f_max"] = max(s["f_max"], float(np.linalg.norm(info["f_ext"])))
+        return info
+
+    def episode_metrics(self) -> Dict[str, float]:
+        s, n = self._stats, max(self._stats["n"], 1)
+        return {
+            "mean_deviation_m": s["dev_sum"] / n,
+            "max_deviation_m": s["dev_max"],
+            "mean_stiffness": s["k_sum"] / n,
+            "max_force_n": s["f_max"],
+        }
+
+    def step_info(self) -> Dict[str, Any]:
+        arm = self.arm
+        st = arm.state
+        return {
+            "stiffness": arm.stiffness.copy(),
+            "f_ext": arm.last_wrench[:3].copy(),
+            "eef_pos": st.pos,
+            "goal_pos": self.goal_pos.copy(),
+            "deviation": float(np.linalg.norm(self.goal_pos - st.pos)),
+            "push": self.push.copy(),
+            "orientation_error": float(np.linalg.norm(orientation_error(arm.goal_ori, st.rot))),
+        }

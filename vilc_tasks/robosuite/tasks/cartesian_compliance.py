@@ -1,0 +1,147 @@
+"""CartesianCompliance: hold a pose while external forces push the end-effector."""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+
+from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
+from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.specs.tasks import CARTESIAN_COMPLIANCE
+
+FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
+
+
+class CartesianCompliance(ManipulationEnv):
+    """**Task card - CartesianCompliance** (thesis ch. 11, task a)
+
+    **Overview**: a Panda arm under force-based VIC holds its end-effector at a
+    goal pose while external forces push it. It must be compliant (low K) and
+    still stay close to the goal: the cost trades deviation against stiffness.
+
+    **Adapted stiffness**: K_x, K_y, K_z in [20, 2000] N/m; orientation fixed.
+
+    **Force profiles** (force applied as a pure force at the end-effector point):
+      - ``"train"``: a force ~ U(-20, 20) N per axis and a goal offset ~ U(-0.1, 0.1) m per axis,
+        both resampled every ``resample_period`` s (model-learning mode of thesis Alg. 6);
+      - ``"sinusoid"``: evaluation, ``amplitude`` (10 N) sine at ``frequency`` Hz on each axis
+        (phases 0, 2pi/3, 4pi/3) plus uniform noise +-``noise`` (5 N) drawn every agent step;
+      - ``"constant"``: the constant ``force=(fx, fy, fz)`` (N) from t = 0;
+      - ``"none"``: no external force.
+
+    **Randomisation**: the train forces and goals and the sinusoid noise, from the reset seed.
+
+    **Episode**: 10 s at 10 Hz (100 steps). **Metrics**: deviation (m), max/mean deviation,
+    mean stiffness (N/m). No success criterion: this is a regulation task.
+    """
+
+    SPEC = CARTESIAN_COMPLIANCE
+
+    def __init__(
+        self,
+        robots: Any = "Panda",
+        force_profile: str = "sinusoid",
+        force: Sequence[float] = (0.0, 0.0, 0.0),
+        amplitude: float = 10.0,
+        frequency: float = 0.25,
+        noise: float = 5.0,
+        resample_period: float = 1.0,
+        force_range: float = 20.0,
+        goal_range: float = 0.1,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        gripper_types: Any = "default",
+        controller_configs: Optional[dict] = None,
+        control_freq: float = 10.0,
+        horizon: Optional[int] = None,
+        **kwargs: Any,
+    ) -> None:
+        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
+        if force_profile not in FORCE_PROFILES:
+            raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {force_profile!r}")
+        force = np.asarray(force, dtype=float)
+        if force.shape != (3,) or not np.all(np.isfinite(force)):
+            raise ValueError(f"force must be three finite numbers (N), got {force!r}")
+        self.force_profile = force_profile
+        self.constant_force = force
+        self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
+        self.resample_period, self.force_range, self.goal_range = float(resample_period), float(force_range), float(goal_range)
+        robot = robots if isinstance(robots, str) else robots[0]
+        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+        self._t = 0.0
+        super().__init__(
+            robots=robots, controller_configs=controller_configs or self.core.controller_config,
+            gripper_types=gripper_types, control_freq=control_freq,
+            horizon=horizon or self.SPEC.horizon, **robosuite_defaults(kwargs),
+        )
+
+    # --- robosuite hooks, in their usual order ------------------------------------------------
+    def _load_model(self) -> None:
+        super()._load_model()
+        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
+        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, 0.8))
+        arena.set_origin([0, 0, 0])
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots])
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        self.core.settle()
+        self._t = 0.0
+        self._next_resample = 0.0
+        self._noise = np.zeros(3)
+        self.core.apply_push(np.zeros(3))
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        core = self.core
+        if policy_step:
+            core.set_action(action[: self.SPEC.n_adapted])
+            if self.force_profile == "sinusoid":
+                self._noise = core.rng.uniform(-self.noise, self.noise, 3)
+        if self.force_profile == "train" and self._t >= self._next_resample:
+            core.goal_pos = core.home_pos + core.rng.uniform(-self.goal_range, self.goal_range, 3)
+            core.arm.set_reference(core.goal_pos)
+            self._train_force = core.rng.uniform(-self.force_range, self.force_range, 3)
+            self._next_resample += self.resample_period
+        core.apply_push(self.external_force(self._t))
+        super()._pre_action(action, policy_step)
+        self._t += self.model_timestep
+
+    def external_force(self, t: float) -> np.ndarray:
+        """External force (N, world) of the current profile at time t (s)."""
+        if self.force_profile == "none":
+            return np.zeros(3)
+        if self.force_profile == "constant":
+            return self.constant_force
+        if self.force_profile == "train":
+            return self._train_force
+        phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+        return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
+
+    def reward(self, action: Optional[np.ndarray] = None) -> float:
+        return -self.core.cost()
+
+    def _post_action(self, action: np.ndarray):
+        reward, done, info = super()._post_action(action)
+        info.update(self.core.record(self.core.step_info()))
+        return reward, done, info
+
+    def _check_success(self) -> bool:
+        return False
+
+    # --- vilc interface ---------------------------------------------------------------------
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation()
+
+    def gripper_action(self) -> np.ndarray:
+        return self.core.gripper_action(-1.0)
+
+    def terminated(self) -> bool:
+        return False
+
+    def episode_metrics(self) -> Dict[str, float]:
+        return self.core.episode_metrics()

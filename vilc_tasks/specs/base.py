@@ -1,0 +1,147 @@
+"""Backend-neutral task definitions: stiffness bounds, observation layout, cost.
+
+The cost is thesis eq. 10.2 / 11.2,
+
+    C(s, K) = ds^T Q ds + lambda(K)^T R lambda(K),   reward r = -C,
+
+with ds = s_r - s over position (m) and velocity (m/s), lambda(K) the adapted
+diagonal stiffness (N/m), Q optionally growing linearly with ||ds_pos||.
+:func:`reward` is a pure function of (obs, action, next_obs) that works on
+numpy arrays and on batched torch tensors, so the environment and a planner
+evaluate the same objective.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Dict, Mapping, Sequence, Tuple
+
+import numpy as np
+
+from vilc_tasks.controllers.config import AXES, ConfigError
+from vilc_tasks.controllers.vic import action_to_stiffness
+
+Array = Any
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the impedance cost.
+
+    Attributes:
+        q_pos: weight on position error per axis (1/m^2).
+        q_vel: weight on velocity error per axis (s^2/m^2).
+        r: weight on each adapted stiffness (1/(N/m)^2).
+        q_growth: Q grows as Q (1 + q_growth ||ds_pos||) (1/m); 0 keeps Q constant.
+        alpha_Q, alpha_R: scale factors trading accuracy (alpha_Q) against compliance (alpha_R);
+            the thesis uses alpha_R = 0.1 ("compliant") and 0.01 ("stiff").
+    """
+
+    q_pos: float = 1.0e4
+    q_vel: float = 1.0e2
+    r: float = 2.5e-7
+    q_growth: float = 0.0
+    alpha_Q: float = 1.0
+    alpha_R: float = 0.1
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not np.isfinite(v) or v < 0:
+                raise ConfigError(f"cost weight {f.name} must be finite and >= 0, got {v}")
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Static description of a task shared by every backend.
+
+    Attributes:
+        name: task name (the robosuite class name and the ``vilc/<name>-v0`` id).
+        adapted_dofs: translational axes whose stiffness the agent sets.
+        k_min, k_max: stiffness bounds of the adapted axes (N/m).
+        fixed_stiffness: stiffness of all three axes before adaptation / of the non-adapted axes (N/m).
+        horizon: episode length in agent steps.
+        control_freq: agent decision rate (Hz).
+        extras: extra observation entries (name, size) after the common ones.
+        cost: default cost weights.
+    """
+
+    name: str
+    adapted_dofs: Tuple[str, ...]
+    k_min: float = 20.0
+    k_max: float = 2000.0
+    fixed_stiffness: Tuple[float, float, float] = (20.0, 20.0, 20.0)
+    horizon: int = 100
+    control_freq: float = 10.0
+    extras: Tuple[Tuple[str, int], ...] = ()
+    cost: CostWeights = field(default_factory=CostWeights)
+
+    @property
+    def n_adapted(self) -> int:
+        return len(self.adapted_dofs)
+
+    @property
+    def adapted_index(self) -> Tuple[int, ...]:
+        return tuple(AXES.index(a) for a in self.adapted_dofs)
+
+    @property
+    def obs_layout(self) -> Dict[str, slice]:
+        """Name -> slice of the flat observation vector."""
+        sizes = [("eef_pos", 3), ("eef_vel", 3), ("f_ext", 3), ("goal_pos", 3), ("stiffness", self.n_adapted)]
+        sizes += list(self.extras)
+        layout, i = {}, 0
+        for name, n in sizes:
+            layout[name] = slice(i, i + n)
+            i += n
+        return layout
+
+    @property
+    def obs_dim(self) -> int:
+        return max(s.stop for s in self.obs_layout.values())
+
+    def cost_weights(self, alpha_Q: float | None = None, alpha_R: float | None = None) -> CostWeights:
+        changes = {}
+        if alpha_Q is not None:
+            changes["alpha_Q"] = float(alpha_Q)
+        if alpha_R is not None:
+            changes["alpha_R"] = float(alpha_R)
+        return dataclasses.replace(self.cost, **changes)
+
+
+def _sum_last(x: Array) -> Array:
+    return x.sum(-1)
+
+
+def impedance_cost(pos_err: Array, vel_err: Array, K: Array, w: CostWeights) -> Array:
+    """Cost C = ds^T Q ds + K^T R K (thesis eq. 10.2 / 11.2), batched over leading dims.
+
+    Args:
+        pos_err: s_r - s position part (m), (..., 3).
+        vel_err: velocity error (m/s), (..., 3).
+        K: adapted stiffness (N/m), (..., n).
+        w: cost weights.
+    """
+    sq = pos_err * pos_err
+    growth = 1.0 + w.q_growth * _sum_last(sq) ** 0.5
+    track = w.alpha_Q * growth * (w.q_pos * _sum_last(sq) + w.q_vel * _sum_last(vel_err * vel_err))
+    return track + w.alpha_R * w.r * _sum_last(K * K)
+
+
+def reward(obs: Array, action: Array, next_obs: Array, spec: TaskSpec, w: CostWeights) -> Array:
+    """Reward r = -C for a transition, pure and batched (numpy or torch).
+
+    Position and velocity errors come from ``next_obs`` (goal minus end-effector,
+    zero reference velocity); the stiffness is the one the action commands.
+    """
+    lay = spec.obs_layout
+    pos_err = next_obs[..., lay["goal_pos"]] - next_obs[..., lay["eef_pos"]]
+    vel_err = -next_obs[..., lay["eef_vel"]]
+    K = action_to_stiffness(action, spec.k_min, spec.k_max)
+    return -impedance_cost(pos_err, vel_err, K, w)
+
+
+def check_kwargs(name: str, given: Mapping[str, Any], valid: Sequence[str]) -> None:
+    """Raise TypeError naming unknown keyword arguments and listing the valid ones."""
+    unknown = sorted(set(given) - set(valid))
+    if unknown:
+        raise TypeError(f"{name}: unknown keyword argument(s) {unknown}; valid ones are {sorted(valid)}")
