@@ -8,7 +8,6 @@ the tests compare agents on physics rather than on stored numbers.
 from __future__ import annotations
 
 import json
-import zipfile
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import gymnasium as gym
@@ -136,7 +135,8 @@ class ToySpringEnv(gym.Env):
         self._max_dev = max(self._max_dev, deviation)
         self._dev_sum += deviation
         k_adapted = self._k[self._idx]
-        cost = self.alpha_Q * (deviation / 0.01) ** 2 + self.alpha_R * float(np.sum((k_adapted / self.stiffness_max) ** 2))
+        compliance_cost = float(np.sum((k_adapted / self.stiffness_max) ** 2))
+        cost = self.alpha_Q * (deviation / 0.01) ** 2 + self.alpha_R * compliance_cost
         return self._obs(), -cost, False, self._t >= self.horizon, self._info()
 
     def episode_metrics(self) -> Dict[str, float]:

@@ -143,7 +143,8 @@ def test_resume_skips_done_entries_and_survives_a_torn_line(tmp_path) -> None:
     assert third.ran == 1 and third.resumed == 3
     assert any("unreadable line" in m for m in log)
     records = read_records(path)
-    assert sorted((r["agent"], r["seed"]) for r in records) == [("compliant", 0), ("compliant", 1), ("stiff", 0), ("stiff", 1)]
+    assert sorted((r["agent"], r["seed"]) for r in records) == [
+        ("compliant", 0), ("compliant", 1), ("stiff", 0), ("stiff", 1)]
     redone = next(r for r in records if (r["agent"], r["seed"]) == ("stiff", 1))
     original = next(json.loads(l) for l in first if (json.loads(l)["agent"], json.loads(l)["seed"]) == ("stiff", 1))
     assert redone["return_mean"] == original["return_mean"]  # seeded evaluation is reproducible

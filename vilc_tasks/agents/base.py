@@ -202,7 +202,8 @@ class EnvBinding:
             if mine != theirs:
                 diffs.append(f"{name} {mine} vs {theirs}")
         if len(self.stiffness_min) == len(other.stiffness_min) and not (
-            np.allclose(self.stiffness_min, other.stiffness_min) and np.allclose(self.stiffness_max, other.stiffness_max)
+            np.allclose(self.stiffness_min, other.stiffness_min)
+            and np.allclose(self.stiffness_max, other.stiffness_max)
         ):
             diffs.append(
                 f"stiffness range [{list(self.stiffness_min)}, {list(self.stiffness_max)}] vs "
@@ -312,14 +313,18 @@ class Agent(ABC):
 
     def _require_binding(self) -> EnvBinding:
         if self.binding is None:
-            raise RuntimeError(f"agent {self.name!r} is not bound to an env: call train(env, budget, seed) or load() first")
+            raise RuntimeError(
+                f"agent {self.name!r} is not bound to an env: call train(env, budget, seed) or load() first"
+            )
         return self.binding
 
     def _check_obs(self, obs: np.ndarray) -> np.ndarray:
         binding = self._require_binding()
         obs = np.asarray(obs, dtype=np.float64)
         if obs.shape != (binding.obs_dim,):
-            raise ValueError(f"agent {self.name!r} expects an observation of shape ({binding.obs_dim},), got {obs.shape}")
+            raise ValueError(
+                f"agent {self.name!r} expects an observation of shape ({binding.obs_dim},), got {obs.shape}"
+            )
         return obs
 
     def _expect_arrays(self, arrays: Mapping[str, np.ndarray], shapes: Mapping[str, Tuple[int, ...]]) -> None:
@@ -328,11 +333,12 @@ class Agent(ABC):
             raise ValueError(
                 f"{type(self).__name__} file holds arrays {sorted(arrays)}, expected {sorted(shapes)}"
             )
+        action_dim = self.binding.action_dim if self.binding else "?"
         for key, shape in shapes.items():
             if tuple(arrays[key].shape) != tuple(shape):
                 raise ValueError(
                     f"{type(self).__name__} array {key!r} has shape {tuple(arrays[key].shape)}, expected "
-                    f"{tuple(shape)} for the saved dimensions (action_dim={self.binding.action_dim if self.binding else '?'})"
+                    f"{tuple(shape)} for the saved dimensions (action_dim={action_dim})"
                 )
 
     # -- persistence ------------------------------------------------------------------
@@ -454,7 +460,9 @@ def _build_config(cls: type, config: Any, options: Mapping[str, Any]) -> Any:
         options = {**config, **options}
         config = None
     elif not isinstance(config, config_cls):
-        raise TypeError(f"{cls.__name__} config must be a {config_cls.__name__} or a mapping, got {type(config).__name__}")
+        raise TypeError(
+            f"{cls.__name__} config must be a {config_cls.__name__} or a mapping, got {type(config).__name__}"
+        )
     unknown = sorted(set(options) - set(valid))
     if unknown:
         choices = f"valid options are {valid}" if valid else "it takes no options"
@@ -473,8 +481,8 @@ def register_agent(cls: Type[A]) -> Type[A]:
     if not cls.name:
         raise ValueError(f"{cls.__name__} must set a non-empty class attribute 'name'")
     existing = AGENTS.get(cls.name)
-    same_class = existing is not None and (existing.__module__, existing.__qualname__) == (cls.__module__, cls.__qualname__)
-    if existing is not None and not same_class:
+    # Re-importing a module (e.g. importlib.reload) re-registers the same class: allow that.
+    if existing is not None and (existing.__module__, existing.__qualname__) != (cls.__module__, cls.__qualname__):
         raise ValueError(f"agent name {cls.name!r} is taken by {existing.__module__}.{existing.__qualname__}")
     AGENTS[cls.name] = cls
     return cls

@@ -71,7 +71,9 @@ class FixedStiffnessConfig:
             return
         values = np.atleast_1d(np.asarray(self.stiffness, dtype=float))
         if values.ndim != 1 or not np.all(np.isfinite(values)) or np.any(values < 0):
-            raise ValueError(f"stiffness must be finite non-negative N/m (a number or one per DoF), got {self.stiffness!r}")
+            raise ValueError(
+                f"stiffness must be finite non-negative N/m (a number or one per DoF), got {self.stiffness!r}"
+            )
         # Tuples keep the config hashable and JSON-friendly.
         self.stiffness = float(values[0]) if np.ndim(self.stiffness) == 0 else tuple(float(v) for v in values)
 
@@ -110,7 +112,9 @@ class FixedStiffnessAgent(_UntrainedAgent):
         if k.ndim == 0:
             k = np.full(n, float(k))
         if k.shape != (n,):
-            raise ValueError(f"stiffness {self.config.stiffness!r} has {k.size} values for {n} adapted DoFs {binding.adapted_dofs}")
+            raise ValueError(
+                f"stiffness {self.config.stiffness!r} has {k.size} values for {n} adapted DoFs {binding.adapted_dofs}"
+            )
         if np.any(k < k_min - 1e-9) or np.any(k > k_max + 1e-9):
             raise ValueError(
                 f"stiffness {k.tolist()} N/m lies outside the task's range [{k_min.tolist()}, {k_max.tolist()}] N/m"

@@ -42,17 +42,21 @@ def build_parser() -> argparse.ArgumentParser:
         prog="vilc-bench",
         description="Run VILC agents x tasks x seeds, then write results.csv, leaderboard.md and plots.",
     )
-    parser.add_argument("--profile", default="quick", help=f"benchmark profile, one of: {', '.join(PROFILES)} (default: quick)")
-    parser.add_argument("--tasks", nargs="+", metavar="TASK", help="task ids or short names (e.g. Push), replacing the profile's")
+    parser.add_argument("--profile", default="quick",
+                        help=f"benchmark profile, one of: {', '.join(PROFILES)} (default: quick)")
+    parser.add_argument("--tasks", nargs="+", metavar="TASK",
+                        help="task ids or short names (e.g. Push), replacing the profile's")
     parser.add_argument("--agents", nargs="+", metavar="AGENT", help="agent names, replacing the profile's")
     parser.add_argument("--seeds", nargs="+", metavar="SEED", help="training seeds, replacing the profile's")
     parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes per (agent, task, seed)")
-    parser.add_argument("--budget", type=int, metavar="STEPS", help="training sample budget per (agent, task, seed), env steps")
+    parser.add_argument("--budget", type=int, metavar="STEPS",
+                        help="training sample budget per (agent, task, seed), env steps")
     parser.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: results/<profile>/)")
     parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG stiffness-profile plots")
-    parser.add_argument("--fail-fast", action="store_true", help="stop at the first failing entry instead of recording it")
+    parser.add_argument("--fail-fast", action="store_true",
+                        help="stop at the first failing entry instead of recording it")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--list", action="store_true", help="list profiles, agents and registered tasks, then exit")
     return parser

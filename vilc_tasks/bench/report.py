@@ -178,6 +178,11 @@ def _num(x: float) -> str:
     return f"{x:.3g}"
 
 
+def _score(x: float) -> str:
+    """Normalised scores share one format so 0.996 does not print as a bare "1"."""
+    return f"{x:.2f}" if x is not None and math.isfinite(x) else "n/a"
+
+
 def _pm(mean: float, std: float, n: int) -> str:
     return _num(mean) if n < 2 else f"{_num(mean)} ± {_num(std)}"
 
@@ -225,7 +230,7 @@ def leaderboard_markdown(
             elif s.status != "ok":
                 cells.append("n/a" if s.status == "not_applicable" else "failed")
             else:
-                cells.append(_num(s.normalised))
+                cells.append(_score(s.normalised))
                 if math.isfinite(s.normalised):
                     scores.append(s.normalised)
         mean = float(np.mean(scores)) if scores else math.nan
@@ -233,7 +238,7 @@ def leaderboard_markdown(
     overall.sort(key=lambda row: (-row[0] if math.isfinite(row[0]) else math.inf, row[1]))
     lines += ["## Overall: normalised return", ""]
     lines += _table(["Agent"] + [task_label(t) for t in tasks] + ["Mean"],
-                    [[agent] + cells + [_num(mean)] for mean, agent, cells in overall])
+                    [[agent] + cells + [_score(mean)] for mean, agent, cells in overall])
     lines.append("")
 
     for task in tasks:
@@ -249,7 +254,7 @@ def leaderboard_markdown(
                 continue
             n = len(s.seeds)
             body.append(
-                [s.agent, _pm(s.return_mean, s.return_std, n), _num(s.normalised), _num(s.mean_cost)]
+                [s.agent, _pm(s.return_mean, s.return_std, n), _score(s.normalised), _num(s.mean_cost)]
                 + [_pm(*s.metrics[m], n) if m in s.metrics else "" for m in metric_names]
                 + [f"{s.samples:.0f}", _num(s.wall_time_s), str(n)]
             )
@@ -297,14 +302,17 @@ def plot_task_traces(task: str, traces: Mapping[str, Mapping[str, Any]], path: P
                 np.asarray(tr["f_ext"], dtype=float)[:, i] if len(tr.get("f_ext", ())) == len(t) else None,
             ]
             if len(tr.get("eef_pos", ())) == len(t) and len(tr.get("goal_pos", ())) == len(t):
-                rows.append(np.asarray(tr["eef_pos"], dtype=float)[:, i] - np.asarray(tr["goal_pos"], dtype=float)[:, i])
+                offset = np.asarray(tr["eef_pos"], dtype=float) - np.asarray(tr["goal_pos"], dtype=float)
+                rows.append(offset[:, i])
             elif len(tr.get("deviation", ())) == len(t):
                 rows.append(np.asarray(tr["deviation"], dtype=float))
             else:
                 rows.append(None)
             for row, values in enumerate(rows):
                 if values is not None:
-                    grid[row][col].plot(t, values, label=agent, color=colour, linewidth=1.4)
+                    # Stiffness is held over each control interval ending at t.
+                    style = "steps-pre" if row == 0 else "default"
+                    grid[row][col].plot(t, values, label=agent, color=colour, linewidth=1.4, drawstyle=style)
     for col, axis in enumerate(axes_names):
         grid[0][col].set_title(f"{axis} axis")
         grid[0][col].set_ylabel(f"$K_{axis}$ (N/m)")
@@ -314,8 +322,9 @@ def plot_task_traces(task: str, traces: Mapping[str, Mapping[str, Any]], path: P
         grid[2][col].set_xlabel("time (s)" if dt != 1.0 else "step")
         for row in range(3):
             grid[row][col].grid(True, alpha=0.3)
-    grid[0][0].legend(fontsize="small")
     fig.suptitle(f"{task}: first evaluation episode")
+    fig.legend(*grid[0][0].get_legend_handles_labels(), loc="outside lower center",
+               ncols=min(max(len(traces), 1), 2 * len(axes_names)), fontsize="small", frameon=False)
     fig.savefig(path, dpi=110)
     return Path(path)
 

@@ -253,7 +253,8 @@ def run_entry(
         "episodes": episodes,
         "return_mean": float(np.mean([ep["return"] for ep in episodes])),
         "mean_cost_mean": float(np.mean([ep["mean_cost"] for ep in episodes])),
-        "metrics": {m: float(np.mean([ep["metrics"][m] for ep in episodes if m in ep["metrics"]])) for m in metric_names},
+        "metrics": {m: float(np.mean([ep["metrics"][m] for ep in episodes if m in ep["metrics"]]))
+                    for m in metric_names},
         "train_time_s": trained - started,
         "eval_time_s": finished - trained,
         "wall_time_s": finished - started,

@@ -190,6 +190,7 @@ class VICArm(Controller):
         self.stiffness = np.array(self.config.stiffness, dtype=float)
         self.applied_stiffness = self.stiffness.copy()
         self.last_wrench = np.zeros(6)
+        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
         self.last_torques = np.zeros(len(self.qvel_index))
 
     def set_goal(self, action: np.ndarray) -> None:
@@ -198,6 +199,7 @@ class VICArm(Controller):
             raise ValueError(f"VIC action must have shape ({self.control_dim},), got {action.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"VIC action contains NaN or inf: {action}")
+        self.peak_wrench = np.zeros(6)
         n_pose = self.config.pose_dim
         if n_pose:
             a = np.clip(action[:6], -1.0, 1.0)
@@ -229,6 +231,8 @@ class VICArm(Controller):
         pose_err = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
         wrench = st.external_wrench()
         self.last_wrench = wrench
+        if wrench[:3] @ wrench[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
+            self.peak_wrench = wrench
         K_cmd = self.stiffness
         if self.tank is not None:
             # the tank is filled by the damping that acted, i.e. that of the last applied stiffness

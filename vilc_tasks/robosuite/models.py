@@ -49,6 +49,6 @@ class DrawerObject(MujocoXMLObject):
     def __init__(self, name: str, damping: float = 10.0, friction: float = 8.0) -> None:
         super().__init__(str(ASSETS / "objects" / "drawer.xml"), name=name, joints=None, obj_type="all",
                          duplicate_collision_geoms=True)
-        slide = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("drawer_slide"))
+        slide = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("slide"))
         slide.set("damping", str(damping))
         slide.set("frictionloss", str(friction))

@@ -35,11 +35,13 @@ def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def level_orientation(R: np.ndarray) -> np.ndarray:
-    """Rotation with the tool z axis pointing straight down and the same heading as ``R``."""
+def level_orientation(R: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """Rotation with the tool z axis pointing straight down, heading of ``R`` turned by ``yaw`` (rad)."""
     z = np.array([0.0, 0.0, -1.0])
     x = R[:, 0] - np.dot(R[:, 0], z) * z
     x /= np.linalg.norm(x)
+    c, s = np.cos(yaw), np.sin(yaw)
+    x = c * x + s * np.cross([0.0, 0.0, 1.0], x)
     return np.column_stack([x, np.cross(z, x), z])
 
 
@@ -88,17 +90,25 @@ class TaskCore:
     def seed(self, seed: Optional[int]) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def settle(self, seconds: float = 0.6) -> None:
-        """Level the tool, hold it stiffly for ``seconds`` and take that pose as home (before t = 0)."""
+    def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
+        """Level the tool, move it stiffly towards ``target`` (m, world; default: stay) for
+        ``seconds`` and take the pose reached as home; ``yaw`` (rad) turns the tool about the
+        vertical. Runs before t = 0 of the episode."""
         arm = self.arm
-        arm.set_reference(arm.state.pos, level_orientation(arm.state.rot))
+        start = arm.state.pos
+        end = start if target is None else np.asarray(target, dtype=float)
+        arm.set_reference(start, level_orientation(arm.state.rot, yaw))
         saved = arm.stiffness.copy()
         arm.set_stiffness(arm.k_max)
         env = self.env
-        action = np.zeros(env.action_dim)
-        for _ in range(int(round(seconds / env.model_timestep))):
+        n = int(round(seconds / env.model_timestep))
+        for i in range(n):
+            arm.set_reference(start + min(1.0, 2.0 * i / n) * (end - start))
             env.sim.step1()
-            env.robots[0].control(action, policy_step=False)
+            env.robots[0].composite_controller.update_state()
+            env.robots[0].composite_controller.run_controller(env.robots[0]._enabled_parts)
+            for part, torques in env.robots[0].composite_controller._applied_action_dict.items():
+                env.sim.data.ctrl[env.robots[0]._ref_actuators_indexes_dict[part]] = torques
             env.sim.step2()
         arm.set_stiffness(saved)
         arm.set_reference(arm.state.pos)
@@ -147,7 +157,7 @@ class TaskCore:
         s["dev_sum"] += info["deviation"]
         s["dev_max"] = max(s["dev_max"], info["deviation"])
         s["k_sum"] += float(np.mean(info["stiffness"][list(self.spec.adapted_index)]))
-        s["f_max"] = max(s["f_max"], float(np.linalg.norm(info["f_ext"])))
+        s["f_max"] = max(s["f_max"], float(np.linalg.norm(info["f_ext_peak"])))
         return info
 
     def episode_metrics(self) -> Dict[str, float]:
@@ -165,6 +175,7 @@ class TaskCore:
         return {
             "stiffness": arm.stiffness.copy(),
             "f_ext": arm.last_wrench[:3].copy(),
+            "f_ext_peak": arm.peak_wrench[:3].copy(),
             "eef_pos": st.pos,
             "goal_pos": self.goal_pos.copy(),
             "deviation": float(np.linalg.norm(self.goal_pos - st.pos)),

@@ -10,11 +10,11 @@
                 <geom name="cabinet_left" type="box" pos="0 0.15 0.085" size="0.15 0.01 0.065" rgba="0.55 0.4 0.3 1" group="0"/>
                 <geom name="cabinet_right" type="box" pos="0 -0.15 0.085" size="0.15 0.01 0.065" rgba="0.55 0.4 0.3 1" group="0"/>
                 <geom name="cabinet_back" type="box" pos="0.14 0 0.085" size="0.01 0.14 0.065" rgba="0.55 0.4 0.3 1" group="0"/>
-                <body name="drawer" pos="0 0 0.08">
-                    <joint name="drawer_slide" type="slide" axis="-1 0 0" range="0 0.25" damping="10" frictionloss="8" armature="0.5"/>
+                <body name="slider" pos="0 0 0.08">
+                    <joint name="slide" type="slide" axis="-1 0 0" range="0 0.25" damping="10" frictionloss="8" armature="0.5"/>
                     <inertial pos="0 0 0" mass="2.0" diaginertia="0.02 0.02 0.02"/>
-                    <geom name="drawer_front" type="box" pos="-0.15 0 0" size="0.01 0.135 0.055" rgba="0.75 0.6 0.45 1" group="0" contype="1" conaffinity="1"/>
-                    <geom name="drawer_floor" type="box" pos="0 0 -0.05" size="0.14 0.13 0.005" rgba="0.75 0.6 0.45 1" group="0" contype="0" conaffinity="0"/>
+                    <geom name="front" type="box" pos="-0.15 0 0" size="0.01 0.135 0.055" rgba="0.75 0.6 0.45 1" group="0" contype="1" conaffinity="1"/>
+                    <geom name="floor" type="box" pos="0 0 -0.05" size="0.14 0.13 0.005" rgba="0.75 0.6 0.45 1" group="0" contype="0" conaffinity="0"/>
                     <geom name="handle_bar" type="capsule" fromto="-0.2 -0.06 0.02 -0.2 0.06 0.02" size="0.008" rgba="0.2 0.2 0.2 1" group="0" friction="0.3 0.005 0.0001"/>
                     <geom name="handle_post_l" type="box" pos="-0.18 0.06 0.02" size="0.02 0.006 0.006" rgba="0.2 0.2 0.2 1" group="0"/>
                     <geom name="handle_post_r" type="box" pos="-0.18 -0.06 0.02" size="0.02 0.006 0.006" rgba="0.2 0.2 0.2 1" group="0"/>

@@ -1,0 +1,151 @@
+"""DrawerOpening: pull a drawer open 15 cm along -x."""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional
+
+import numpy as np
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+
+from vilc_tasks.robosuite.models import DrawerObject
+from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
+from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.specs.tasks import DRAWER_OPENING
+
+TABLE_TOP = 0.8  # m
+CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
+
+
+class DrawerOpening(ManipulationEnv):
+    """**Task card - DrawerOpening** (thesis ch. 11 task e, real robot only in the thesis)
+
+    **Overview**: the closed Panda fingers hang inside a U-shaped drawer handle. At
+    ``t_command`` the end-effector reference moves ``distance`` (0.15 m) towards the
+    robot over ``ramp_time`` s. The drawer (2 kg, slide damping 10 N s/m, dry friction
+    8 N) only follows if K_x is high enough to overcome its inertia and friction;
+    once it is open the stiffness can fall again.
+
+    **Adapted stiffness**: K_x in [20, 2000] N/m; K_y = K_z = 1000 N/m.
+
+    **Randomisation**: slide friction ~ U(``friction_range``) N.
+
+    **Success**: the drawer ends at least 0.14 m open. **Metrics**: opening (m), success.
+    """
+
+    SPEC = DRAWER_OPENING
+
+    def __init__(
+        self,
+        robots: Any = "Panda",
+        distance: float = 0.15,
+        t_command: float = 0.5,
+        ramp_time: float = 1.5,
+        friction_range: tuple = (6.0, 10.0),
+        damping: float = 10.0,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        controller_configs: Optional[dict] = None,
+        control_freq: float = 10.0,
+        horizon: Optional[int] = None,
+        **kwargs: Any,
+    ) -> None:
+        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
+        if not 0 < distance <= 0.25:
+            raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {distance}")
+        lo, hi = (float(f) for f in friction_range)
+        if not 0 <= lo <= hi:
+            raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {friction_range}")
+        self.distance, self.t_command, self.ramp_time = float(distance), float(t_command), max(float(ramp_time), 1e-6)
+        self.friction_range, self.damping = (lo, hi), float(damping)
+        robot = robots if isinstance(robots, str) else robots[0]
+        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+        self._t = 0.0
+        super().__init__(
+            robots=robots, controller_configs=controller_configs or self.core.controller_config,
+            gripper_types="default", control_freq=control_freq, horizon=horizon or self.SPEC.horizon,
+            **robosuite_defaults(kwargs),
+        )
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
+        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, TABLE_TOP))
+        arena.set_origin([0, 0, 0])
+        self.drawer = DrawerObject("drawer", damping=self.damping, friction=self.friction_range[0])
+        body = self.drawer.get_obj()
+        body.set("pos", f"{CABINET_X} 0 {TABLE_TOP}")
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                      mujoco_objects=[self.drawer])
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        m = self.sim.model
+        self.slide = m.joint_name2id("drawer_slide")
+        self.slide_qpos = m.get_joint_qpos_addr("drawer_slide")
+        self.slide_qvel = m.get_joint_qvel_addr("drawer_slide")
+        self.handle_site = m.site_name2id("drawer_handle_site")
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        core = self.core
+        m, d = self.sim.model, self.sim.data
+        m.dof_frictionloss[self.slide_qvel] = core.rng.uniform(*self.friction_range)
+        gripper = self.robots[0].gripper["right"]
+        self.robots[0].part_controllers["right_gripper"].set_goal(gripper.format_action(np.ones(gripper.dof)))
+        d.qpos[self.slide_qpos] = 0.0
+        self.sim.forward()
+        handle = d.site_xpos[self.handle_site].copy()
+        # fingertips between the handle bar and the drawer front, at the bar's height
+        inside = handle + np.array([0.024, 0.0, 0.0])
+        core.settle(0.8, target=inside + [0, 0, 0.12])
+        core.settle(0.6, target=inside)
+        d.qpos[self.slide_qpos] = 0.0
+        d.qvel[self.slide_qvel] = 0.0
+        self.sim.forward()
+        self.start_pos = core.home_pos.copy()
+        self._t = 0.0
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        core = self.core
+        if policy_step:
+            core.set_action(action[: self.SPEC.n_adapted])
+        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
+        core.goal_pos = self.start_pos + s * np.array([-self.distance, 0.0, 0.0])
+        core.arm.set_reference(core.goal_pos)
+        super()._pre_action(action, policy_step)
+        self._t += self.model_timestep
+
+    def opening(self) -> float:
+        """How far the drawer is open (m)."""
+        return float(self.sim.data.qpos[self.slide_qpos])
+
+    def reward(self, action: Optional[np.ndarray] = None) -> float:
+        return -self.core.cost()
+
+    def _post_action(self, action: np.ndarray):
+        reward, done, info = super()._post_action(action)
+        info.update(self.core.record(self.core.step_info()))
+        info["opening_m"] = self.opening()
+        info["is_success"] = self._check_success()
+        return reward, done, info
+
+    def _check_success(self) -> bool:
+        return self.opening() >= self.distance - 0.01
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation({"drawer_opening": np.array([self.opening()])})
+
+    def gripper_action(self) -> np.ndarray:
+        return self.core.gripper_action(1.0)
+
+    def terminated(self) -> bool:
+        return False
+
+    def episode_metrics(self) -> Dict[str, float]:
+        out = self.core.episode_metrics()
+        out["opening_m"] = self.opening()
+        out["success"] = float(self._check_success())
+        return out

@@ -1,0 +1,184 @@
+"""FallingObject: catch objects dropped into a cup held compliantly."""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.objects import BallObject
+from robosuite.models.tasks import ManipulationTask
+
+from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
+from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.specs.tasks import FALLING_OBJECT
+
+VARIANTS = ("single", "sequence")
+BALL_RADIUS = 0.03  # m
+
+
+class FallingObject(ManipulationEnv):
+    """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b)
+
+    **Overview**: the arm carries a cup (``CupGripper``) and is compliant at rest
+    (K_z at its minimum). Balls are dropped into the cup; the arm should hold its
+    pose, stiffening only as much as the impact and the extra weight demand.
+
+    **Adapted stiffness**: K_z in [20, 2000] N/m; K_x = K_y = 1000 N/m, orientation fixed.
+
+    **Variants**:
+      - ``"single"``: one 0.5 kg ball dropped at t = 0.5 s from U(0.5, 1.0) m above the cup,
+        removed 1 s after it lands (30 steps);
+      - ``"sequence"``: four balls of 0.25, 0.5, 0.75, 1.0 kg dropped every 2 s from
+        U(0.5, 1.0) m, they stay in the cup (90 steps).
+
+    **Randomisation**: drop heights and a +-1 cm horizontal offset of each drop.
+
+    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+    """
+
+    SPEC = FALLING_OBJECT
+
+    def __init__(
+        self,
+        robots: Any = "Panda",
+        variant: str = "single",
+        masses: Optional[Sequence[float]] = None,
+        height_range: Sequence[float] = (0.5, 1.0),
+        drop_period: float = 2.0,
+        first_drop: float = 0.5,
+        hold_time: float = 1.0,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        controller_configs: Optional[dict] = None,
+        control_freq: float = 10.0,
+        horizon: Optional[int] = None,
+        **kwargs: Any,
+    ) -> None:
+        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        default_masses = (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
+        self.masses = tuple(float(m) for m in (masses if masses is not None else default_masses))
+        if not self.masses or min(self.masses) <= 0:
+            raise ValueError(f"masses must be positive (kg), got {self.masses}")
+        lo, hi = (float(h) for h in height_range)
+        if not 0 < lo <= hi:
+            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {height_range}")
+        self.variant, self.height_range = variant, (lo, hi)
+        self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
+        if horizon is None:
+            horizon = self.SPEC.horizon if variant == "single" else int(round((first_drop + drop_period * len(self.masses) + 0.5) * control_freq))
+        robot = robots if isinstance(robots, str) else robots[0]
+        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+        self._t = 0.0
+        super().__init__(
+            robots=robots, controller_configs=controller_configs or self.core.controller_config,
+            gripper_types="CupGripper", control_freq=control_freq, horizon=horizon, **robosuite_defaults(kwargs),
+        )
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
+        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, 0.8))
+        arena.set_origin([0, 0, 0])
+        self.balls = [
+            BallObject(name=f"ball{i}", size=[BALL_RADIUS], rgba=[0.2 + 0.2 * i, 0.3, 0.8 - 0.15 * i, 1],
+                       solref=[0.004, 1.0], friction=[0.8, 0.005, 0.0001], density=1000.0)
+            for i in range(len(self.masses))
+        ]
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                      mujoco_objects=self.balls)
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        m = self.sim.model
+        self.ball_body = [m.body_name2id(b.root_body) for b in self.balls]
+        self.ball_qpos = [self.sim.model.get_joint_qpos_addr(b.joints[0])[0] for b in self.balls]
+        self.ball_qvel = [self.sim.model.get_joint_qvel_addr(b.joints[0])[0] for b in self.balls]
+        for body, mass in zip(self.ball_body, self.masses):
+            scale = mass / m.body_mass[body]
+            m.body_mass[body] = mass
+            m.body_inertia[body] *= scale
+
+    def _park(self, i: int) -> None:
+        d = self.sim.data
+        a, v = self.ball_qpos[i], self.ball_qvel[i]
+        d.qpos[a : a + 7] = [2.0 + 0.2 * i, 2.0, BALL_RADIUS, 1, 0, 0, 0]
+        d.qvel[v : v + 6] = 0.0
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        for i in range(len(self.balls)):
+            self._park(i)
+        self.core.settle()
+        rng = self.core.rng
+        n = len(self.masses)
+        self.drop_times = self.first_drop + self.drop_period * np.arange(n)
+        self.drop_heights = rng.uniform(*self.height_range, n)
+        self.drop_offsets = rng.uniform(-0.01, 0.01, (n, 2))
+        fall = np.sqrt(2 * self.drop_heights / 9.81)
+        self.remove_times = self.drop_times + fall + self.hold_time if self.variant == "single" else np.full(n, np.inf)
+        self._dropped = np.zeros(n, bool)
+        self._removed = np.zeros(n, bool)
+        self._t = 0.0
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        if policy_step:
+            self.core.set_action(action[: self.SPEC.n_adapted])
+        d = self.sim.data
+        for i in range(len(self.balls)):
+            if not self._dropped[i] and self._t >= self.drop_times[i]:
+                p = self.core.home_pos + np.array([*self.drop_offsets[i], self.drop_heights[i] + BALL_RADIUS])
+                a, v = self.ball_qpos[i], self.ball_qvel[i]
+                d.qpos[a : a + 7] = [*p, 1, 0, 0, 0]
+                d.qvel[v : v + 6] = 0.0
+                self._dropped[i] = True
+            if self._dropped[i] and not self._removed[i] and self._t >= self.remove_times[i]:
+                self._park(i)
+                self._removed[i] = True
+        super()._pre_action(action, policy_step)
+        self._t += self.model_timestep
+
+    def balls_in_cup(self) -> int:
+        """Number of balls within the cup's footprint, at most 0.1 m above its floor."""
+        pos = self.core.arm.state.pos
+        n = 0
+        for b in self.ball_body:
+            p = self.sim.data.xpos[b]
+            if np.all(np.abs(p[:2] - pos[:2]) < 0.065) and -0.01 < p[2] - pos[2] < 0.1:
+                n += 1
+        return n
+
+    def object_pos(self) -> np.ndarray:
+        """Position of the most recently dropped ball still in play (m), or zeros."""
+        live = [i for i in range(len(self.balls)) if self._dropped[i] and not self._removed[i]]
+        return self.sim.data.xpos[self.ball_body[live[-1]]].copy() if live else np.zeros(3)
+
+    def reward(self, action: Optional[np.ndarray] = None) -> float:
+        return -self.core.cost()
+
+    def _post_action(self, action: np.ndarray):
+        reward, done, info = super()._post_action(action)
+        info.update(self.core.record(self.core.step_info()))
+        info["balls_in_cup"] = self.balls_in_cup()
+        return reward, done, info
+
+    def _check_success(self) -> bool:
+        return False
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation({"object_pos": self.object_pos()})
+
+    def gripper_action(self) -> np.ndarray:
+        return self.core.gripper_action(0.0)
+
+    def terminated(self) -> bool:
+        return False
+
+    def episode_metrics(self) -> Dict[str, float]:
+        out = self.core.episode_metrics()
+        out["balls_in_cup"] = float(self.balls_in_cup())
+        return out

@@ -1,0 +1,171 @@
+"""Push: push a cube over a surface with friction to a target 10 cm away in x and y."""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.objects import BoxObject
+from robosuite.models.tasks import ManipulationTask
+
+from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
+from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.specs.tasks import PUSH
+
+CUBE_HALF = 0.025  # m
+TABLE_TOP = 0.8  # m
+SUCCESS_RADIUS = 0.01  # m
+
+
+class Push(ManipulationEnv):
+    """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c)
+
+    **Overview**: the closed Panda gripper rests against a 5 cm cube (turned 45 deg so
+    one face is normal to the push direction) on a table with friction. At
+    ``t_command`` the end-effector reference moves ``offset`` = (0.10, 0.10) m over
+    ``ramp_time`` s; the cube's target is its start plus the same offset. Stiffness in
+    x and y must rise to overcome the cube's inertia and friction, then fall.
+
+    **Adapted stiffness**: K_x, K_y in [20, 2000] N/m; K_z fixed at 1000 N/m.
+
+    **Randomisation**: cube mass ~ U(``mass_range``) kg (default 0.5-3.0, thesis ch. 11;
+    ch. 10 used 0.5-1.0).
+
+    **Success**: the cube's centre ends within 1 cm of its target. **Metrics**: cube
+    distance to target (m), success, deviation of the end-effector from its reference.
+    """
+
+    SPEC = PUSH
+
+    def __init__(
+        self,
+        robots: Any = "Panda",
+        mass_range: Sequence[float] = (0.5, 3.0),
+        offset: Sequence[float] = (0.1, 0.1),
+        t_command: float = 0.5,
+        ramp_time: float = 1.0,
+        table_friction: float = 0.4,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        controller_configs: Optional[dict] = None,
+        control_freq: float = 10.0,
+        horizon: Optional[int] = None,
+        **kwargs: Any,
+    ) -> None:
+        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
+        lo, hi = (float(m) for m in mass_range)
+        if not 0 < lo <= hi:
+            raise ValueError(f"mass_range must satisfy 0 < low <= high (kg), got {mass_range}")
+        self.mass_range = (lo, hi)
+        self.offset = np.array([*offset, 0.0], dtype=float)
+        if self.offset.shape != (3,):
+            raise ValueError(f"offset must be (dx, dy) in m, got {offset}")
+        self.t_command, self.ramp_time = float(t_command), max(float(ramp_time), 1e-6)
+        self.table_friction = float(table_friction)
+        robot = robots if isinstance(robots, str) else robots[0]
+        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+        self._t = 0.0
+        super().__init__(
+            robots=robots, controller_configs=controller_configs or self.core.controller_config,
+            gripper_types="default", control_freq=control_freq, horizon=horizon or self.SPEC.horizon,
+            **robosuite_defaults(kwargs),
+        )
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
+        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_friction=(self.table_friction, 5e-3, 1e-4),
+                           table_offset=(0, 0, TABLE_TOP))
+        arena.set_origin([0, 0, 0])
+        self.cube = BoxObject(name="cube", size=[CUBE_HALF] * 3, rgba=[0.8, 0.2, 0.2, 1], density=1000.0,
+                              friction=[self.table_friction, 5e-3, 1e-4])
+        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
+                                      mujoco_objects=[self.cube])
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        m = self.sim.model
+        self.cube_body = m.body_name2id(self.cube.root_body)
+        self.cube_qpos = m.get_joint_qpos_addr(self.cube.joints[0])[0]
+        self.cube_qvel = m.get_joint_qvel_addr(self.cube.joints[0])[0]
+        self._base_mass = float(m.body_mass[self.cube_body])
+        self._base_inertia = m.body_inertia[self.cube_body].copy()
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        core = self.core
+        m, d = self.sim.model, self.sim.data
+        mass = core.rng.uniform(*self.mass_range)
+        m.body_mass[self.cube_body] = mass
+        m.body_inertia[self.cube_body] = self._base_inertia * mass / self._base_mass
+        self.cube_mass = mass
+        # park the cube while the gripper moves into place behind it
+        a, v = self.cube_qpos, self.cube_qvel
+        d.qpos[a : a + 7] = [0.6, 0.6, TABLE_TOP + CUBE_HALF, 1, 0, 0, 0]
+        d.qvel[v : v + 6] = 0.0
+        gripper = self.robots[0].gripper["right"]
+        self.robots[0].part_controllers["right_gripper"].set_goal(gripper.format_action(np.ones(gripper.dof)))
+        arm = core.arm
+        u = self.offset / np.linalg.norm(self.offset)
+        cube_start = np.array([0.0, -0.05, TABLE_TOP + CUBE_HALF])
+        contact = cube_start - (CUBE_HALF + 0.012) * u
+        contact[2] = TABLE_TOP + 0.025
+        arm.set_reference(contact + [0, 0, 0.1])
+        core.settle(0.8, target=contact + [0, 0, 0.1], yaw=0.785)
+        core.settle(0.6, target=contact)
+        yaw = np.arctan2(u[1], u[0])
+        d.qpos[a : a + 7] = [*cube_start, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        d.qvel[v : v + 6] = 0.0
+        self.sim.forward()
+        self.cube_target = cube_start + self.offset
+        self.start_pos = core.home_pos.copy()
+        self._t = 0.0
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        core = self.core
+        if policy_step:
+            core.set_action(action[: self.SPEC.n_adapted])
+        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
+        core.goal_pos = self.start_pos + s * self.offset
+        core.arm.set_reference(core.goal_pos)
+        super()._pre_action(action, policy_step)
+        self._t += self.model_timestep
+
+    def cube_pos(self) -> np.ndarray:
+        return self.sim.data.xpos[self.cube_body].copy()
+
+    def cube_error(self) -> float:
+        """Horizontal distance of the cube's centre from its target (m)."""
+        return float(np.linalg.norm((self.cube_pos() - self.cube_target)[:2]))
+
+    def reward(self, action: Optional[np.ndarray] = None) -> float:
+        return -self.core.cost()
+
+    def _post_action(self, action: np.ndarray):
+        reward, done, info = super()._post_action(action)
+        info.update(self.core.record(self.core.step_info()))
+        info["cube_error_m"] = self.cube_error()
+        info["is_success"] = self._check_success()
+        return reward, done, info
+
+    def _check_success(self) -> bool:
+        return self.cube_error() < SUCCESS_RADIUS
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation({"cube_pos": self.cube_pos(), "cube_target": self.cube_target})
+
+    def gripper_action(self) -> np.ndarray:
+        return self.core.gripper_action(1.0)
+
+    def terminated(self) -> bool:
+        return False
+
+    def episode_metrics(self) -> Dict[str, float]:
+        out = self.core.episode_metrics()
+        out["cube_error_m"] = self.cube_error()
+        out["success"] = float(self._check_success())
+        out["cube_mass_kg"] = float(self.cube_mass)
+        return out
