@@ -37,7 +37,7 @@ class CostWeights:
             the thesis uses alpha_R = 0.1 ("compliant") and 0.01 ("stiff").
     """
 
-    q_pos: float = 1.0e4
+    q_pos: float = 1.0e3
     q_vel: float = 1.0e2
     r: float = 2.5e-7
     q_growth: float = 0.0

@@ -1,0 +1,39 @@
+"""Pure task rewards: numpy and torch agree, batched equals one-by-one."""
+import numpy as np
+import pytest
+import torch
+
+from vilc_tasks.specs import SPECS, CostWeights, impedance_cost, reward
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_reward_numpy_torch_batched(name):
+    spec = SPECS[name]
+    w = spec.cost_weights(alpha_R=0.05)
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(16, spec.obs_dim))
+    nxt = rng.normal(size=(16, spec.obs_dim)) * 0.05
+    act = rng.uniform(-1, 1, size=(16, spec.n_adapted))
+    r_np = reward(obs, act, nxt, spec, w)
+    r_t = reward(torch.tensor(obs), torch.tensor(act), torch.tensor(nxt), spec, w)
+    assert r_np.shape == (16,)
+    assert np.allclose(r_np, r_t.numpy())
+    assert np.allclose(r_np, [reward(o, a, n, spec, w) for o, a, n in zip(obs, act, nxt)])
+    assert np.all(r_np <= 0)
+
+
+def test_cost_trades_deviation_against_stiffness():
+    w = CostWeights(alpha_R=0.1)
+    # holding a 10 N push: the stiffness minimising deviation + compliance cost is interior
+    Ks = np.linspace(20, 2000, 200)
+    cost = impedance_cost((10.0 / Ks)[:, None] * np.array([1, 0, 0]), np.zeros((200, 3)), Ks[:, None], w)
+    k_best = Ks[np.argmin(cost)]
+    assert 20 < k_best < 2000
+    w_stiff = CostWeights(alpha_R=0.01)
+    cost2 = impedance_cost((10.0 / Ks)[:, None] * np.array([1, 0, 0]), np.zeros((200, 3)), Ks[:, None], w_stiff)
+    assert Ks[np.argmin(cost2)] > k_best  # lower alpha_R -> stiffer optimum
+
+
+def test_negative_weight_rejected():
+    with pytest.raises(ValueError, match="alpha_R"):
+        CostWeights(alpha_R=-1.0)
