@@ -26,8 +26,13 @@ ROBOSUITE_KWARGS = (
 )
 
 
+#: accepted for compatibility with robosuite's env conventions; the reward is always the dense -C
+_TASK_LEVEL_KWARGS = ("reward_scale", "reward_shaping", "use_object_obs")
+
+
 def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
     """Our defaults for robosuite's keyword arguments (no cameras, no noise), overridable."""
+    kwargs = {k: v for k, v in kwargs.items() if k not in _TASK_LEVEL_KWARGS}
     out = dict(
         initialization_noise=None, use_camera_obs=False, has_renderer=False, has_offscreen_renderer=False,
     )
