@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vilc_tasks.controllers.vic import cross3
+
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
@@ -47,8 +49,8 @@ def external_wrench(
     f_parent = R_site @ sensor_force
     t_parent = R_site @ sensor_torque
     force = mass * (com_acc - gravity) - f_parent
-    torque_site = -t_parent + np.cross(com - p_site, mass * (com_acc - gravity))
-    torque = torque_site + np.cross(p_site - p_ref, force)
+    torque_site = -t_parent + cross3(com - p_site, mass * (com_acc - gravity))
+    torque = torque_site + cross3(p_site - p_ref, force)
     return force, torque
 
 

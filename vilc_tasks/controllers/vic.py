@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 Array = Any  # numpy array or torch tensor
 
@@ -83,21 +84,19 @@ def task_space_inertia(H: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.nda
     Uses Cholesky factorisations only (batched inv/solve are unreliable on some
     MKL builds). Returns (Lambda (6, 6), Jbar (n, 6)) with Jbar = H^-1 J^T Lambda.
     """
-    L = np.linalg.cholesky(H)
-    HinvJT = _chol_solve(L, J.T)
+    HinvJT = cho_solve(cho_factor(H), J.T)
     Lam_inv = J @ HinvJT
     Lam_inv = 0.5 * (Lam_inv + Lam_inv.T)
     try:
-        Lc = np.linalg.cholesky(Lam_inv)
-        Lam = _chol_solve(Lc, np.eye(Lam_inv.shape[0]))
+        Lam = cho_solve(cho_factor(Lam_inv), np.eye(Lam_inv.shape[0]))
     except np.linalg.LinAlgError:  # near a singular configuration
         Lam = np.linalg.pinv(Lam_inv, rcond=1e-6)
     return Lam, HinvJT @ Lam
 
 
-def _chol_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    y = np.linalg.solve(L, B)
-    return np.linalg.solve(L.T, y)
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross is slow for single small vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def nullspace_torque(
@@ -113,4 +112,4 @@ def nullspace_torque(
 
 def orientation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Axis-angle-like orientation error (rad, world frame) driving R towards R_des."""
-    return 0.5 * (np.cross(R[:, 0], R_des[:, 0]) + np.cross(R[:, 1], R_des[:, 1]) + np.cross(R[:, 2], R_des[:, 2]))
+    return 0.5 * (cross3(R[:, 0], R_des[:, 0]) + cross3(R[:, 1], R_des[:, 1]) + cross3(R[:, 2], R_des[:, 2]))

@@ -46,6 +46,7 @@ class ArmState:
         sim_rate = 1.0 / self.m.opt.timestep
         self.refresh_every = max(1, int(round(sim_rate / model_rate)))
         self._calls = 0
+        self.refreshed = True
         self._jacp = np.zeros((3, self.m.nv))
         self._jacr = np.zeros((3, self.m.nv))
         self._H_full = np.zeros((self.m.nv, self.m.nv))
@@ -83,7 +84,8 @@ class ArmState:
 
     def step(self) -> None:
         """Call once per simulation step: refreshes the model at its rate."""
-        if self._calls % self.refresh_every == 0 and self._calls > 0:
+        self.refreshed = self._calls % self.refresh_every == 0 and self._calls > 0
+        if self.refreshed:
             self.refresh_model()
         self._calls += 1
 
@@ -192,6 +194,7 @@ class VICArm(Controller):
         self.last_wrench = np.zeros(6)
         self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
         self.last_torques = np.zeros(len(self.qvel_index))
+        self._null_tau = None
 
     def set_goal(self, action: np.ndarray) -> None:
         action = np.asarray(action, dtype=float)
@@ -247,9 +250,13 @@ class VICArm(Controller):
             f_robot[:3] = -wrench[:3]
         alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
         f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        tau = st.J.T @ f_c + st.bias
-        if cfg.nullspace_kp > 0:
-            tau = tau + vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, cfg.nullspace_kp)
+        if st.refreshed or self._null_tau is None:
+            # the posture term changes slowly: recomputed with the model, not every substep
+            self._null_tau = (
+                vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, cfg.nullspace_kp)
+                if cfg.nullspace_kp > 0 else 0.0
+            )
+        tau = st.J.T @ f_c + st.bias + self._null_tau
         self.torques = self.clip_torques(tau)
         self.last_torques = self.torques
         super().run_controller()

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from vilc_tasks.controllers import load_config
-from vilc_tasks.controllers.vic import action_to_stiffness, orientation_error
+from vilc_tasks.controllers.vic import action_to_stiffness, cross3, orientation_error
 from vilc_tasks.specs.base import CostWeights, TaskSpec, impedance_cost
 
 #: robosuite keyword arguments every task accepts and forwards unchanged
@@ -127,7 +127,7 @@ class TaskCore:
         d = st.d
         body = st.ft_body
         d.xfrc_applied[body, :3] = force
-        d.xfrc_applied[body, 3:] = np.cross(st.pos - d.xipos[body], force)
+        d.xfrc_applied[body, 3:] = cross3(st.pos - d.xipos[body], force)
         self.push = np.asarray(force, dtype=float).copy()
 
     # --- observation / reward --------------------------------------------------------------
