@@ -124,3 +124,23 @@ def test_tasks_registered_by_class_name():
     env = robosuite.make("FallingObject", robots="Panda", reward_shaping=True, use_object_obs=False)
     env.reset()
     assert np.isfinite(env.step(np.zeros(env.action_dim))[1])
+
+
+@pytest.mark.parametrize("name", ["vic_force", "hfmc"])
+def test_force_controllers_build_in_builtin_task(name):
+    """VIC_FORCE and HFMC run as robosuite arm parts; HFMC seeks contact downwards in free space."""
+    cfg = load_config(name, reference="task")
+    env = robosuite.make("Lift", robots="Panda", controller_configs=cfg, has_renderer=False,
+                         has_offscreen_renderer=False, use_camera_obs=False, control_freq=10, horizon=100,
+                         initialization_noise=None)
+    env.reset()
+    ctrl = env.robots[0].part_controllers["right"]
+    assert env.action_dim == 2 + 1  # two force-control gains, gripper
+    z0 = ctrl.state.pos[2]
+    for _ in range(20):
+        env.step(np.zeros(env.action_dim))
+    assert np.all(np.isfinite(ctrl.torques))
+    if name == "hfmc":
+        assert ctrl.state.pos[2] < z0 - 1e-3  # the force loop drives the tool towards a surface below
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(env.action_dim, np.nan))

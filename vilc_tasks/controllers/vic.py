@@ -38,6 +38,12 @@ def action_to_stiffness(action: Array, k_min: Array, k_max: Array) -> Array:
     return k_min + 0.5 * (a + 1.0) * (k_max - k_min)
 
 
+def action_to_log_range(action: Array, low: float, high: float) -> Array:
+    """Map a normalised action in [-1, 1] log-uniformly to [low, high] (gains spanning decades)."""
+    a = np.clip(action, -1.0, 1.0) if isinstance(action, np.ndarray) or np.isscalar(action) else action.clamp(-1, 1)
+    return low * (high / low) ** (0.5 * (a + 1.0))
+
+
 def stiffness_to_action(K: Array, k_min: Array, k_max: Array) -> Array:
     """Inverse of :func:`action_to_stiffness` (bounds with k_max == k_min map to 0)."""
     span = np.where(np.asarray(k_max) > np.asarray(k_min), np.asarray(k_max) - np.asarray(k_min), 1.0)

@@ -18,7 +18,9 @@ from robosuite.controllers.parts.controller import Controller
 from robosuite.controllers.parts.controller_factory import controller_factory
 
 from vilc_tasks.controllers import vic
-from vilc_tasks.controllers.config import CONFIG_CLASSES, VICConfig
+from vilc_tasks.controllers.adaptive import AdaptiveLaw
+from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
+from vilc_tasks.controllers.hfmc import HFMC
 from vilc_tasks.controllers.sensing import external_wrench
 
 # Keys robosuite injects into every arm part config; they are not controller settings.
@@ -148,15 +150,22 @@ def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
 
 
 class VICArm(Controller):
-    """Variable impedance arm controller (type ``"VIC"``), see :class:`VICConfig`.
+    """Variable impedance arm controller, types ``"VIC"`` and ``"VIC_FORCE"``.
 
-    Action layout: ``[pose increment (6, "delta" mode only), normalised stiffness of adapted axes]``.
-    The orientation impedance is fixed; translational damping is D = 2 sqrt(K M).
+    ``"VIC"`` (:class:`VICConfig`): action ``[pose increment (6, "delta" mode only),
+    normalised stiffness of the adapted axes]``; translational damping D = 2 sqrt(K M).
+
+    ``"VIC_FORCE"`` (:class:`VICForceConfig`): force tracking along z with the adaptive
+    law (SPEC 1.2) updating K_z and D_z every simulation step; action ``[pose increment,
+    gamma_P, gamma_D]`` with the gammas normalised log-uniformly over their bounds.
+    The orientation impedance is fixed in both.
     """
 
     def __init__(self, **params: Any) -> None:
         rs, ours = _split_params(params)
-        self.config: VICConfig = VICConfig.from_dict(ours)
+        kind = params.get("type", "VIC")
+        self.config: VICConfig = (VICForceConfig if kind == "VIC_FORCE" else VICConfig).from_dict(ours)
+        self.force_mode = isinstance(self.config, VICForceConfig)
         super().__init__(
             rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
             part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
@@ -167,7 +176,7 @@ class VICArm(Controller):
         self.k_min = np.array(cfg.stiffness_min)
         self.k_max = np.array(cfg.stiffness_max)
         self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
-        self.control_dim = cfg.pose_dim + len(self.adapted)
+        self.control_dim = cfg.pose_dim + (2 if self.force_mode else len(self.adapted))
         self.input_min, self.input_max = -1.0, 1.0
         self.tank = None
         if cfg.tank is not None:
@@ -191,6 +200,12 @@ class VICArm(Controller):
         self.goal_ori = self.state.rot
         self.stiffness = np.array(self.config.stiffness, dtype=float)
         self.applied_stiffness = self.stiffness.copy()
+        if self.force_mode:
+            cfg = self.config
+            K0 = self.stiffness[2]
+            D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
+            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
+                                   (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
         self.last_wrench = np.zeros(6)
         self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
         self.last_torques = np.zeros(len(self.qvel_index))
@@ -209,7 +224,12 @@ class VICArm(Controller):
             lin, ang = self.config.delta_scale
             self.goal_pos = self.goal_pos + lin * a[:3]
             self.goal_ori = _rotvec_to_mat(ang * a[3:6]) @ self.goal_ori
-        self.set_normalised_stiffness(action[n_pose:])
+        if self.force_mode:
+            cfg = self.config
+            self.law.set_gammas(vic.action_to_log_range(action[n_pose], *cfg.gamma_p_bounds),
+                                vic.action_to_log_range(action[n_pose + 1], *cfg.gamma_d_bounds))
+        else:
+            self.set_normalised_stiffness(action[n_pose:])
 
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
         """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
@@ -242,12 +262,18 @@ class VICArm(Controller):
             D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
             K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, self.model_timestep)
         self.applied_stiffness = K_cmd
-        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
-        D6 = vic.critical_damping(K6, self.mass6)
         # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
         f_robot = np.zeros(6)
         if cfg.fext_feedback:
             f_robot[:3] = -wrench[:3]
+        if self.force_mode:
+            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0)
+            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_robot[2] + cfg.desired_force, self.model_timestep)
+            self.stiffness[2] = K_cmd[2] = float(K_z)
+        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
+        D6 = vic.critical_damping(K6, self.mass6)
+        if self.force_mode:
+            D6[2] = float(D_z)
         alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
         f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
         if st.refreshed or self._null_tau is None:
@@ -268,7 +294,98 @@ class VICArm(Controller):
         self.reset_goal()
 
 
-PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm}
+class HFMCArm(Controller):
+    """Hybrid force/motion arm controller (type ``"HFMC"``), see :class:`HFMCConfig`.
+
+    Force along -z (the push into a surface below), motion on x, y, rx, ry, rz.
+    Action: ``[pose increment (6, "delta" mode only), K_lambda, D_lambda]``, the gains
+    normalised log-uniformly over their bounds.
+    """
+
+    def __init__(self, **params: Any) -> None:
+        rs, ours = _split_params(params)
+        self.config: HFMCConfig = HFMCConfig.from_dict(ours)
+        super().__init__(
+            rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
+            part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
+        )
+        self.state = ArmState(self, self.config.model_rate)
+        self.hfmc = HFMC(self.config)
+        self.control_dim = self.config.pose_dim + 2
+        self.input_min, self.input_max = -1.0, 1.0
+        self.reset_goal()
+
+    @property
+    def name(self) -> str:
+        return "HFMC"
+
+    @property
+    def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        return -np.ones(self.control_dim), np.ones(self.control_dim)
+
+    def reset_goal(self) -> None:
+        self.goal_pos = self.state.pos
+        self.goal_ori = self.state.rot
+        self.hfmc.reset()
+        self.last_wrench = np.zeros(6)
+        self.peak_wrench = np.zeros(6)
+        self.stiffness = np.zeros(3)
+        self._null_tau = None
+
+    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
+        """Set the world-frame motion reference (m, rotation matrix); z is force-controlled."""
+        self.goal_pos = np.array(pos, dtype=float)
+        if ori is not None:
+            self.goal_ori = np.array(ori, dtype=float)
+
+    def set_goal(self, action: np.ndarray) -> None:
+        action = np.asarray(action, dtype=float)
+        if action.shape != (self.control_dim,):
+            raise ValueError(f"HFMC action must have shape ({self.control_dim},), got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"HFMC action contains NaN or inf: {action}")
+        self.peak_wrench = np.zeros(6)
+        cfg, n_pose = self.config, self.config.pose_dim
+        if n_pose:
+            a = np.clip(action[:6], -1.0, 1.0)
+            lin, ang = cfg.delta_scale
+            self.goal_pos = self.goal_pos + lin * a[:3]
+            self.goal_ori = _rotvec_to_mat(ang * a[3:6]) @ self.goal_ori
+        self.hfmc.set_force_gains(vic.action_to_log_range(action[n_pose], *cfg.k_lambda_bounds),
+                                  vic.action_to_log_range(action[n_pose + 1], *cfg.d_lambda_bounds))
+
+    def run_controller(self) -> np.ndarray:
+        st = self.state
+        st.step()
+        pos, rot, twist = st.pos, st.rot, st.twist()
+        err6 = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
+        motion = [0, 1, 3, 4, 5]
+        wrench = st.external_wrench()
+        self.last_wrench = wrench
+        if wrench[:3] @ wrench[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
+            self.peak_wrench = wrench
+        f_robot = np.zeros(6)
+        f_robot[:3] = -wrench[:3]
+        lam = self.hfmc.force_multiplier(f_robot)
+        dlam = self.hfmc.force_rate(st.J, st.qd)
+        alpha = self.hfmc.step(st.Lambda, err6[motion], -twist[motion], lam, dlam, self.model_timestep)
+        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
+        if st.refreshed or self._null_tau is None:
+            self._null_tau = (
+                vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, self.config.nullspace_kp)
+                if self.config.nullspace_kp > 0 else 0.0
+            )
+        self.torques = self.clip_torques(st.J.T @ f_c + st.bias + self._null_tau)
+        super().run_controller()
+        return self.torques
+
+    def update_initial_joints(self, initial_joints: np.ndarray) -> None:
+        super().update_initial_joints(initial_joints)
+        self.state.refresh_model()
+        self.reset_goal()
+
+
+PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm, "VIC_FORCE": VICArm, "HFMC": HFMCArm}
 
 
 @register_composite_controller
@@ -282,8 +399,6 @@ class VILC(CompositeController):
             kind = params["type"]
             if part_name in self.arms and kind in PART_CONTROLLERS:
                 self.part_controllers[part_name] = PART_CONTROLLERS[kind](**params)
-            elif part_name in self.arms and kind in CONFIG_CLASSES:
-                raise ValueError(f"controller type {kind!r} is not available for robosuite yet")
             else:
                 self.part_controllers[part_name] = controller_factory(
                     part_name=part_name, controller_type=kind, controller_params=params
