@@ -144,3 +144,16 @@ def test_force_controllers_build_in_builtin_task(name):
         assert ctrl.state.pos[2] < z0 - 1e-3  # the force loop drives the tool towards a surface below
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(env.action_dim, np.nan))
+
+
+@pytest.mark.parametrize("robot", ["Sawyer", "Kinova3", "Jaco"])
+def test_other_single_arm_robots_hooke_along_y(robot):
+    env, ctrl = make_lift(robot)
+    a = np.zeros(env.action_dim)
+    a[:3] = stiffness_to_action(np.full(3, 600.0), ctrl.k_min, ctrl.k_max)
+    for _ in range(30):
+        push_at_eef(ctrl, np.array([0.0, 10.0, 0.0]))
+        env.step(a)
+    dev = ctrl.state.pos - ctrl.goal_pos
+    assert dev[1] == pytest.approx(10.0 / 600.0, rel=0.03)
+    assert np.allclose(ctrl.last_wrench[:3], [0.0, 10.0, 0.0], atol=0.2)
