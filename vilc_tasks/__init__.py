@@ -21,11 +21,6 @@ for _name in SPECS:
     if _id not in gym.registry:
         gym.register(id=_id, entry_point="vilc_tasks.envs:make_env", kwargs={"task": _name})
 
-try:
-    import vilc_tasks.robosuite  # noqa: F401,E402  (robosuite registration)
-except ImportError as _exc:  # robosuite missing: the gymnasium ids still exist and fail clearly on make
-    _ROBOSUITE_IMPORT_ERROR: Exception | None = _exc
-else:
-    _ROBOSUITE_IMPORT_ERROR = None
+import vilc_tasks.robosuite  # noqa: F401,E402  (registers tasks, controller and gripper with robosuite)
 
 __all__ = ["TASK_IDS", "__version__"]

@@ -1,5 +1,4 @@
 """VIC inside robosuite: Hooke's law, critical damping, the f_ext convention, plugin use."""
-import mujoco
 import numpy as np
 import pytest
 import robosuite

@@ -26,7 +26,7 @@ def test_falling_object_impact_spike_and_stiffness_reduces_deviation():
     peak = max(-i["f_ext_peak"][2] for i in stiff)
     assert peak > 5 * ball_weight  # impact: m v / contact time, far above the weight
     # while the ball rests in the cup, the sensed downward force is its weight (static phase)
-    resting = [i for i in stiff if 1.3 < i["time"] < 1.6] if "time" in stiff[0] else stiff[12:15]
+    resting = stiff[12:15]  # t = 1.3-1.5 s: the ball has landed (<= 0.95 s) and is not yet removed (>= 1.8 s)
     assert np.mean([-i["f_ext"][2] for i in resting]) == pytest.approx(ball_weight, rel=0.1)
     dev_stiff = max(abs(i["eef_pos"][2] - i["goal_pos"][2]) for i in stiff)
     dev_soft = max(abs(i["eef_pos"][2] - i["goal_pos"][2]) for i in soft)

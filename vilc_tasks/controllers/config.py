@@ -7,11 +7,10 @@ passes silently (robosuite's ``**kwargs`` sink is the anti-pattern avoided here)
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Mapping, Optional, Sequence, Tuple, Type, TypeVar
+from typing import Any, Mapping, Optional, Tuple, Type, TypeVar
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 AXES: Tuple[str, ...] = ("x", "y", "z")
@@ -44,6 +43,13 @@ def _as_vec3(value: Any, name: str) -> Tuple[float, float, float]:
     return vals  # type: ignore[return-value]
 
 
+def _delta_scale(value: Any) -> Tuple[float, float]:
+    vals = tuple(float(v) for v in value)
+    if len(vals) != 2 or min(vals) <= 0:
+        raise ConfigError(f"delta_scale must be two positive numbers (m, rad), got {value!r}")
+    return vals  # type: ignore[return-value]
+
+
 @dataclass
 class StrictConfig:
     """Base for configs: construction from a mapping refuses unknown keys."""
@@ -51,16 +57,7 @@ class StrictConfig:
     @classmethod
     def from_dict(cls: Type[T], data: Mapping[str, Any]) -> T:
         _check_keys(cls, data)
-        kwargs = {}
-        for f in dataclasses.fields(cls):
-            if f.name not in data:
-                continue
-            value = data[f.name]
-            sub = _SUBCONFIGS.get((cls.__name__, f.name))
-            if sub is not None and isinstance(value, Mapping):
-                value = sub.from_dict(value)
-            kwargs[f.name] = value
-        return cls(**kwargs)
+        return cls(**data)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -116,8 +113,6 @@ class VICConfig(StrictConfig):
         tank: energy-tank settings; None disables the tank.
     """
 
-    KIND: ClassVar[str] = "VIC"
-
     adapted_dofs: Tuple[str, ...] = ("x", "y", "z")
     stiffness_min: Any = 20.0
     stiffness_max: Any = 2000.0
@@ -160,9 +155,7 @@ class VICConfig(StrictConfig):
             raise ConfigError(f"nullspace_kp must be >= 0, got {self.nullspace_kp}")
         if self.reference not in ("task", "delta"):
             raise ConfigError(f"reference must be 'task' or 'delta', got {self.reference!r}")
-        self.delta_scale = tuple(float(v) for v in self.delta_scale)  # type: ignore[assignment]
-        if len(self.delta_scale) != 2 or min(self.delta_scale) <= 0:
-            raise ConfigError(f"delta_scale must be two positive numbers (m, rad), got {self.delta_scale!r}")
+        self.delta_scale = _delta_scale(self.delta_scale)
         if isinstance(self.tank, Mapping):
             self.tank = TankConfig.from_dict(self.tank)
 
@@ -191,8 +184,6 @@ class VICForceConfig(VICConfig):
         gamma_p, gamma_d: values used when the action does not set them.
         damping_bounds: bounds on the adapted z damping (N s/m).
     """
-
-    KIND: ClassVar[str] = "VIC_FORCE"
 
     adapted_dofs: Tuple[str, ...] = ()
     desired_force: float = 3.0
@@ -236,8 +227,6 @@ class HFMCConfig(StrictConfig):
         delta_scale: pose increment per unit action in "delta" mode (m, rad).
     """
 
-    KIND: ClassVar[str] = "HFMC"
-
     desired_force: float = 3.0
     env_stiffness: float = 5000.0
     k_lambda: float = 100.0
@@ -266,16 +255,10 @@ class HFMCConfig(StrictConfig):
             setattr(self, name, (lo, hi))
         if self.reference not in ("task", "delta"):
             raise ConfigError(f"reference must be 'task' or 'delta', got {self.reference!r}")
-        self.delta_scale = tuple(float(v) for v in self.delta_scale)  # type: ignore[assignment]
+        self.delta_scale = _delta_scale(self.delta_scale)
 
     @property
     def pose_dim(self) -> int:
         return 0 if self.reference == "task" else 6
-
-
-_SUBCONFIGS = {
-    ("VICConfig", "tank"): TankConfig,
-    ("VICForceConfig", "tank"): TankConfig,
-}
 
 CONFIG_CLASSES = {"VIC": VICConfig, "VIC_FORCE": VICForceConfig, "HFMC": HFMCConfig}

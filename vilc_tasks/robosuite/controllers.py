@@ -22,6 +22,10 @@ from vilc_tasks.controllers.adaptive import AdaptiveLaw
 from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
 from vilc_tasks.controllers.hfmc import HFMC
 from vilc_tasks.controllers.sensing import external_wrench
+from vilc_tasks.controllers.tank import EnergyTank
+
+# Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
+_HFMC_MOTION = np.array([0, 1, 3, 4, 5])
 
 # Keys robosuite injects into every arm part config; they are not controller settings.
 _ROBOSUITE_KEYS = {
@@ -54,6 +58,13 @@ class ArmState:
         self._H_full = np.zeros((self.m.nv, self.m.nv))
         self._find_wrist_sensor(ctrl.ref_name)
         self.refresh_model()
+        self.reset_readings()
+
+    def reset_readings(self) -> None:
+        """Forget the last wrench, its peak and the cached posture torque."""
+        self.last_wrench = np.zeros(6)
+        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
+        self._posture: Optional[np.ndarray] = None
 
     def _find_wrist_sensor(self, ref_name: str) -> None:
         ft_name = ref_name.replace("grip_site", "ft_frame")
@@ -116,6 +127,20 @@ class ArmState:
         """Gravity + Coriolis joint torques (N m)."""
         return self.d.qfrc_bias[self.qvel_index]
 
+    def sense(self) -> np.ndarray:
+        """Read the external wrench (see :meth:`external_wrench`) and track its peak since the last action."""
+        w = self.external_wrench()
+        self.last_wrench = w
+        if w[:3] @ w[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
+            self.peak_wrench = w
+        return w
+
+    def posture_torque(self, q0: np.ndarray, kp: float) -> np.ndarray | float:
+        """Nullspace posture torque (N m), recomputed with the model: it changes slowly."""
+        if self.refreshed or self._posture is None:
+            self._posture = vic.nullspace_torque(self.H, self.J, self.Jbar, q0, self.q, self.qd, kp) if kp > 0 else 0.0
+        return self._posture
+
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
         m, d = self.m, self.d
@@ -138,6 +163,24 @@ def _split_params(params: Dict[str, Any]) -> tuple[Dict[str, Any], Dict[str, Any
     robosuite_params = {k: v for k, v in params.items() if k in _ROBOSUITE_KEYS}
     ours = {k: v for k, v in params.items() if k not in _ROBOSUITE_KEYS}
     return robosuite_params, ours
+
+
+def _checked_action(action: np.ndarray, dim: int, name: str) -> np.ndarray:
+    action = np.asarray(action, dtype=float)
+    if action.shape != (dim,):
+        raise ValueError(f"{name} action must have shape ({dim},), got {action.shape}")
+    if not np.all(np.isfinite(action)):
+        raise ValueError(f"{name} action contains NaN or inf: {action}")
+    return action
+
+
+def _increment_pose(
+    pos: np.ndarray, ori: np.ndarray, a: np.ndarray, delta_scale: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Apply a normalised world-frame pose increment [dx, dy, dz, drx, dry, drz] to a held reference."""
+    a = np.clip(a, -1.0, 1.0)
+    lin, ang = delta_scale
+    return pos + lin * a[:3], _rotvec_to_mat(ang * a[3:6]) @ ori
 
 
 def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
@@ -178,11 +221,7 @@ class VICArm(Controller):
         self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
         self.control_dim = cfg.pose_dim + (2 if self.force_mode else len(self.adapted))
         self.input_min, self.input_max = -1.0, 1.0
-        self.tank = None
-        if cfg.tank is not None:
-            from vilc_tasks.controllers.tank import EnergyTank
-
-            self.tank = EnergyTank(cfg.tank)
+        self.tank = EnergyTank(cfg.tank) if cfg.tank is not None else None
         self.reset_goal()
 
     # --- robosuite part-controller interface -------------------------------------------------
@@ -206,24 +245,25 @@ class VICArm(Controller):
             D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
             self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
                                    (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
-        self.last_wrench = np.zeros(6)
-        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
-        self.last_torques = np.zeros(len(self.qvel_index))
-        self._null_tau = None
+        self.state.reset_readings()
+
+    @property
+    def last_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
+        return self.state.last_wrench
+
+    @property
+    def peak_wrench(self) -> np.ndarray:
+        """Largest-force wrench sensed since the last action."""
+        return self.state.peak_wrench
 
     def set_goal(self, action: np.ndarray) -> None:
-        action = np.asarray(action, dtype=float)
-        if action.shape != (self.control_dim,):
-            raise ValueError(f"VIC action must have shape ({self.control_dim},), got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"VIC action contains NaN or inf: {action}")
-        self.peak_wrench = np.zeros(6)
+        action = _checked_action(action, self.control_dim, "VIC")
+        self.state.peak_wrench = np.zeros(6)
         n_pose = self.config.pose_dim
         if n_pose:
-            a = np.clip(action[:6], -1.0, 1.0)
-            lin, ang = self.config.delta_scale
-            self.goal_pos = self.goal_pos + lin * a[:3]
-            self.goal_ori = _rotvec_to_mat(ang * a[3:6]) @ self.goal_ori
+            self.goal_pos, self.goal_ori = _increment_pose(self.goal_pos, self.goal_ori, action[:6],
+                                                           self.config.delta_scale)
         if self.force_mode:
             cfg = self.config
             self.law.set_gammas(vic.action_to_log_range(action[n_pose], *cfg.gamma_p_bounds),
@@ -252,10 +292,7 @@ class VICArm(Controller):
         cfg = self.config
         pos, rot, twist = st.pos, st.rot, st.twist()
         pose_err = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        wrench = st.external_wrench()
-        self.last_wrench = wrench
-        if wrench[:3] @ wrench[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
-            self.peak_wrench = wrench
+        wrench = st.sense()
         K_cmd = self.stiffness
         if self.tank is not None:
             # the tank is filled by the damping that acted, i.e. that of the last applied stiffness
@@ -276,15 +313,8 @@ class VICArm(Controller):
             D6[2] = float(D_z)
         alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
         f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        if st.refreshed or self._null_tau is None:
-            # the posture term changes slowly: recomputed with the model, not every substep
-            self._null_tau = (
-                vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, cfg.nullspace_kp)
-                if cfg.nullspace_kp > 0 else 0.0
-            )
-        tau = st.J.T @ f_c + st.bias + self._null_tau
+        tau = st.J.T @ f_c + st.bias + st.posture_torque(self.initial_joint, cfg.nullspace_kp)
         self.torques = self.clip_torques(tau)
-        self.last_torques = self.torques
         super().run_controller()
         return self.torques
 
@@ -327,10 +357,17 @@ class HFMCArm(Controller):
         self.goal_pos = self.state.pos
         self.goal_ori = self.state.rot
         self.hfmc.reset()
-        self.last_wrench = np.zeros(6)
-        self.peak_wrench = np.zeros(6)
-        self.stiffness = np.zeros(3)
-        self._null_tau = None
+        self.state.reset_readings()
+
+    @property
+    def last_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
+        return self.state.last_wrench
+
+    @property
+    def peak_wrench(self) -> np.ndarray:
+        """Largest-force wrench sensed since the last action."""
+        return self.state.peak_wrench
 
     def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
         """Set the world-frame motion reference (m, rotation matrix); z is force-controlled."""
@@ -339,18 +376,11 @@ class HFMCArm(Controller):
             self.goal_ori = np.array(ori, dtype=float)
 
     def set_goal(self, action: np.ndarray) -> None:
-        action = np.asarray(action, dtype=float)
-        if action.shape != (self.control_dim,):
-            raise ValueError(f"HFMC action must have shape ({self.control_dim},), got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"HFMC action contains NaN or inf: {action}")
-        self.peak_wrench = np.zeros(6)
+        action = _checked_action(action, self.control_dim, "HFMC")
+        self.state.peak_wrench = np.zeros(6)
         cfg, n_pose = self.config, self.config.pose_dim
         if n_pose:
-            a = np.clip(action[:6], -1.0, 1.0)
-            lin, ang = cfg.delta_scale
-            self.goal_pos = self.goal_pos + lin * a[:3]
-            self.goal_ori = _rotvec_to_mat(ang * a[3:6]) @ self.goal_ori
+            self.goal_pos, self.goal_ori = _increment_pose(self.goal_pos, self.goal_ori, action[:6], cfg.delta_scale)
         self.hfmc.set_force_gains(vic.action_to_log_range(action[n_pose], *cfg.k_lambda_bounds),
                                   vic.action_to_log_range(action[n_pose + 1], *cfg.d_lambda_bounds))
 
@@ -359,23 +389,16 @@ class HFMCArm(Controller):
         st.step()
         pos, rot, twist = st.pos, st.rot, st.twist()
         err6 = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        motion = [0, 1, 3, 4, 5]
-        wrench = st.external_wrench()
-        self.last_wrench = wrench
-        if wrench[:3] @ wrench[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
-            self.peak_wrench = wrench
+        wrench = st.sense()
         f_robot = np.zeros(6)
         f_robot[:3] = -wrench[:3]
         lam = self.hfmc.force_multiplier(f_robot)
         dlam = self.hfmc.force_rate(st.J, st.qd)
-        alpha = self.hfmc.step(st.Lambda, err6[motion], -twist[motion], lam, dlam, self.model_timestep)
+        m = _HFMC_MOTION
+        alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, self.model_timestep)
         f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        if st.refreshed or self._null_tau is None:
-            self._null_tau = (
-                vic.nullspace_torque(st.H, st.J, st.Jbar, self.initial_joint, st.q, st.qd, self.config.nullspace_kp)
-                if self.config.nullspace_kp > 0 else 0.0
-            )
-        self.torques = self.clip_torques(st.J.T @ f_c + st.bias + self._null_tau)
+        tau = st.J.T @ f_c + st.bias + st.posture_torque(self.initial_joint, self.config.nullspace_kp)
+        self.torques = self.clip_torques(tau)
         super().run_controller()
         return self.torques
 

@@ -7,14 +7,17 @@ assemble the flat observation.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Sequence
 
-import mujoco
 import numpy as np
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
 
 from vilc_tasks.controllers import load_config
 from vilc_tasks.controllers.vic import action_to_stiffness, cross3, orientation_error
-from vilc_tasks.specs.base import CostWeights, TaskSpec, impedance_cost
+from vilc_tasks.specs.base import CostWeights, TaskSpec, check_kwargs, impedance_cost
+
+TABLE_TOP = 0.8  # m, height of the table surface in every task
 
 #: robosuite keyword arguments every task accepts and forwards unchanged
 ROBOSUITE_KWARGS = (
@@ -38,6 +41,44 @@ def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
     )
     out.update(kwargs)
     return out
+
+
+def setup_task(
+    env: Any,
+    spec: TaskSpec,
+    robots: Any,
+    kwargs: Dict[str, Any],
+    *,
+    alpha_Q: Optional[float],
+    alpha_R: Optional[float],
+    controller_overrides: Optional[Dict[str, Any]],
+    controller_configs: Optional[dict],
+    control_freq: float,
+    horizon: Optional[int],
+    gripper_types: Any = "default",
+) -> Dict[str, Any]:
+    """Validate a task's extra keyword arguments, attach its :class:`TaskCore` as ``env.core``
+    and return the keyword arguments for ``ManipulationEnv.__init__``."""
+    check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS)
+    robot = robots if isinstance(robots, str) else robots[0]
+    env.core = TaskCore(env, spec, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+    return dict(
+        robots=robots, controller_configs=controller_configs or env.core.controller_config,
+        gripper_types=gripper_types, control_freq=control_freq, horizon=horizon or spec.horizon,
+        **robosuite_defaults(kwargs),
+    )
+
+
+def table_model(env: Any, objects: Sequence[Any] = (), friction: float = 1.0) -> ManipulationTask:
+    """Robot placed at a 0.8 x 0.8 m table (top at ``TABLE_TOP``) with ``objects``; call after
+    ``ManipulationEnv._load_model``."""
+    robot_model = env.robots[0].robot_model
+    robot_model.set_base_xpos(robot_model.base_xpos_offset["table"](0.8))
+    arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_friction=(friction, 5e-3, 1e-4),
+                       table_offset=(0, 0, TABLE_TOP))
+    arena.set_origin([0, 0, 0])
+    return ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in env.robots],
+                            mujoco_objects=list(objects))
 
 
 def level_orientation(R: np.ndarray, yaw: float = 0.0) -> np.ndarray:
@@ -106,14 +147,13 @@ class TaskCore:
         saved = arm.stiffness.copy()
         arm.set_stiffness(arm.k_max)
         env = self.env
+        robot = env.robots[0]
+        hold = np.zeros(robot.action_dim)  # stiffness action ignored: set_goal is not called here
         n = int(round(seconds / env.model_timestep))
         for i in range(n):
             arm.set_reference(start + min(1.0, 2.0 * i / n) * (end - start))
             env.sim.step1()
-            env.robots[0].composite_controller.update_state()
-            env.robots[0].composite_controller.run_controller(env.robots[0]._enabled_parts)
-            for part, torques in env.robots[0].composite_controller._applied_action_dict.items():
-                env.sim.data.ctrl[env.robots[0]._ref_actuators_indexes_dict[part]] = torques
+            robot.control(hold, policy_step=False)
             env.sim.step2()
         arm.set_stiffness(saved)
         arm.set_reference(arm.state.pos)
@@ -137,7 +177,7 @@ class TaskCore:
     def observation(self, extras: Optional[Dict[str, np.ndarray]] = None) -> np.ndarray:
         arm = self.arm
         st = arm.state
-        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, arm.stiffness[arm.adapted]]
+        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, arm.applied_stiffness[arm.adapted]]
         for name, n in self.spec.extras:
             parts.append(np.asarray(extras[name], dtype=float).reshape(n))
         return np.concatenate(parts).astype(np.float32)
@@ -178,7 +218,7 @@ class TaskCore:
         arm = self.arm
         st = arm.state
         return {
-            "stiffness": arm.stiffness.copy(),
+            "stiffness": np.array(arm.applied_stiffness),
             "f_ext": arm.last_wrench[:3].copy(),
             "f_ext_peak": arm.peak_wrench[:3].copy(),
             "eef_pos": st.pos,

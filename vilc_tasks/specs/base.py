@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Dict, Mapping, Sequence, Tuple
 
 import numpy as np
@@ -84,7 +85,7 @@ class TaskSpec:
     def adapted_index(self) -> Tuple[int, ...]:
         return tuple(AXES.index(a) for a in self.adapted_dofs)
 
-    @property
+    @cached_property
     def obs_layout(self) -> Dict[str, slice]:
         """Name -> slice of the flat observation vector."""
         sizes = [("eef_pos", 3), ("eef_vel", 3), ("f_ext", 3), ("goal_pos", 3), ("stiffness", self.n_adapted)]
@@ -95,7 +96,7 @@ class TaskSpec:
             i += n
         return layout
 
-    @property
+    @cached_property
     def obs_dim(self) -> int:
         return max(s.stop for s in self.obs_layout.values())
 

@@ -5,11 +5,8 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
-from robosuite.models.tasks import ManipulationTask
 
-from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
-from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.robosuite.scene import setup_task, table_model
 from vilc_tasks.specs.tasks import CARTESIAN_COMPLIANCE
 
 FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
@@ -60,7 +57,6 @@ class CartesianCompliance(ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
         if force_profile not in FORCE_PROFILES:
             raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {force_profile!r}")
         force = np.asarray(force, dtype=float)
@@ -70,23 +66,17 @@ class CartesianCompliance(ManipulationEnv):
         self.constant_force = force
         self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
         self.resample_period, self.force_range, self.goal_range = float(resample_period), float(force_range), float(goal_range)
-        robot = robots if isinstance(robots, str) else robots[0]
-        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
         self._t = 0.0
-        super().__init__(
-            robots=robots, controller_configs=controller_configs or self.core.controller_config,
-            gripper_types=gripper_types, control_freq=control_freq,
-            horizon=horizon or self.SPEC.horizon, **robosuite_defaults(kwargs),
-        )
+        super().__init__(**setup_task(
+            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
+            controller_overrides=controller_overrides, controller_configs=controller_configs,
+            control_freq=control_freq, horizon=horizon, gripper_types=gripper_types,
+        ))
 
     # --- robosuite hooks, in their usual order ------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
-        self.robots[0].robot_model.set_base_xpos(xpos)
-        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, 0.8))
-        arena.set_origin([0, 0, 0])
-        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots])
+        self.model = table_model(self)
 
     def _reset_internal(self) -> None:
         super()._reset_internal()

@@ -5,15 +5,11 @@ from typing import Any, Dict, Optional
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
-from robosuite.models.tasks import ManipulationTask
 
 from vilc_tasks.robosuite.models import DrawerObject
-from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
-from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.robosuite.scene import TABLE_TOP, setup_task, table_model
 from vilc_tasks.specs.tasks import DRAWER_OPENING
 
-TABLE_TOP = 0.8  # m
 CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 
 
@@ -51,7 +47,6 @@ class DrawerOpening(ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
         if not 0 < distance <= 0.25:
             raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {distance}")
         lo, hi = (float(f) for f in friction_range)
@@ -59,26 +54,19 @@ class DrawerOpening(ManipulationEnv):
             raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {friction_range}")
         self.distance, self.t_command, self.ramp_time = float(distance), float(t_command), max(float(ramp_time), 1e-6)
         self.friction_range, self.damping = (lo, hi), float(damping)
-        robot = robots if isinstance(robots, str) else robots[0]
-        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
         self._t = 0.0
-        super().__init__(
-            robots=robots, controller_configs=controller_configs or self.core.controller_config,
-            gripper_types="default", control_freq=control_freq, horizon=horizon or self.SPEC.horizon,
-            **robosuite_defaults(kwargs),
-        )
+        super().__init__(**setup_task(
+            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
+            controller_overrides=controller_overrides, controller_configs=controller_configs,
+            control_freq=control_freq, horizon=horizon, gripper_types="default",
+        ))
 
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
-        self.robots[0].robot_model.set_base_xpos(xpos)
-        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, TABLE_TOP))
-        arena.set_origin([0, 0, 0])
         self.drawer = DrawerObject("drawer", damping=self.damping, friction=self.friction_range[0])
         body = self.drawer.get_obj()
         body.set("pos", f"{CABINET_X} 0 {TABLE_TOP}")
-        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
-                                      mujoco_objects=[self.drawer])
+        self.model = table_model(self, [self.drawer])
 
     def _setup_references(self) -> None:
         super()._setup_references()

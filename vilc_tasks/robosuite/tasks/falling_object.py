@@ -5,12 +5,9 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
 from robosuite.models.objects import BallObject
-from robosuite.models.tasks import ManipulationTask
 
-from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
-from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.robosuite.scene import setup_task, table_model
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
 VARIANTS = ("single", "sequence")
@@ -56,7 +53,6 @@ class FallingObject(ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         default_masses = (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
@@ -70,27 +66,21 @@ class FallingObject(ManipulationEnv):
         self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
         if horizon is None:
             horizon = self.SPEC.horizon if variant == "single" else int(round((first_drop + drop_period * len(self.masses) + 0.5) * control_freq))
-        robot = robots if isinstance(robots, str) else robots[0]
-        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
         self._t = 0.0
-        super().__init__(
-            robots=robots, controller_configs=controller_configs or self.core.controller_config,
-            gripper_types="CupGripper", control_freq=control_freq, horizon=horizon, **robosuite_defaults(kwargs),
-        )
+        super().__init__(**setup_task(
+            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
+            controller_overrides=controller_overrides, controller_configs=controller_configs,
+            control_freq=control_freq, horizon=horizon, gripper_types="CupGripper",
+        ))
 
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
-        self.robots[0].robot_model.set_base_xpos(xpos)
-        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_offset=(0, 0, 0.8))
-        arena.set_origin([0, 0, 0])
         self.balls = [
             BallObject(name=f"ball{i}", size=[BALL_RADIUS], rgba=[0.2 + 0.2 * i, 0.3, 0.8 - 0.15 * i, 1],
                        solref=[0.004, 1.0], friction=[0.8, 0.005, 0.0001], density=1000.0)
             for i in range(len(self.masses))
         ]
-        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
-                                      mujoco_objects=self.balls)
+        self.model = table_model(self, self.balls)
 
     def _setup_references(self) -> None:
         super()._setup_references()

@@ -5,16 +5,12 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
 from robosuite.models.objects import BoxObject
-from robosuite.models.tasks import ManipulationTask
 
-from vilc_tasks.robosuite.scene import ROBOSUITE_KWARGS, TaskCore, robosuite_defaults
-from vilc_tasks.specs.base import check_kwargs
+from vilc_tasks.robosuite.scene import TABLE_TOP, setup_task, table_model
 from vilc_tasks.specs.tasks import PUSH
 
 CUBE_HALF = 0.025  # m
-TABLE_TOP = 0.8  # m
 SUCCESS_RADIUS = 0.01  # m
 
 
@@ -54,7 +50,6 @@ class Push(ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        check_kwargs(type(self).__name__, kwargs, ROBOSUITE_KWARGS)
         lo, hi = (float(m) for m in mass_range)
         if not 0 < lo <= hi:
             raise ValueError(f"mass_range must satisfy 0 < low <= high (kg), got {mass_range}")
@@ -64,26 +59,18 @@ class Push(ManipulationEnv):
             raise ValueError(f"offset must be (dx, dy) in m, got {offset}")
         self.t_command, self.ramp_time = float(t_command), max(float(ramp_time), 1e-6)
         self.table_friction = float(table_friction)
-        robot = robots if isinstance(robots, str) else robots[0]
-        self.core = TaskCore(self, self.SPEC, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
         self._t = 0.0
-        super().__init__(
-            robots=robots, controller_configs=controller_configs or self.core.controller_config,
-            gripper_types="default", control_freq=control_freq, horizon=horizon or self.SPEC.horizon,
-            **robosuite_defaults(kwargs),
-        )
+        super().__init__(**setup_task(
+            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
+            controller_overrides=controller_overrides, controller_configs=controller_configs,
+            control_freq=control_freq, horizon=horizon, gripper_types="default",
+        ))
 
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](0.8)
-        self.robots[0].robot_model.set_base_xpos(xpos)
-        arena = TableArena(table_full_size=(0.8, 0.8, 0.05), table_friction=(self.table_friction, 5e-3, 1e-4),
-                           table_offset=(0, 0, TABLE_TOP))
-        arena.set_origin([0, 0, 0])
         self.cube = BoxObject(name="cube", size=[CUBE_HALF] * 3, rgba=[0.8, 0.2, 0.2, 1], density=1000.0,
                               friction=[self.table_friction, 5e-3, 1e-4])
-        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots],
-                                      mujoco_objects=[self.cube])
+        self.model = table_model(self, [self.cube], friction=self.table_friction)
 
     def _setup_references(self) -> None:
         super()._setup_references()
