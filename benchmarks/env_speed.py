@@ -9,7 +9,9 @@ stepped with a constant zero action and reset when ``done``; only the
 ``env.step`` calls are timed (construction, warm-up and resets are not). Each
 repeat measures all envs in turn (order reversed on every other repeat, so
 machine noise hits reference and ours alike) and the best repeat is reported,
-with the ratio ours / reference (target: >= 1.0).
+with the ratio ours / reference (target: >= 1.0). The row ``Lift/VIC`` is the
+same Lift scene with our VIC arm controller instead of OSC: it isolates the
+controller's cost from the tasks' own scenes (contacts, extra objects).
 
 Run from the repository root:
 
@@ -25,16 +27,19 @@ import numpy as np
 import robosuite
 
 import vilc_tasks  # noqa: F401  (registers the tasks with robosuite)
+from vilc_tasks.controllers import load_config
 
 TASKS = ("CartesianCompliance", "FallingObject", "Push", "DrawerOpening")
 REFERENCE = "Lift/OSC"
+LIFT_VIC = "Lift/VIC"
 
 
 def make(name: str, control_freq: float):
-    if name == REFERENCE:
+    if name in (REFERENCE, LIFT_VIC):
+        controller = load_config("vic", reference="task") if name == LIFT_VIC else None
         return robosuite.make(
             "Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
-            use_camera_obs=False, control_freq=control_freq,
+            use_camera_obs=False, control_freq=control_freq, controller_configs=controller,
         )
     return robosuite.make(name, control_freq=control_freq)
 
@@ -62,7 +67,7 @@ def main() -> None:
     p.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS), help="subset of our tasks")
     args = p.parse_args()
 
-    names = [REFERENCE, *args.tasks]
+    names = [REFERENCE, LIFT_VIC, *args.tasks]
     envs = {name: make(name, args.control_freq) for name in names}
     dt = envs[REFERENCE].model_timestep
     for name, env in envs.items():  # same physics step and control rate, or the comparison means nothing

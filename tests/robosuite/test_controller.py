@@ -150,9 +150,12 @@ def test_other_single_arm_robots_hooke_along_y(robot):
     env, ctrl = make_lift(robot)
     a = np.zeros(env.action_dim)
     a[:3] = stiffness_to_action(np.full(3, 600.0), ctrl.k_min, ctrl.k_max)
-    for _ in range(30):
+    readings = []
+    for i in range(30):
         push_at_eef(ctrl, np.array([0.0, 10.0, 0.0]))
         env.step(a)
+        if i >= 20:  # steady state; the average removes rattle of some grippers' fingers (Kinova3)
+            readings.append(ctrl.last_wrench[:3].copy())
     dev = ctrl.state.pos - ctrl.goal_pos
     assert dev[1] == pytest.approx(10.0 / 600.0, rel=0.03)
-    assert np.allclose(ctrl.last_wrench[:3], [0.0, 10.0, 0.0], atol=0.2)
+    assert np.allclose(np.mean(readings, axis=0), [0.0, 10.0, 0.0], atol=0.2)

@@ -102,8 +102,10 @@ class VICConfig(StrictConfig):
         ori_inertia: desired rotational inertia (kg m^2); rotational damping is critical.
         fext_feedback: use the sensed wrench (inertia shaping). Without it the stiffness is not in N/m.
         nullspace_kp: joint-space posture gain of the nullspace term (1/s^2).
-        model_rate: rate at which the Jacobian, task-space inertia and bias torques are recomputed (Hz);
-            the impedance law itself runs every simulation step with fresh pose, velocity and wrench.
+        control_rate: rate of the low-level control loop (Hz): the impedance law, the Jacobian and
+            inertias are evaluated at this rate and the torques are held in between (SPEC: VIC at
+            100 Hz, simulation faster). The wrist wrench is still read every simulation step, so
+            impact peaks are not missed. A rate at or above the simulation rate updates every step.
         reference: where the pose reference comes from: "task" (set by the environment through
             ``set_reference``; the action is stiffness only) or "delta" (the action starts with a 6-D
             world-frame pose increment [dx, dy, dz, drx, dry, drz] applied to the held reference, then
@@ -122,7 +124,7 @@ class VICConfig(StrictConfig):
     ori_inertia: float = 0.1
     fext_feedback: bool = True
     nullspace_kp: float = 10.0
-    model_rate: float = 100.0
+    control_rate: float = 100.0
     reference: str = "delta"
     delta_scale: Tuple[float, float] = (0.02, 0.1)
     tank: Optional[TankConfig] = None
@@ -147,7 +149,7 @@ class VICConfig(StrictConfig):
                 raise ConfigError(f"stiffness[{ax}]={self.stiffness[i]} outside [{lo}, {hi}] N/m")
             if self.mass[i] <= 0:
                 raise ConfigError(f"mass[{ax}] must be > 0 kg, got {self.mass[i]}")
-        for name in ("ori_stiffness", "ori_inertia", "model_rate"):
+        for name in ("ori_stiffness", "ori_inertia", "control_rate"):
             v = getattr(self, name)
             if not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"{name} must be finite and > 0, got {v}")
@@ -222,7 +224,7 @@ class HFMCConfig(StrictConfig):
         motion_stiffness: motion PD stiffness on x, y (1/s^2).
         ori_stiffness: motion PD stiffness on rx, ry, rz (1/s^2).
         nullspace_kp: joint-space posture gain (1/s^2).
-        model_rate: model recomputation rate (Hz).
+        control_rate: low-level control rate (Hz), torques held in between (see VICConfig).
         reference: "task" or "delta" (see VICConfig).
         delta_scale: pose increment per unit action in "delta" mode (m, rad).
     """
@@ -237,12 +239,12 @@ class HFMCConfig(StrictConfig):
     motion_stiffness: float = 400.0
     ori_stiffness: float = 400.0
     nullspace_kp: float = 10.0
-    model_rate: float = 100.0
+    control_rate: float = 100.0
     reference: str = "delta"
     delta_scale: Tuple[float, float] = (0.02, 0.1)
 
     def __post_init__(self) -> None:
-        for name in ("env_stiffness", "k_lambda", "d_lambda", "motion_stiffness", "ori_stiffness", "model_rate"):
+        for name in ("env_stiffness", "k_lambda", "d_lambda", "motion_stiffness", "ori_stiffness", "control_rate"):
             v = getattr(self, name)
             if not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"{name} must be finite and > 0, got {v}")

@@ -37,12 +37,12 @@ _ROBOSUITE_KEYS = {
 class ArmState:
     """Simulator reads for one arm, shared by the part controllers (composition, not inheritance).
 
-    The Jacobian, joint-space inertia H, task inertia Lambda and nullspace map
-    are refreshed at ``model_rate``; pose, velocity and the sensed wrench are
-    read every simulation step.
+    The Jacobian, joint-space inertia H and task inertia Lambda are refreshed at
+    the control rate (``due`` is True on those steps); the sensed wrench is read
+    every simulation step.
     """
 
-    def __init__(self, ctrl: Controller, model_rate: float) -> None:
+    def __init__(self, ctrl: Controller, control_rate: float) -> None:
         self.sim = ctrl.sim
         self.m = ctrl.sim.model._model
         self.d = ctrl.sim.data._data
@@ -50,9 +50,10 @@ class ArmState:
         self.qvel_index = np.asarray(ctrl.qvel_index)
         self.site_id = self.m.site(ctrl.ref_name).id
         sim_rate = 1.0 / self.m.opt.timestep
-        self.refresh_every = max(1, int(round(sim_rate / model_rate)))
+        self.refresh_every = max(1, int(round(sim_rate / control_rate)))
+        self.period = self.refresh_every * self.m.opt.timestep  # control period (s)
         self._calls = 0
-        self.refreshed = True
+        self.due = True
         self._jacp = np.zeros((3, self.m.nv))
         self._jacr = np.zeros((3, self.m.nv))
         self._H_full = np.zeros((self.m.nv, self.m.nv))
@@ -61,10 +62,10 @@ class ArmState:
         self.reset_readings()
 
     def reset_readings(self) -> None:
-        """Forget the last wrench, its peak and the cached posture torque."""
+        """Forget the last wrench and its peak; the next step is a control update."""
+        self._calls = 0
         self.last_wrench = np.zeros(6)
         self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
-        self._posture: Optional[np.ndarray] = None
 
     def _find_wrist_sensor(self, ref_name: str) -> None:
         ft_name = ref_name.replace("grip_site", "ft_frame")
@@ -95,12 +96,15 @@ class ArmState:
         self.H = self._H_full[np.ix_(self.qvel_index, self.qvel_index)]
         self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
 
-    def step(self) -> None:
-        """Call once per simulation step: refreshes the model at its rate."""
-        self.refreshed = self._calls % self.refresh_every == 0 and self._calls > 0
-        if self.refreshed:
+    def step(self) -> bool:
+        """Call once per simulation step: reads the wrench and, when a control update is due,
+        refreshes the model. Returns whether the update is due."""
+        self.due = self._calls % self.refresh_every == 0
+        if self.due:
             self.refresh_model()
         self._calls += 1
+        self.sense()
+        return self.due
 
     @property
     def q(self) -> np.ndarray:
@@ -136,10 +140,8 @@ class ArmState:
         return w
 
     def posture_torque(self, q0: np.ndarray, kp: float) -> np.ndarray | float:
-        """Nullspace posture torque (N m), recomputed with the model: it changes slowly."""
-        if self.refreshed or self._posture is None:
-            self._posture = vic.nullspace_torque(self.H, self.J, self.Jbar, q0, self.q, self.qd, kp) if kp > 0 else 0.0
-        return self._posture
+        """Nullspace posture torque (N m)."""
+        return vic.nullspace_torque(self.H, self.J, self.Jbar, q0, self.q, self.qd, kp) if kp > 0 else 0.0
 
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
@@ -214,7 +216,7 @@ class VICArm(Controller):
             part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
         )
         cfg = self.config
-        self.state = ArmState(self, cfg.model_rate)
+        self.state = ArmState(self, cfg.control_rate)
         self.adapted = np.array(cfg.adapted_index, dtype=int)
         self.k_min = np.array(cfg.stiffness_min)
         self.k_max = np.array(cfg.stiffness_max)
@@ -246,6 +248,7 @@ class VICArm(Controller):
             self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
                                    (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
         self.state.reset_readings()
+        self.torques = None
 
     @property
     def last_wrench(self) -> np.ndarray:
@@ -288,16 +291,18 @@ class VICArm(Controller):
 
     def run_controller(self) -> np.ndarray:
         st = self.state
-        st.step()
+        if not st.step() and self.torques is not None:
+            super().run_controller()
+            return self.torques  # held between control updates
         cfg = self.config
         pos, rot, twist = st.pos, st.rot, st.twist()
         pose_err = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        wrench = st.sense()
+        wrench = st.last_wrench
         K_cmd = self.stiffness
         if self.tank is not None:
             # the tank is filled by the damping that acted, i.e. that of the last applied stiffness
             D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
-            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, self.model_timestep)
+            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, st.period)
         self.applied_stiffness = K_cmd
         # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
         f_robot = np.zeros(6)
@@ -305,7 +310,7 @@ class VICArm(Controller):
             f_robot[:3] = -wrench[:3]
         if self.force_mode:
             # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0)
-            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_robot[2] + cfg.desired_force, self.model_timestep)
+            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_robot[2] + cfg.desired_force, st.period)
             self.stiffness[2] = K_cmd[2] = float(K_z)
         K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
         D6 = vic.critical_damping(K6, self.mass6)
@@ -339,7 +344,7 @@ class HFMCArm(Controller):
             rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
             part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
         )
-        self.state = ArmState(self, self.config.model_rate)
+        self.state = ArmState(self, self.config.control_rate)
         self.hfmc = HFMC(self.config)
         self.control_dim = self.config.pose_dim + 2
         self.input_min, self.input_max = -1.0, 1.0
@@ -358,6 +363,7 @@ class HFMCArm(Controller):
         self.goal_ori = self.state.rot
         self.hfmc.reset()
         self.state.reset_readings()
+        self.torques = None
 
     @property
     def last_wrench(self) -> np.ndarray:
@@ -386,16 +392,18 @@ class HFMCArm(Controller):
 
     def run_controller(self) -> np.ndarray:
         st = self.state
-        st.step()
+        if not st.step() and self.torques is not None:
+            super().run_controller()
+            return self.torques  # held between control updates
         pos, rot, twist = st.pos, st.rot, st.twist()
         err6 = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        wrench = st.sense()
+        wrench = st.last_wrench
         f_robot = np.zeros(6)
         f_robot[:3] = -wrench[:3]
         lam = self.hfmc.force_multiplier(f_robot)
         dlam = self.hfmc.force_rate(st.J, st.qd)
         m = _HFMC_MOTION
-        alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, self.model_timestep)
+        alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, st.period)
         f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
         tau = st.J.T @ f_c + st.bias + st.posture_torque(self.initial_joint, self.config.nullspace_kp)
         self.torques = self.clip_torques(tau)
