@@ -2,7 +2,7 @@
 
 Measures simulated seconds per wall-clock second (and env steps per second) of
 each robosuite task in ``vilc_tasks`` ("CartesianCompliance", "FallingObject",
-"Push", "DrawerOpening") and of the reference, robosuite 1.5.2's ``Lift`` with
+"Push", "DrawerOpening", "SweepForceTracking" with VIC-force and with HFMC) and of the reference, robosuite 1.5.2's ``Lift`` with
 ``Panda`` and its default OSC controller, in one process, at the same control
 frequency and simulation timestep (robosuite's default 0.002 s). Every env is
 stepped with a constant zero action and reset when ``done``; only the
@@ -11,7 +11,9 @@ repeat measures all envs in turn (order reversed on every other repeat, so
 machine noise hits reference and ours alike) and the best repeat is reported,
 with the ratio ours / reference (target: >= 1.0). The row ``Lift/VIC`` is the
 same Lift scene with our VIC arm controller instead of OSC: it isolates the
-controller's cost from the tasks' own scenes (contacts, extra objects).
+controller's cost from the tasks' own scenes (contacts, extra objects). The row
+``Wipe/OSC`` is robosuite's own contact task (Panda, default OSC): the sweep task's
+target is a ratio Sweep / Wipe >= 1.0, printed at the end.
 
 Run from the repository root:
 
@@ -29,9 +31,11 @@ import robosuite
 import vilc_tasks  # noqa: F401  (registers the tasks with robosuite)
 from vilc_tasks.controllers import load_config
 
-TASKS = ("CartesianCompliance", "FallingObject", "Push", "DrawerOpening")
+TASKS = ("CartesianCompliance", "FallingObject", "Push", "DrawerOpening", "SweepForceTracking",
+         "SweepForceTracking/HFMC")
 REFERENCE = "Lift/OSC"
 LIFT_VIC = "Lift/VIC"
+WIPE = "Wipe/OSC"
 
 
 def make(name: str, control_freq: float):
@@ -41,7 +45,11 @@ def make(name: str, control_freq: float):
             "Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
             use_camera_obs=False, control_freq=control_freq, controller_configs=controller,
         )
-    return robosuite.make(name, control_freq=control_freq)
+    if name == WIPE:
+        return robosuite.make("Wipe", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
+                              use_camera_obs=False, control_freq=control_freq)
+    task, _, controller = name.partition("/")
+    return robosuite.make(task, control_freq=control_freq, **({"controller": controller.lower()} if controller else {}))
 
 
 def run(env, seconds: float) -> float:
@@ -68,6 +76,8 @@ def main() -> None:
     args = p.parse_args()
 
     names = [REFERENCE, LIFT_VIC, *args.tasks]
+    if any(t.startswith("SweepForceTracking") for t in args.tasks):
+        names.append(WIPE)
     envs = {name: make(name, args.control_freq) for name in names}
     dt = envs[REFERENCE].model_timestep
     for name, env in envs.items():  # same physics step and control rate, or the comparison means nothing
@@ -88,6 +98,9 @@ def main() -> None:
     for name in names:
         print(f"{name:<22}{speed[name]:>14.2f}{n_steps[name] / best[name]:>14.1f}"
               f"{speed[name] / speed[REFERENCE]:>20.2f}")
+    for name in names:
+        if name.startswith("SweepForceTracking"):
+            print(f"{name} / {WIPE} (sim s per wall s): {speed[name] / speed[WIPE]:.2f} (target >= 1.0)")
     for env in envs.values():
         env.close()
 

@@ -1,7 +1,8 @@
 """vilc-tasks: variable impedance learning control tasks for robosuite and ManiSkill3.
 
 Importing the package registers every task with gymnasium as ``vilc/<Task>-v0``
-and, when robosuite is installed, the tasks (by class name), the ``VILC``
+(tasks with a controller choice also as ``vilc/<Task>-<CONTROLLER>-v0`` for each
+non-default controller, e.g. ``vilc/SweepForceTracking-HFMC-v0``) and, when robosuite is installed, the tasks (by class name), the ``VILC``
 composite controller and the ``CupGripper`` with robosuite, so plugin use
 (``robosuite.make("FallingObject", ...)``) works after ``import vilc_tasks``.
 No simulator is started.
@@ -10,16 +11,27 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from vilc_tasks.specs.tasks import SPECS
+from vilc_tasks.specs.tasks import SPEC_VARIANTS, SPECS
 
 __version__ = "0.1.0"
 
-TASK_IDS = tuple(f"vilc/{name}-v0" for name in SPECS)
 
-for _name in SPECS:
-    _id = f"vilc/{_name}-v0"
+def _task_ids() -> dict:
+    """Gymnasium id -> make kwargs: the default variant of every task, then the other controllers."""
+    ids = {f"vilc/{name}-v0": {"task": name} for name in SPECS}
+    for name, variants in SPEC_VARIANTS.items():
+        for controller, spec in variants.items():
+            if spec is not SPECS[name]:
+                ids[f"vilc/{name}-{controller.upper()}-v0"] = {"task": name, "controller": controller}
+    return ids
+
+
+_IDS = _task_ids()
+TASK_IDS = tuple(_IDS)
+
+for _id, _kwargs in _IDS.items():
     if _id not in gym.registry:
-        gym.register(id=_id, entry_point="vilc_tasks.envs:make_env", kwargs={"task": _name})
+        gym.register(id=_id, entry_point="vilc_tasks.envs:make_env", kwargs=_kwargs)
 
 import vilc_tasks.robosuite  # noqa: F401,E402  (registers tasks, controller and gripper with robosuite)
 

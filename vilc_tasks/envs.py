@@ -1,7 +1,8 @@
 """Gymnasium API over the task environments: ``gym.make("vilc/<Task>-v0", backend="robosuite")``.
 
 Observation: float32 vector laid out by the task spec (``env.unwrapped.obs_layout``).
-Action: the normalised stiffness of the task's adapted axes, in [-1, 1].
+Action: the normalised stiffness of the task's adapted axes, in [-1, 1] (force-tracking
+tasks: the normalised force-controller gains, ``action_kind == "force_gains"``).
 Reward: -C from :func:`vilc_tasks.specs.reward`, evaluated on the observations
 themselves, so a planner using the pure function optimises exactly the env reward.
 ``terminated`` is never set by the regulation tasks; ``truncated`` marks the horizon.
@@ -13,8 +14,7 @@ from typing import Any, Dict, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.controllers.vic import action_to_stiffness, stiffness_to_action
-from vilc_tasks.specs.base import TaskSpec, reward
+from vilc_tasks.specs.base import TaskSpec, action_to_values, reward, values_to_action
 from vilc_tasks.specs.tasks import SPECS
 
 BACKENDS = ("robosuite",)
@@ -42,7 +42,6 @@ class VilcEnv(gym.Env):
         self.task_name = task
         self.backend = backend
         self.render_mode = render_mode
-        self.task_spec: TaskSpec = SPECS[task]
         from vilc_tasks.robosuite.tasks import TASKS
 
         if "robot" in task_kwargs:
@@ -50,13 +49,16 @@ class VilcEnv(gym.Env):
         if render_mode == "rgb_array":
             task_kwargs.setdefault("has_offscreen_renderer", True)
         self.sim_env = TASKS[task](**task_kwargs)
+        # a task with a controller choice picks its spec variant (action names and bounds)
+        self.task_spec: TaskSpec = self.sim_env.core.spec
         spec = self.task_spec
         self.weights = self.sim_env.core.weights
         n = spec.n_adapted
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (spec.obs_dim,), np.float32)
-        self.stiffness_min = np.full(n, spec.k_min)
-        self.stiffness_max = np.full(n, spec.k_max)
+        self.stiffness_min = spec.action_low
+        self.stiffness_max = spec.action_high
+        self.fixed_stiffness = np.array(spec.fixed_stiffness, dtype=float)
         self.control_dt = 1.0 / self.sim_env.control_freq
         self._obs: Optional[np.ndarray] = None
         self._needs_reset = True
@@ -71,16 +73,32 @@ class VilcEnv(gym.Env):
         return self.task_spec.adapted_dofs
 
     @property
+    def action_kind(self) -> str:
+        """``"stiffness"`` (action = adapted K) or ``"force_gains"`` (action = force-controller gains)."""
+        return self.task_spec.action_kind
+
+    @property
+    def action_map(self) -> str:
+        """``"linear"`` or ``"log"``: how [-1, 1] maps onto [stiffness_min, stiffness_max]."""
+        return self.task_spec.action_map
+
+    @property
     def supports_adaptive_law(self) -> bool:
-        return False
+        return self.task_spec.action_kind == "force_gains"
+
+    def adaptive_law_action(self) -> np.ndarray:
+        """Action selecting the force controller's default (hand-set) gains (force-tracking tasks)."""
+        if not self.supports_adaptive_law:
+            raise ValueError(f"{self.task_name} has no adaptive force controller (action_kind={self.action_kind!r})")
+        return self.sim_env.default_action()
 
     def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
-        """Normalised action for stiffness K (N/m) of the adapted axes."""
-        return stiffness_to_action(np.asarray(K, dtype=float), self.stiffness_min, self.stiffness_max).astype(np.float32)
+        """Normalised action for stiffness K (N/m) of the adapted axes (or for gains, see ``action_kind``)."""
+        return values_to_action(K, self.stiffness_min, self.stiffness_max, self.action_map).astype(np.float32)
 
     def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
-        """Stiffness (N/m) commanded by a normalised action."""
-        return action_to_stiffness(np.asarray(a, dtype=float), self.stiffness_min, self.stiffness_max)
+        """Stiffness (N/m) or gains commanded by a normalised action."""
+        return action_to_values(a, self.stiffness_min, self.stiffness_max, self.action_map)
 
     def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
         """The env's reward as a pure, batched function (numpy or torch)."""
@@ -107,7 +125,7 @@ class VilcEnv(gym.Env):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised stiffness in [-1, 1]")
+            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised {self.action_kind} in [-1, 1]")
         a = np.clip(a, -1.0, 1.0)
         full = np.concatenate([a, self.sim_env.gripper_action()])
         _, _, done, info = self.sim_env.step(full)

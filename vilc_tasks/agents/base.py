@@ -32,6 +32,8 @@ from typing import Any, ClassVar, Dict, Mapping, Optional, Tuple, Type, TypeVar,
 import gymnasium as gym
 import numpy as np
 
+from vilc_tasks.specs.base import ACTION_KINDS, ACTION_MAPS, action_to_values, values_to_action
+
 FILE_FORMAT = "vilc-agent"
 FILE_FORMAT_VERSION = 1
 _META_KEY = "__meta__"
@@ -78,6 +80,9 @@ class EnvBinding:
         supports_adaptive_law: whether the task's controller has its own adaptive law.
         task_id: registered gymnasium id of the env, if it has one (informative only:
             an agent may be used on another task of the same dimensions).
+        action_kind: ``"stiffness"`` (the action sets K of ``adapted_dofs``) or ``"force_gains"``
+            (it sets force-controller gains named by ``adapted_dofs``; the bounds are theirs).
+        action_map: ``"linear"`` or ``"log"``: how [-1, 1] maps onto the bounds.
     """
 
     obs_dim: int
@@ -89,10 +94,18 @@ class EnvBinding:
     control_dt: float
     supports_adaptive_law: bool = False
     task_id: Optional[str] = None
+    action_kind: str = "stiffness"
+    action_map: str = "linear"
 
     def __post_init__(self) -> None:
         n = self.action_dim
         problems = []
+        if self.action_kind not in ACTION_KINDS:
+            problems.append(f"action_kind {self.action_kind!r} is not one of {ACTION_KINDS}")
+        if self.action_map not in ACTION_MAPS:
+            problems.append(f"action_map {self.action_map!r} is not one of {ACTION_MAPS}")
+        if self.action_map == "log" and not all(lo > 0 for lo in self.stiffness_min):
+            problems.append(f"a log action map needs positive lower bounds, got {self.stiffness_min}")
         if self.obs_dim <= 0 or n <= 0:
             problems.append(f"obs_dim={self.obs_dim} and action_dim={n} must be positive")
         if len(self.adapted_dofs) != n:
@@ -153,20 +166,23 @@ class EnvBinding:
             control_dt=float(getattr(base, "control_dt", 0.1)),
             supports_adaptive_law=bool(getattr(base, "supports_adaptive_law", False)),
             task_id=spec.id if spec is not None else None,
+            action_kind=str(getattr(base, "action_kind", "stiffness")),
+            action_map=str(getattr(base, "action_map", "linear")),
         )
         binding._check_action_map(base)
         return binding
 
     def _check_action_map(self, base: Any) -> None:
         """Agents replicate the env's stiffness <-> action map to act without an env;
-        make sure that map is the linear one the contract promises."""
+        make sure that map is the (linear or log) one the binding records."""
         k_min, k_max = np.asarray(self.stiffness_min), np.asarray(self.stiffness_max)
-        for k, a in ((k_min, -1.0), (k_max, 1.0), (0.5 * (k_min + k_max), 0.0)):
+        mid = np.sqrt(k_min * k_max) if self.action_map == "log" else 0.5 * (k_min + k_max)
+        for k, a in ((k_min, -1.0), (k_max, 1.0), (mid, 0.0)):
             got = np.asarray(base.stiffness_to_action(k), dtype=float)
             if got.shape != k.shape or not np.allclose(got, a, atol=1e-5):
                 raise ValueError(
                     f"env.stiffness_to_action({k.tolist()}) = {got.tolist()}, expected {a}: "
-                    "the stiffness map is not the linear [-1, 1] -> [K_min, K_max] map of the contract"
+                    f"the stiffness map is not the {self.action_map} [-1, 1] -> [K_min, K_max] map of the contract"
                 )
 
     def to_dict(self) -> Dict[str, Any]:
@@ -192,12 +208,14 @@ class EnvBinding:
             control_dt=float(data["control_dt"]),
             supports_adaptive_law=bool(data.get("supports_adaptive_law", False)),
             task_id=data.get("task_id"),
+            action_kind=str(data.get("action_kind", "stiffness")),
+            action_map=str(data.get("action_map", "linear")),
         )
 
     def differences(self, other: "EnvBinding") -> list:
         """Human-readable list of the ways ``other`` is incompatible with this binding."""
         diffs = []
-        for name in ("obs_dim", "action_dim", "adapted_dofs"):
+        for name in ("obs_dim", "action_dim", "adapted_dofs", "action_kind", "action_map"):
             mine, theirs = getattr(self, name), getattr(other, name)
             if mine != theirs:
                 diffs.append(f"{name} {mine} vs {theirs}")
@@ -223,16 +241,14 @@ class EnvBinding:
         return tuple(TRANSLATIONAL_AXES.index(d) for d in self.adapted_dofs)
 
     def stiffness_to_action(self, stiffness: np.ndarray) -> np.ndarray:
-        """Map stiffness (n,) in N/m to the normalised action in [-1, 1] (clipped)."""
-        k_min, k_max = np.asarray(self.stiffness_min), np.asarray(self.stiffness_max)
-        action = 2.0 * (np.asarray(stiffness, dtype=float) - k_min) / (k_max - k_min) - 1.0
-        return np.clip(action, -1.0, 1.0).astype(np.float32)
+        """Map stiffness (n,) in N/m (or gains) to the normalised action in [-1, 1] (clipped)."""
+        return values_to_action(stiffness, np.asarray(self.stiffness_min), np.asarray(self.stiffness_max),
+                                self.action_map).astype(np.float32)
 
     def action_to_stiffness(self, action: np.ndarray) -> np.ndarray:
-        """Map a normalised action (n,) to stiffness in N/m."""
-        k_min, k_max = np.asarray(self.stiffness_min), np.asarray(self.stiffness_max)
+        """Map a normalised action (n,) to stiffness in N/m (or gains)."""
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        return k_min + 0.5 * (a + 1.0) * (k_max - k_min)
+        return action_to_values(a, np.asarray(self.stiffness_min), np.asarray(self.stiffness_max), self.action_map)
 
 
 class Agent(ABC):

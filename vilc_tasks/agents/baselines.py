@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Dict, Mapping, Optional, Sequence, Union
+from typing import Any, ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 import numpy as np
@@ -44,6 +44,19 @@ __all__ = [
 
 class _UntrainedAgent(Agent):
     """An agent whose ``train`` only binds the env and uses no samples."""
+
+    #: what the env's action may set (``EnvBinding.action_kind``) for this agent to apply
+    action_kinds: ClassVar[Tuple[str, ...]] = ("stiffness",)
+
+    @classmethod
+    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
+        reason = super().why_not_applicable(env)
+        if reason is not None:
+            return reason
+        kind = EnvBinding.from_env(env).action_kind
+        if kind not in cls.action_kinds:
+            return f"it sets {' or '.join(cls.action_kinds)}, but the task's action sets {kind}"
+        return None
 
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Bind ``env``; no learning, so the budget is left unused."""
@@ -233,6 +246,7 @@ class AdaptiveLawAgent(_UntrainedAgent):
 
     name: ClassVar[str] = "adaptive"
     Config: ClassVar[type] = NoConfig
+    action_kinds: ClassVar[Tuple[str, ...]] = ("stiffness", "force_gains")
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:

@@ -21,6 +21,8 @@ BASELINE_TASKS: Tuple[str, ...] = (
     "vilc/FallingObject-v0",
     "vilc/Push-v0",
     "vilc/DrawerOpening-v0",
+    "vilc/SweepForceTracking-v0",
+    "vilc/SweepForceTracking-HFMC-v0",
 )
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
 

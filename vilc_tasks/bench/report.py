@@ -198,6 +198,29 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> List[str]:
     return lines
 
 
+#: columns of the force-tracking table (thesis ch. 9), for tasks reporting ``force_mse``
+FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "time_to_steady_state_s",
+                          "overshoot_n", "steady_state_variance", "motion_rmse_m")
+
+
+def _force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Force MSE (N^2), time to steady state (s) and overshoot (N) of every agent on every
+    force-tracking task (one task id per controller), side by side; empty if there is none."""
+    body = []
+    for task, rows in tables.items():
+        for s in rows:
+            if s.status == "ok" and "force_mse" in s.metrics:
+                n = len(s.seeds)
+                body.append([task_label(task), s.agent]
+                            + [_pm(*s.metrics[m], n) if m in s.metrics else "" for m in FORCE_TRACKING_METRICS])
+    if not body:
+        return []
+    return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
+             "episode and per phase, time to steady state (s, within 0.3 N to the end), overshoot (N), "
+             "steady-state variance (N^2), motion RMS error (m).", ""]
+            + _table(["Task", "Agent", *FORCE_TRACKING_METRICS], body) + [""])
+
+
 def leaderboard_markdown(
     records: Sequence[Mapping[str, Any]],
     *,
@@ -240,6 +263,7 @@ def leaderboard_markdown(
     lines += _table(["Agent"] + [task_label(t) for t in tasks] + ["Mean"],
                     [[agent] + cells + [_score(mean)] for mean, agent, cells in overall])
     lines.append("")
+    lines += _force_tracking_table(tables)
 
     for task in tasks:
         rows = tables[task]

@@ -44,6 +44,12 @@ def action_to_log_range(action: Array, low: float, high: float) -> Array:
     return low * (high / low) ** (0.5 * (a + 1.0))
 
 
+def log_range_to_action(value: Array, low: Array, high: Array) -> Array:
+    """Inverse of :func:`action_to_log_range` (numpy), clipped to [-1, 1]."""
+    a = 2.0 * np.log(np.asarray(value, dtype=float) / low) / np.log(np.asarray(high) / low) - 1.0
+    return np.clip(a, -1.0, 1.0)
+
+
 def stiffness_to_action(K: Array, k_min: Array, k_max: Array) -> Array:
     """Inverse of :func:`action_to_stiffness` (bounds with k_max == k_min map to 0)."""
     span = np.where(np.asarray(k_max) > np.asarray(k_min), np.asarray(k_max) - np.asarray(k_min), 1.0)

@@ -58,13 +58,25 @@ class ArmState:
         self._jacr = np.zeros((3, self.m.nv))
         self._H_full = np.zeros((self.m.nv, self.m.nv))
         self._find_wrist_sensor(ctrl.ref_name)
+        self.force_noise_std = 0.0
+        self.noise_rng = np.random.default_rng()
         self.refresh_model()
         self.reset_readings()
+
+    def set_force_noise(self, std: float, rng: Optional[np.random.Generator] = None) -> None:
+        """Add zero-mean Gaussian noise of standard deviation ``std`` (N) to each sensed force
+        component from now on (the controller and the observation see it; ``clean_wrench``
+        keeps the noise-free value)."""
+        if not (np.isfinite(std) and std >= 0):
+            raise ValueError(f"force noise std must be >= 0 N, got {std}")
+        self.force_noise_std = float(std)
+        self.noise_rng = rng if rng is not None else np.random.default_rng()
 
     def reset_readings(self) -> None:
         """Forget the last wrench and its peak; the next step is a control update."""
         self._calls = 0
         self.last_wrench = np.zeros(6)
+        self.clean_wrench = np.zeros(6)
         self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
 
     def _find_wrist_sensor(self, ref_name: str) -> None:
@@ -134,6 +146,10 @@ class ArmState:
     def sense(self) -> np.ndarray:
         """Read the external wrench (see :meth:`external_wrench`) and track its peak since the last action."""
         w = self.external_wrench()
+        self.clean_wrench = w
+        if self.force_noise_std > 0:
+            w = w.copy()
+            w[:3] += self.noise_rng.normal(0.0, self.force_noise_std, 3)
         self.last_wrench = w
         if w[:3] @ w[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
             self.peak_wrench = w
@@ -309,8 +325,9 @@ class VICArm(Controller):
         if cfg.fext_feedback:
             f_robot[:3] = -wrench[:3]
         if self.force_mode:
-            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0)
-            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_robot[2] + cfg.desired_force, st.period)
+            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
+            # the law always uses the sensed force, with or without force feedback in the impedance
+            K_z, D_z = self.law.step(-pose_err[2], twist[2], cfg.desired_force - wrench[2], st.period)
             self.stiffness[2] = K_cmd[2] = float(K_z)
         K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
         D6 = vic.critical_damping(K6, self.mass6)
@@ -374,6 +391,13 @@ class HFMCArm(Controller):
     def peak_wrench(self) -> np.ndarray:
         """Largest-force wrench sensed since the last action."""
         return self.state.peak_wrench
+
+    @property
+    def applied_stiffness(self) -> np.ndarray:
+        """Translational gains: the motion PD stiffness on x, y (1/s^2: HFMC shapes accelerations),
+        0 on the force-controlled z."""
+        k = self.config.motion_stiffness
+        return np.array([k, k, 0.0])
 
     def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
         """Set the world-frame motion reference (m, rotation matrix); z is force-controlled."""

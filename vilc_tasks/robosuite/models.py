@@ -37,6 +37,34 @@ class CupGripper(GripperModel):
 GRIPPER_MAPPING.setdefault("CupGripper", CupGripper)
 
 
+class SweepTipGripper(GripperModel):
+    """Rod with a 15 mm spherical tip 0.12 m out of the flange; no actuated joints (dof 0).
+
+    ``grip_site`` is the sphere's centre. The sphere geom ``tip`` collides only through
+    explicit contact pairs (contype/conaffinity 0), so a task decides what it touches and
+    with which contact stiffness. Usable as ``gripper_types="SweepTipGripper"``.
+    """
+
+    TIP_RADIUS = 0.015  # m
+
+    def __init__(self, idn: int | str = 0) -> None:
+        super().__init__(str(ASSETS / "grippers" / "sweep_tip.xml"), idn=idn)
+
+    def format_action(self, action: np.ndarray) -> np.ndarray:
+        return action
+
+    @property
+    def init_qpos(self) -> None:
+        return None
+
+    @property
+    def _important_geoms(self) -> dict:
+        return {"tip": ["tip"]}
+
+
+GRIPPER_MAPPING.setdefault("SweepTipGripper", SweepTipGripper)
+
+
 class DrawerObject(MujocoXMLObject):
     """Cabinet with a drawer on a damped slide with dry friction and a U-shaped handle.
 
@@ -52,3 +80,24 @@ class DrawerObject(MujocoXMLObject):
         slide = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("slide"))
         slide.set("damping", str(damping))
         slide.set("frictionloss", str(friction))
+
+
+class SpringSurfaceObject(MujocoXMLObject):
+    """Flat plate (0.3 x 0.3 m) on a vertical spring-damper slide ``press``: a compliant surface
+    whose normal force is exactly ``stiffness * deflection + damping * rate``.
+
+    The plate is gravity-compensated (the spring rests at zero deflection); its top face is
+    the object's origin. It collides only through explicit contact pairs.
+
+    Args:
+        name: object name prefix.
+        stiffness: spring stiffness (N/m).
+        damping: spring damping (N s/m).
+    """
+
+    def __init__(self, name: str, stiffness: float = 1000.0, damping: float = 5.0) -> None:
+        super().__init__(str(ASSETS / "objects" / "spring_surface.xml"), name=name, joints=None, obj_type="all",
+                         duplicate_collision_geoms=False)
+        joint = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("press"))
+        joint.set("stiffness", str(stiffness))
+        joint.set("damping", str(damping))

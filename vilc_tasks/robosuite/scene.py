@@ -56,12 +56,14 @@ def setup_task(
     control_freq: float,
     horizon: Optional[int],
     gripper_types: Any = "default",
+    controller: str = "vic",
 ) -> Dict[str, Any]:
     """Validate a task's extra keyword arguments, attach its :class:`TaskCore` as ``env.core``
     and return the keyword arguments for ``ManipulationEnv.__init__``."""
     check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS)
     robot = robots if isinstance(robots, str) else robots[0]
-    env.core = TaskCore(env, spec, alpha_Q, alpha_R, controller_overrides=controller_overrides, robot=robot)
+    env.core = TaskCore(env, spec, alpha_Q, alpha_R, controller=controller,
+                        controller_overrides=controller_overrides, robot=robot)
     return dict(
         robots=robots, controller_configs=controller_configs or env.core.controller_config,
         gripper_types=gripper_types, control_freq=control_freq, horizon=horizon or spec.horizon,
@@ -98,7 +100,9 @@ class TaskCore:
         env: the robosuite environment that owns this core.
         spec: the task's backend-neutral spec.
         alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
-        controller: controller config name for the arm ("vic").
+        controller: controller config name for the arm: "vic" (stiffness tasks; the spec's
+            adapted axes and bounds are passed on), "vic_force" or "hfmc" (force-tracking tasks;
+            the spec's action bounds become the controller's gain bounds).
         controller_overrides: extra config fields for the arm controller.
     """
 
@@ -115,10 +119,15 @@ class TaskCore:
         self.env = env
         self.spec = spec
         self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
-        overrides = dict(
-            reference="task", adapted_dofs=spec.adapted_dofs, stiffness_min=spec.k_min,
-            stiffness_max=spec.k_max, stiffness=spec.fixed_stiffness,
-        )
+        overrides: Dict[str, Any] = dict(reference="task")
+        if controller == "vic":
+            overrides.update(adapted_dofs=spec.adapted_dofs, stiffness_min=spec.k_min,
+                             stiffness_max=spec.k_max, stiffness=spec.fixed_stiffness)
+        elif controller == "vic_force":
+            overrides.update(stiffness=spec.fixed_stiffness, gamma_p_bounds=spec.action_bounds[0],
+                             gamma_d_bounds=spec.action_bounds[1])
+        elif controller == "hfmc":
+            overrides.update(k_lambda_bounds=spec.action_bounds[0], d_lambda_bounds=spec.action_bounds[1])
         overrides.update(controller_overrides or {})
         self.controller_config = load_config(controller, robot=robot, **overrides)
         self.rng = np.random.default_rng()
@@ -174,10 +183,15 @@ class TaskCore:
     def set_action(self, action: np.ndarray) -> None:
         self._last_action = np.asarray(action, dtype=float)
 
-    def observation(self, extras: Optional[Dict[str, np.ndarray]] = None) -> np.ndarray:
+    def observation(self, extras: Optional[Dict[str, np.ndarray]] = None,
+                    action_values: Optional[np.ndarray] = None) -> np.ndarray:
+        """Flat observation in the spec's layout; ``action_values`` fills the action entry
+        (default: the applied stiffness of the adapted axes)."""
         arm = self.arm
         st = arm.state
-        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, arm.applied_stiffness[arm.adapted]]
+        if action_values is None:
+            action_values = arm.applied_stiffness[arm.adapted]
+        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, action_values]
         for name, n in self.spec.extras:
             parts.append(np.asarray(extras[name], dtype=float).reshape(n))
         return np.concatenate(parts).astype(np.float32)

@@ -1,6 +1,6 @@
 """Backend-neutral task definitions: stiffness bounds, observation layout, cost.
 
-The cost is thesis eq. 10.2 / 11.2,
+The impedance tasks' cost is thesis eq. 10.2 / 11.2,
 
     C(s, K) = ds^T Q ds + lambda(K)^T R lambda(K),   reward r = -C,
 
@@ -9,6 +9,11 @@ diagonal stiffness (N/m), Q optionally growing linearly with ||ds_pos||.
 :func:`reward` is a pure function of (obs, action, next_obs) that works on
 numpy arrays and on batched torch tensors, so the environment and a planner
 evaluate the same objective.
+
+Force-tracking tasks (``action_kind="force_gains"``: the action sets the
+parameters of a force controller instead of a stiffness) use
+:func:`force_tracking_cost`, C = q_force (F - F_d)^2 + alpha_Q q_pos ||ds_xy||^2,
+with F the contact force along z and ds_xy the in-plane motion error.
 """
 from __future__ import annotations
 
@@ -20,9 +25,12 @@ from typing import Any, Dict, Mapping, Sequence, Tuple
 import numpy as np
 
 from vilc_tasks.controllers.config import AXES, ConfigError
-from vilc_tasks.controllers.vic import action_to_stiffness
+from vilc_tasks.controllers.vic import action_to_log_range, action_to_stiffness, log_range_to_action, stiffness_to_action
 
 Array = Any
+
+ACTION_KINDS = ("stiffness", "force_gains")
+ACTION_MAPS = ("linear", "log")
 
 
 @dataclass(frozen=True)
@@ -34,6 +42,7 @@ class CostWeights:
         q_vel: weight on velocity error per axis (s^2/m^2).
         r: weight on each adapted stiffness (1/(N/m)^2).
         q_growth: Q grows as Q (1 + q_growth ||ds_pos||) (1/m); 0 keeps Q constant.
+        q_force: weight on the squared contact-force error of force-tracking tasks (1/N^2).
         alpha_Q, alpha_R: scale factors trading accuracy (alpha_Q) against compliance (alpha_R);
             the thesis uses alpha_R = 0.1 ("compliant") and 0.01 ("stiff").
     """
@@ -44,6 +53,7 @@ class CostWeights:
     q_growth: float = 0.0
     alpha_Q: float = 1.0
     alpha_R: float = 0.1
+    q_force: float = 1.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -65,6 +75,10 @@ class TaskSpec:
         control_freq: agent decision rate (Hz).
         extras: extra observation entries (name, size) after the common ones.
         cost: default cost weights.
+        action_kind: ``"stiffness"`` (the action sets K of ``adapted_dofs``) or ``"force_gains"``
+            (it sets force-controller parameters named by ``adapted_dofs``, bounded by ``action_bounds``).
+        action_bounds: for ``"force_gains"``, ``(low, high)`` of each parameter (its own units).
+        action_map: how [-1, 1] maps onto the bounds: ``"linear"`` or ``"log"`` (log-uniform).
     """
 
     name: str
@@ -76,6 +90,23 @@ class TaskSpec:
     control_freq: float = 10.0
     extras: Tuple[Tuple[str, int], ...] = ()
     cost: CostWeights = field(default_factory=CostWeights)
+    action_kind: str = "stiffness"
+    action_bounds: Tuple[Tuple[float, float], ...] = ()
+    action_map: str = "linear"
+
+    def __post_init__(self) -> None:
+        if self.action_kind not in ACTION_KINDS:
+            raise ConfigError(f"action_kind must be one of {ACTION_KINDS}, got {self.action_kind!r}")
+        if self.action_map not in ACTION_MAPS:
+            raise ConfigError(f"action_map must be one of {ACTION_MAPS}, got {self.action_map!r}")
+        if self.action_kind == "stiffness":
+            bad = [d for d in self.adapted_dofs if d not in AXES]
+            if bad or self.action_bounds:
+                raise ConfigError(f"a stiffness task adapts axes from {AXES} with bounds k_min/k_max, "
+                                  f"got adapted_dofs={self.adapted_dofs}, action_bounds={self.action_bounds}")
+        elif len(self.action_bounds) != self.n_adapted or not all(0 < lo < hi for lo, hi in self.action_bounds):
+            raise ConfigError(f"force_gains needs one (low, high) with 0 < low < high per parameter "
+                              f"{self.adapted_dofs}, got {self.action_bounds}")
 
     @property
     def n_adapted(self) -> int:
@@ -83,12 +114,32 @@ class TaskSpec:
 
     @property
     def adapted_index(self) -> Tuple[int, ...]:
+        """World-axis index of each adapted DoF (stiffness tasks only)."""
         return tuple(AXES.index(a) for a in self.adapted_dofs)
+
+    @property
+    def action_key(self) -> str:
+        """Observation entry holding the currently applied action values (N/m or gains)."""
+        return "stiffness" if self.action_kind == "stiffness" else "force_gains"
+
+    @property
+    def action_low(self) -> np.ndarray:
+        """Values at action -1, one per adapted entry (N/m for stiffness)."""
+        if self.action_kind == "stiffness":
+            return np.full(self.n_adapted, self.k_min)
+        return np.array([lo for lo, _ in self.action_bounds])
+
+    @property
+    def action_high(self) -> np.ndarray:
+        """Values at action +1, one per adapted entry."""
+        if self.action_kind == "stiffness":
+            return np.full(self.n_adapted, self.k_max)
+        return np.array([hi for _, hi in self.action_bounds])
 
     @cached_property
     def obs_layout(self) -> Dict[str, slice]:
         """Name -> slice of the flat observation vector."""
-        sizes = [("eef_pos", 3), ("eef_vel", 3), ("f_ext", 3), ("goal_pos", 3), ("stiffness", self.n_adapted)]
+        sizes = [("eef_pos", 3), ("eef_vel", 3), ("f_ext", 3), ("goal_pos", 3), (self.action_key, self.n_adapted)]
         sizes += list(self.extras)
         layout, i = {}, 0
         for name, n in sizes:
@@ -107,6 +158,20 @@ class TaskSpec:
         if alpha_R is not None:
             changes["alpha_R"] = float(alpha_R)
         return dataclasses.replace(self.cost, **changes)
+
+
+def action_to_values(action: Array, low: Array, high: Array, mapping: str = "linear") -> Array:
+    """Map a normalised action in [-1, 1] to values in [low, high], linearly or log-uniformly."""
+    if mapping == "log":
+        return action_to_log_range(np.asarray(action, dtype=float), np.asarray(low), np.asarray(high))
+    return action_to_stiffness(np.asarray(action, dtype=float), low, high)
+
+
+def values_to_action(values: Array, low: Array, high: Array, mapping: str = "linear") -> np.ndarray:
+    """Inverse of :func:`action_to_values` (numpy), clipped to [-1, 1]."""
+    if mapping == "log":
+        return log_range_to_action(values, low, high)
+    return stiffness_to_action(np.asarray(values, dtype=float), low, high)
 
 
 def _sum_last(x: Array) -> Array:
@@ -128,13 +193,30 @@ def impedance_cost(pos_err: Array, vel_err: Array, K: Array, w: CostWeights) -> 
     return track + w.alpha_R * w.r * _sum_last(K * K)
 
 
+def force_tracking_cost(force_err: Array, pos_err_xy: Array, w: CostWeights) -> Array:
+    """Cost C = q_force (F - F_d)^2 + alpha_Q q_pos ||ds_xy||^2, batched over leading dims.
+
+    Args:
+        force_err: F - F_d along the force axis (N), (...,).
+        pos_err_xy: in-plane motion error s_r - s (m), (..., 2).
+        w: cost weights.
+    """
+    return w.q_force * force_err * force_err + w.alpha_Q * w.q_pos * _sum_last(pos_err_xy * pos_err_xy)
+
+
 def reward(obs: Array, action: Array, next_obs: Array, spec: TaskSpec, w: CostWeights) -> Array:
     """Reward r = -C for a transition, pure and batched (numpy or torch).
 
     Position and velocity errors come from ``next_obs`` (goal minus end-effector,
     zero reference velocity); the stiffness is the one the action commands.
+    Force-tracking tasks score ``next_obs``'s contact force ``f_ext[z]`` against its
+    ``f_desired`` entry and the in-plane error to ``goal_pos``.
     """
     lay = spec.obs_layout
+    if spec.action_kind == "force_gains":
+        err_xy = next_obs[..., lay["goal_pos"]][..., :2] - next_obs[..., lay["eef_pos"]][..., :2]
+        f_err = next_obs[..., lay["f_ext"]][..., 2] - next_obs[..., lay["f_desired"]][..., 0]
+        return -force_tracking_cost(f_err, err_xy, w)
     pos_err = next_obs[..., lay["goal_pos"]] - next_obs[..., lay["eef_pos"]]
     vel_err = -next_obs[..., lay["eef_vel"]]
     K = action_to_stiffness(action, spec.k_min, spec.k_max)
