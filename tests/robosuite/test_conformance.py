@@ -47,7 +47,8 @@ def test_info_contract_and_types(env):
     obs, r, terminated, truncated, info = env.step(env.action_space.sample())
     for key in ("stiffness", "f_ext", "eef_pos", "goal_pos", "deviation"):
         assert key in info
-    assert info["stiffness"].shape == (3,) and np.all(info["stiffness"] > 0)
+    # translational stiffness; an axis under pure force control (HFMC's z) reports 0
+    assert info["stiffness"].shape == (3,) and np.all(info["stiffness"] >= 0) and np.any(info["stiffness"] > 0)
     assert isinstance(r, float) and r <= 0 and not terminated and not truncated
     lay = env.unwrapped.obs_layout
     assert np.allclose(obs[lay["eef_pos"]], info["eef_pos"], atol=1e-5)

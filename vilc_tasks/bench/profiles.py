@@ -21,6 +21,8 @@ BASELINE_TASKS: Tuple[str, ...] = (
     "vilc/FallingObject-v0",
     "vilc/Push-v0",
     "vilc/DrawerOpening-v0",
+    "vilc/WaterFilling-v0",
+    "vilc/WaterPouring-v0",
     "vilc/SweepForceTracking-v0",
     "vilc/SweepForceTracking-HFMC-v0",
 )

@@ -179,8 +179,9 @@ def _num(x: float) -> str:
 
 
 def _score(x: float) -> str:
-    """Normalised scores share one format so 0.996 does not print as a bare "1"."""
-    return f"{x:.2f}" if x is not None and math.isfinite(x) else "n/a"
+    """Normalised scores share one format so 0.996 does not print as a bare "1"; "-" when
+    there is nothing to normalise against (a single agent on the task)."""
+    return f"{x:.2f}" if x is not None and math.isfinite(x) else "-"
 
 
 def _pm(mean: float, std: float, n: int) -> str:

@@ -84,5 +84,6 @@ SWEEP_HFMC = dataclasses.replace(SWEEP_VIC_FORCE, adapted_dofs=("k_lambda", "d_l
                                  action_bounds=(_HFMC.k_lambda_bounds, _HFMC.d_lambda_bounds))
 
 #: one spec per task name; tasks with a controller choice list the alternatives in ``SPEC_VARIANTS``
-SPECS = {s.name: s for s in (CARTESIAN_COMPLIANCE, FALLING_OBJECT, PUSH, DRAWER_OPENING, SWEEP_VIC_FORCE)}
+SPECS = {s.name: s for s in (CARTESIAN_COMPLIANCE, FALLING_OBJECT, PUSH, DRAWER_OPENING, WATER_FILLING,
+                              WATER_POURING, SWEEP_VIC_FORCE)}
 SPEC_VARIANTS = {"SweepForceTracking": {"vic_force": SWEEP_VIC_FORCE, "hfmc": SWEEP_HFMC}}
