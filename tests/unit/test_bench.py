@@ -11,7 +11,9 @@ from typing import Any, List
 
 import pytest
 
-from vilc_tasks.agents.base import UnknownNameError
+import numpy as np
+
+from vilc_tasks.agents.base import Agent, UnknownNameError, register_agent
 from vilc_tasks.bench import PROFILES, Profile, get_profile, read_records, run_benchmark, summarise, write_report
 from vilc_tasks.bench.cli import main
 from vilc_tasks.bench.profiles import BASELINE_AGENTS, BASELINE_TASKS
@@ -40,7 +42,7 @@ def lines(path: Path) -> List[str]:
 # -- profiles -----------------------------------------------------------------------
 def test_quick_and_full_profiles() -> None:
     quick, full = get_profile("quick"), get_profile("full")
-    assert quick.tasks == BASELINE_TASKS and len(quick.tasks) == 4
+    assert quick.tasks == BASELINE_TASKS and len(quick.tasks) == 8
     assert quick.agents == BASELINE_AGENTS == ("compliant", "stiff", "force_scheduled", "adaptive")
     assert len(quick.seeds) == 2 and 1 <= quick.eval_episodes <= 5
     assert len(full.seeds) > len(quick.seeds) and full.eval_episodes > quick.eval_episodes
@@ -207,3 +209,74 @@ def test_python_dash_m_entry_point(monkeypatch, capsys) -> None:
     assert exit_.value.code == 0
     printed = capsys.readouterr().out
     assert "quick" in printed and "force_scheduled" in printed and TOY_ID in printed
+
+
+# -- transfer: learn once on a source task, reuse everywhere -------------------------
+@register_agent
+class _MemoAgent(Agent):
+    """Test agent: 'learns' the mean sensed force on the env it trains on, counts its trainings,
+    and can be rebuilt from its file on another task (``from_model``)."""
+
+    name = "memo_test"
+    trainings = 0
+
+    def train(self, env, budget, seed):
+        binding = self._bind(env)
+        if getattr(self, "_loaded", None) is not None:
+            self._force = self._loaded
+            return {"samples": 0}
+        type(self).trainings += 1
+        obs, _ = env.reset(seed=seed)
+        forces = []
+        for _ in range(budget):
+            obs, _, te, tu, _ = env.step(np.zeros(binding.action_dim, np.float32))
+            forces.append(binding.obs_part(obs, "f_ext"))
+            if te or tu:
+                obs, _ = env.reset()
+        self._force = np.mean(forces, axis=0)
+        return {"samples": budget}
+
+    def act(self, obs, info=None):
+        return np.zeros(self.binding.action_dim, np.float32)
+
+    def _arrays(self):
+        return {"force": self._force}
+
+    def _restore_arrays(self, arrays):
+        self._force = np.asarray(arrays["force"])
+
+    @classmethod
+    def from_model(cls, path, **options):
+        agent = cls(**options)
+        agent._loaded = np.load(path)["force"]
+        return agent
+
+
+def test_transfer_agent_learns_once_per_seed_and_acts_on_every_task(tmp_path) -> None:
+    other = dict(horizon=20, adapted_dofs=("z",))
+    profile = toy_profile(
+        tasks=(TOY_ID,), agents=("memo_test", "stiff"), seeds=(0, 1), eval_episodes=1, train_budget=0,
+        agent_budgets={"memo_test": 15}, transfer_source=TOY_ID, transfer_agents=("memo_test",),
+        transfer_env_kwargs={"horizon": 10, "adapted_dofs": ("x", "y", "z")}, env_kwargs={TOY_ID: other},
+    )
+    _MemoAgent.trainings = 0
+    run_benchmark(profile, tmp_path, progress=False)
+    run_benchmark(profile.with_overrides(agents=("memo_test",)), tmp_path / "again", progress=False)
+    records = [r for r in read_records(tmp_path / RESULTS_FILE) if r["agent"] == "memo_test"]
+    assert [r["status"] for r in records] == ["ok", "ok"]
+    for r in records:
+        assert r["trained_on"] == TOY_ID and r["samples"] == 0 and r["source_samples"] == 15
+        assert r["adapted_dofs"] == ["z"]  # learnt on a 3-DoF source, bound to the 1-DoF task
+    # one learnt file per seed, reused by the second benchmark folder only if it shares the files
+    assert sorted(p.name for p in (tmp_path / "models").glob("*.npz")) == ["memo_test-seed0.npz", "memo_test-seed1.npz"]
+    assert _MemoAgent.trainings == 4  # 2 seeds x 2 folders, never once per task
+    report = write_report(tmp_path, plots=False)
+    text = report.markdown
+    assert "## Transfer" in text and "memo_test" in text.split("## Transfer")[1]
+
+
+def test_transfer_agent_without_from_model_is_refused(tmp_path) -> None:
+    with pytest.raises(ValueError, match="from_model"):
+        run_benchmark(toy_profile(transfer_source=TOY_ID, transfer_agents=("stiff",)), tmp_path, progress=False)
+    with pytest.raises(ValueError, match="transfer_source"):
+        toy_profile(transfer_agents=("memo_test",))

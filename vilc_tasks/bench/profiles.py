@@ -3,10 +3,9 @@
 A profile is a frozen dataclass; the CLI's ``--tasks/--agents/--seeds/...``
 flags derive a new one with :meth:`Profile.with_overrides`.
 
-Sizing of "quick" (about 5 minutes on 2 cores): 4 tasks x 3 applicable
-baselines ("adaptive" needs a force-tracking task) x 2 seeds x 3 episodes = 72
-episodes; at 30-100 steps of 15-25 ms that is 30-180 s of stepping, plus one env
-construction per task.
+Sizing of "quick" (about 5 minutes on 2 cores): 6 stiffness tasks x 3 stiffness
+baselines + 2 force-tracking task variants x the "adaptive" baseline, x 2 seeds x 3
+episodes = 120 episodes of 30-100 steps (measured: 4 minutes on a busy 2-core machine).
 """
 from __future__ import annotations
 
@@ -48,6 +47,14 @@ class Profile:
         eval_seed_offset: evaluation episode i of seed s resets the env with seed
             ``eval_seed_offset + 1000 * s + i``: the same conditions for every agent,
             and apart from the training seeds.
+        agent_budgets: agent name -> its training budget (env steps), replacing
+            ``train_budget`` for that agent.
+        transfer_source: task id on which the ``transfer_agents`` learn, once per seed;
+            the learnt file is then reused on every task of the profile with no retraining
+            (thesis ch. 11: one impedance model for all tasks).
+        transfer_agents: agents trained on ``transfer_source`` only; they must offer
+            ``from_model(path, **options)``.
+        transfer_env_kwargs: ``gym.make`` kwargs of the source env (e.g. its training mode).
     """
 
     name: str
@@ -61,6 +68,10 @@ class Profile:
     agent_kwargs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     max_episode_steps: int = 10_000
     eval_seed_offset: int = 1_000_000
+    agent_budgets: Mapping[str, int] = field(default_factory=dict)
+    transfer_source: Optional[str] = None
+    transfer_agents: Tuple[str, ...] = ()
+    transfer_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         problems = []
@@ -79,6 +90,12 @@ class Profile:
             problems.append(f"eval_episodes must be in [1, 1000], got {self.eval_episodes}")
         if self.train_budget < 0:
             problems.append(f"train_budget must be >= 0 env steps, got {self.train_budget}")
+        object.__setattr__(self, "transfer_agents", tuple(self.transfer_agents))
+        bad_budgets = {a: b for a, b in self.agent_budgets.items() if not (isinstance(b, int) and b >= 0)}
+        if bad_budgets:
+            problems.append(f"agent_budgets must be non-negative env steps, got {bad_budgets}")
+        if self.transfer_agents and self.transfer_source is None:
+            problems.append(f"transfer_agents {list(self.transfer_agents)} need a transfer_source task")
         if self.max_episode_steps < 1:
             problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
         if problems:
@@ -103,6 +120,11 @@ class Profile:
         }
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
+    def budget(self, agent: str) -> int:
+        """Training budget (env steps) of ``agent`` on each (task, seed) - or, for a transfer
+        agent, on the transfer source once per seed."""
+        return int(self.agent_budgets.get(agent, self.train_budget))
+
     def eval_seeds(self, seed: int) -> Tuple[int, ...]:
         """Env reset seeds of the evaluation episodes of training seed ``seed``."""
         return tuple(self.eval_seed_offset + 1000 * seed + i for i in range(self.eval_episodes))
@@ -116,7 +138,7 @@ class Profile:
 PROFILES: Dict[str, Profile] = {
     "quick": Profile(
         name="quick",
-        description="smoke leaderboard: 4 tasks x 4 baselines x 2 seeds x 3 episodes (~5 min on 2 cores)",
+        description="smoke leaderboard: 8 task variants x 4 baselines x 2 seeds x 3 episodes (~5 min on 2 cores)",
         tasks=BASELINE_TASKS,
         agents=BASELINE_AGENTS,
         seeds=(0, 1),
@@ -125,7 +147,7 @@ PROFILES: Dict[str, Profile] = {
     ),
     "full": Profile(
         name="full",
-        description="reported leaderboard: 4 tasks x 4 baselines x 5 seeds x 20 episodes (thesis: 20 trials)",
+        description="reported leaderboard: 8 task variants x 4 baselines x 5 seeds x 20 episodes (thesis: 20 trials)",
         tasks=BASELINE_TASKS,
         agents=BASELINE_AGENTS,
         seeds=(0, 1, 2, 3, 4),

@@ -104,9 +104,12 @@ class AgentSummary:
         normalised: (return - worst) / (best - worst) among the task's agents;
             NaN when fewer than two agents differ.
         metrics: task metric -> (mean, std) over seeds.
-        samples: mean training samples (env steps) per seed.
+        samples: mean training samples (env steps) per seed on this task.
         wall_time_s: mean train + evaluation time per seed (s).
         note: reason for a skip, errors of failed seeds.
+        trained_on: task id the agent learnt on (the transfer source for a transfer agent).
+        transferred: learnt once on the transfer source and reused here with no retraining.
+        source_samples: mean samples per seed it used there (transfer agents).
     """
 
     agent: str
@@ -121,6 +124,9 @@ class AgentSummary:
     samples: float = math.nan
     wall_time_s: float = math.nan
     note: str = ""
+    trained_on: str = ""
+    transferred: bool = False
+    source_samples: float = 0.0
 
 
 def _mean_std(values: Sequence[float]) -> Tuple[float, float]:
@@ -154,6 +160,8 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSumma
             mean_cost=float(np.mean([r["mean_cost_mean"] for r in ok])), metrics=metrics,
             samples=float(np.mean([r["samples"] for r in ok])),
             wall_time_s=float(np.mean([r["wall_time_s"] for r in ok])), note="; ".join(notes),
+            trained_on=str(ok[0].get("trained_on", task)), transferred=bool(ok[0].get("transferred", False)),
+            source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
         ))
     for rows in tables.values():
         scored = [r for r in rows if r.status == "ok"]
@@ -222,6 +230,30 @@ def _force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[
             + _table(["Task", "Agent", *FORCE_TRACKING_METRICS], body) + [""])
 
 
+def _transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Agents learnt on one task and evaluated on others with no retraining, next to the
+    agents that trained on each task itself (thesis table 11.2); empty without transfer."""
+    transfer = {s.agent for rows in tables.values() for s in rows if s.status == "ok" and s.transferred}
+    if not transfer:
+        return []
+    body = []
+    for task, rows in tables.items():
+        ok = [s for s in rows if s.status == "ok"]
+        reference = max((s.return_mean for s in ok if s.agent in transfer), default=math.nan)
+        for s in ok:
+            if s.agent not in transfer and s.samples == 0:
+                continue  # baselines learn nothing: the per-task tables list them
+            matches = "" if s.agent in transfer or math.isnan(reference) else (
+                "yes" if s.return_mean >= reference else "no")
+            body.append([task_label(task), s.agent, task_label(s.trained_on), f"{s.samples:.0f}",
+                         f"{s.source_samples:.0f}", _pm(s.return_mean, s.return_std, len(s.seeds)), matches])
+    return (["## Transfer", "", "Agents marked with another training task learnt there once per seed and "
+             "act on every task with no retraining; the others trained on the task itself with the samples "
+             "shown. 'Matches' says whether a retrained agent's return reaches the transferred agent's.", ""]
+            + _table(["Task", "Agent", "Trained on", "Samples on task", "Samples on source", "Return",
+                      "Matches transfer"], body) + [""])
+
+
 def leaderboard_markdown(
     records: Sequence[Mapping[str, Any]],
     *,
@@ -265,6 +297,7 @@ def leaderboard_markdown(
                     [[agent] + cells + [_score(mean)] for mean, agent, cells in overall])
     lines.append("")
     lines += _force_tracking_table(tables)
+    lines += _transfer_table(tables)
 
     for task in tasks:
         rows = tables[task]

@@ -33,6 +33,7 @@ from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_ag
 from vilc_tasks.bench.profiles import Profile
 
 RESULTS_FILE = "results.jsonl"
+MODEL_DIR = "models"  # learnt files of the transfer agents, one per (agent, seed)
 RECORD_SCHEMA = 1
 DONE_STATUSES = ("ok", "not_applicable")
 # Per-step info entries kept in the recorded trace (the thesis's fig. 10.3 / 11.3 rows).
@@ -82,7 +83,37 @@ def validate_profile(profile: Profile) -> Profile:
     for name in profile.agents:
         agent_class(name)
         make_agent(name, **profile.agent_kwargs.get(name, {}))
-    return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs)
+    source = resolve_task_id(profile.transfer_source) if profile.transfer_source else None
+    for name in profile.transfer_agents:
+        if not callable(getattr(agent_class(name), "from_model", None)):
+            raise ValueError(f"transfer agent {name!r} cannot reuse a learnt file on other tasks "
+                             "(its class has no from_model(path, **options))")
+    return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs, transfer_source=source)
+
+
+def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path) -> Tuple[Agent, int]:
+    """The transfer agent of ``seed``, learnt on the profile's transfer source (once: the file
+    ``model_dir/<agent>-seed<seed>.npz`` is reused by every later task and by a resumed run).
+
+    Returns:
+        The agent built from that file (not yet bound to a task) and the samples its
+        learning used on the source.
+    """
+    path = Path(model_dir) / f"{agent_name}-seed{seed}.npz"
+    stats_path = path.with_suffix(".json")
+    options = dict(profile.agent_kwargs.get(agent_name, {}))
+    if not path.exists():
+        env = gym.make(profile.transfer_source, **profile.transfer_env_kwargs)
+        try:
+            learner = make_agent(agent_name, **options)
+            stats = learner.train(env, profile.budget(agent_name), seed)
+        finally:
+            env.close()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        learner.save(path)
+        stats_path.write_text(json.dumps({"samples": int(stats["samples"])}))
+    source_samples = int(json.loads(stats_path.read_text())["samples"]) if stats_path.exists() else 0
+    return agent_class(agent_name).from_model(str(path), **options), source_samples
 
 
 # -- results file -------------------------------------------------------------------
@@ -216,12 +247,26 @@ def run_entry(
     *,
     record_trace: bool = False,
     on_episode: Optional[Callable[[], None]] = None,
+    model_dir: Optional[Path] = None,
 ) -> Dict[str, Any]:
-    """Train and evaluate one (agent, task, seed) on ``env``; returns its "ok" record."""
+    """Train and evaluate one (agent, task, seed) on ``env``; returns its "ok" record.
+
+    A transfer agent of the profile is learnt on the transfer source (see
+    :func:`pretrained_agent`, files under ``model_dir``) and only bound to ``env``.
+    """
     started = time.perf_counter()
     agent_kwargs = dict(profile.agent_kwargs.get(agent_name, {}))
-    agent = make_agent(agent_name, **agent_kwargs)
-    train_stats = agent.train(env, profile.train_budget, seed)
+    trained_on, source_samples = task_id, 0
+    if agent_name in profile.transfer_agents:
+        if model_dir is None:
+            raise ValueError(f"transfer agent {agent_name!r} needs a model_dir for its learnt files")
+        agent, source_samples = pretrained_agent(agent_name, seed, profile, model_dir)
+        trained_on = profile.transfer_source
+        budget = 0
+    else:
+        agent = make_agent(agent_name, **agent_kwargs)
+        budget = profile.budget(agent_name)
+    train_stats = agent.train(env, budget, seed)
     if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
         raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
     samples = int(train_stats["samples"])
@@ -246,8 +291,11 @@ def run_entry(
         "seed": seed,
         "agent_kwargs": agent_kwargs,
         "env_kwargs": dict(profile.env_kwargs.get(task_id, {})),
-        "budget": profile.train_budget,
+        "budget": budget,
         "samples": samples,
+        "trained_on": trained_on,
+        "transferred": agent_name in profile.transfer_agents,
+        "source_samples": source_samples,
         "train_stats": _jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
         "adapted_dofs": list(agent.binding.adapted_dofs) if agent.binding else [],
         "episodes": episodes,
@@ -372,7 +420,8 @@ def run_benchmark(
 
                         try:
                             record = run_entry(agent_name, task, seed, profile, env,
-                                               record_trace=seed == trace_seed, on_episode=tick)
+                                               record_trace=seed == trace_seed, on_episode=tick,
+                                               model_dir=out_dir / MODEL_DIR)
                             summary.ran += 1
                         except Exception as exc:
                             if fail_fast:
