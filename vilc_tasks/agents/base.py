@@ -43,7 +43,11 @@ TRANSLATIONAL_AXES: Tuple[str, ...] = ("x", "y", "z")
 
 # Modules whose import registers the built-in agents; imported on first registry use
 # so that ``import vilc_tasks.agents.base`` stays cheap (no torch for the baselines).
-_BUILTIN_AGENT_MODULES: Tuple[str, ...] = ("vilc_tasks.agents.baselines",)
+_BUILTIN_AGENT_MODULES: Tuple[str, ...] = (
+    "vilc_tasks.agents.baselines",
+    "vilc_tasks.agents.pilco",
+    "vilc_tasks.agents.sac",
+)
 
 PathLike = Union[str, Path]
 A = TypeVar("A", bound="Agent")

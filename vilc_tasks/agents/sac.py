@@ -1,0 +1,384 @@
+"""Soft Actor-Critic (stable-baselines3) as a stiffness agent: the model-free baseline of ch. 11.
+
+SAC learns a squashed-Gaussian policy from the task reward alone; the thesis
+trained it for 500 000 env steps per task. ``train`` runs stable-baselines3's
+:class:`~stable_baselines3.SAC` on the env for the sample budget, evaluating the
+deterministic policy every ``eval_freq`` steps on a second env made from the
+same gymnasium spec. ``act`` is the deterministic policy: the squashed mean
+tanh(mu(obs)) mapped to the env's action bounds, which on a vilc env is the
+normalised stiffness action in [-1, 1]^n.
+
+Save / load stores the actor's weights (float32) and the action bounds as
+plain arrays, so a loaded agent acts exactly like the trained one; the critics
+and the replay buffer are not kept (the agent acts, it does not resume
+training).
+
+Beyond the vilc tasks, the agent trains on any gymnasium env with a 1-D Box
+observation and a 1-D Box action space (e.g. ``Pendulum-v1``). Such a plain
+env has no stiffness map, so its binding carries placeholder stiffness bounds
+[0, 1] and DoF names ``action0, action1, ...``; its actions are in the env's own
+units, bounds saved with the agent.
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, ClassVar, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Type
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.sac.policies import Actor
+from tqdm.auto import tqdm
+
+from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike, _env_name, register_agent
+
+__all__ = ["SACAgent", "SACConfig"]
+
+# Attributes of the vilc env contract; an env with none of them is a plain control problem.
+_CONTRACT_ATTRS = ("obs_layout", "adapted_dofs", "stiffness_min", "stiffness_max",
+                   "stiffness_to_action", "action_to_stiffness")
+_ACTOR_PREFIX = "actor."
+# Offset between the training env's seed and the evaluation env's, so the two draw different episodes.
+_EVAL_SEED_OFFSET = 1
+
+
+@dataclass
+class SACConfig:
+    """Options of :class:`SACAgent` (stable-baselines3 SAC hyperparameters and training extras).
+
+    Attributes:
+        learning_rate: Adam step size of actor, critics and entropy coefficient.
+        buffer_size: replay buffer capacity (transitions); capped at the budget.
+        batch_size: transitions per gradient step.
+        learning_starts: env steps of uniformly random actions before learning starts.
+        gamma: discount factor per env step, in (0, 1].
+        tau: Polyak coefficient of the target critics, in (0, 1].
+        net_arch: hidden layer widths of the actor and of each critic.
+        train_freq: env steps between training phases.
+        gradient_steps: gradient steps per training phase.
+        eval_freq: env steps between evaluations of the deterministic policy; 0 = none.
+        n_eval_episodes: episodes per evaluation.
+        tensorboard_log: folder for TensorBoard event files (needs the ``tensorboard``
+            package); ``None`` = no TensorBoard logging.
+        progress_bar: show a tqdm progress bar over the budget while training.
+        device: torch device of the networks ("cpu", "cuda", "cuda:0", ...).
+        torch_threads: torch intra-op threads while training, fixed so that a seed
+            reproduces its training result. One is the fastest setting whenever other
+            processes share the cores (on 2 loaded cores, 2 threads were about 3x slower).
+    """
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 1_000_000
+    batch_size: int = 256
+    learning_starts: int = 100
+    gamma: float = 0.99
+    tau: float = 0.005
+    net_arch: Sequence[int] = (256, 256)
+    train_freq: int = 1
+    gradient_steps: int = 1
+    eval_freq: int = 5_000
+    n_eval_episodes: int = 5
+    tensorboard_log: Optional[str] = None
+    progress_bar: bool = False
+    device: str = "cpu"
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        for name, minimum in (("buffer_size", 1), ("batch_size", 1), ("learning_starts", 0), ("train_freq", 1),
+                              ("gradient_steps", 1), ("eval_freq", 0), ("n_eval_episodes", 1),
+                              ("torch_threads", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+                raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+            setattr(self, name, int(value))
+        for name, low_open, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and low_open < value <= high):
+                raise ValueError(f"{name} must be a finite number in ({low_open}, {high}], got {value!r}")
+            setattr(self, name, float(value))
+        widths = tuple(self.net_arch) if isinstance(self.net_arch, (list, tuple)) else ()
+        if not widths or not all(isinstance(w, (int, np.integer)) and not isinstance(w, bool) and w > 0
+                                 for w in widths):
+            raise ValueError(f"net_arch must be a non-empty sequence of positive layer widths, got {self.net_arch!r}")
+        self.net_arch = tuple(int(w) for w in widths)
+        if not isinstance(self.progress_bar, bool):
+            raise ValueError(f"progress_bar must be True or False, got {self.progress_bar!r}")
+        if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
+            raise ValueError(f"tensorboard_log must be a folder path or None, got {self.tensorboard_log!r}")
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError):
+            raise ValueError(f"device must be a torch device such as 'cpu' or 'cuda:0', got {self.device!r}") from None
+
+
+def _binding_of(env: gym.Env) -> EnvBinding:
+    """The vilc binding of ``env``, or for a plain control problem one built from its spaces.
+
+    Raises:
+        ValueError: if the env implements part of the vilc contract, or its spaces are
+            not 1-D Boxes with finite action bounds.
+    """
+    base = env.unwrapped
+    if any(hasattr(base, attr) for attr in _CONTRACT_ATTRS):
+        return EnvBinding.from_env(env)
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
+        raise ValueError(f"observation space must be a 1-D Box, got {obs_space}")
+    _action_bounds(act_space)
+    n = int(act_space.shape[0])
+    spec = getattr(env, "spec", None)
+    return EnvBinding(
+        obs_dim=int(obs_space.shape[0]),
+        action_dim=n,
+        adapted_dofs=tuple(f"action{i}" for i in range(n)),
+        stiffness_min=(0.0,) * n,
+        stiffness_max=(1.0,) * n,
+        obs_layout={},
+        # Informative only: MuJoCo and classic-control envs expose their step as ``dt``.
+        control_dt=float(getattr(base, "dt", 1.0)),
+        task_id=spec.id if spec is not None else None,
+    )
+
+
+def _action_bounds(space: gym.Space) -> Tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 bounds of a 1-D Box action space with finite, ordered bounds."""
+    if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+        raise ValueError(f"SAC needs a 1-D Box action space, got {space}")
+    return _checked_bounds(space.low, space.high)
+
+
+def _checked_bounds(low: np.ndarray, high: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` as float32 arrays, refused unless finite with low < high everywhere."""
+    low, high = np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
+        raise ValueError(f"SAC needs finite action bounds with low < high, got low={low}, high={high}")
+    return low, high
+
+
+@contextmanager
+def _torch_threads(n: int) -> Iterator[None]:
+    """Run with ``n`` torch intra-op threads, restoring the previous count afterwards."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+class _Evaluator(BaseCallback):
+    """Every ``every`` env steps, the returns of ``episodes`` deterministic episodes on a separate env."""
+
+    def __init__(self, env: DummyVecEnv, every: int, episodes: int) -> None:
+        super().__init__()
+        self._env, self._every, self._episodes = env, every, episodes
+        self.records: List[Dict[str, float]] = []
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self._every == 0:
+            returns, _ = evaluate_policy(self.model, self._env, n_eval_episodes=self._episodes,
+                                         deterministic=True, return_episode_rewards=True, warn=False)
+            self.records.append({"samples": int(self.num_timesteps), "mean_return": float(np.mean(returns)),
+                                 "std_return": float(np.std(returns))})
+        return True
+
+
+class _ProgressBar(BaseCallback):
+    """tqdm bar over the env steps of one ``learn`` call (SB3's own bar also needs ``rich``)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self._total = total
+        self._bar: Optional[tqdm] = None
+
+    def _on_training_start(self) -> None:
+        self._bar = tqdm(total=self._total, desc="sac", unit="step")
+
+    def _on_step(self) -> bool:
+        self._bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self._bar.close()
+
+
+@register_agent
+class SACAgent(Agent):
+    """stable-baselines3 SAC; acts with the deterministic (mean) policy."""
+
+    name: ClassVar[str] = "sac"
+    version: ClassVar[int] = 1
+    Config: ClassVar[type] = SACConfig
+
+    def __init__(self, config: Any = None, **options: Any) -> None:
+        super().__init__(config, **options)
+        self._actor: Optional[Actor] = None
+
+    @classmethod
+    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
+        """Why SAC cannot run on ``env`` (not 1-D Box spaces, broken vilc contract), or ``None``."""
+        try:
+            _binding_of(env)
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` and train SAC from scratch for exactly ``budget`` env steps.
+
+        The agent changes only when training completes. stable-baselines3 also
+        reseeds Python's, NumPy's and torch's global generators with ``seed``.
+
+        Args:
+            env: the task env; it is reset with ``seed`` and then stepped by SAC.
+            budget: env steps (agent decisions) to train for, >= 1.
+            seed: seed of SAC (networks, replay sampling, exploration) and of both envs' resets.
+
+        Returns:
+            ``samples`` (env steps used), ``episodes`` (finished training episodes),
+            ``gradient_steps`` and ``eval``: one record per evaluation with ``samples``
+            (env steps trained so far), ``mean_return`` and ``std_return`` over
+            ``n_eval_episodes`` deterministic episodes.
+
+        Raises:
+            ValueError: for a bad budget or seed, or an env SAC cannot run on.
+            ImportError: if ``tensorboard_log`` is set but ``tensorboard`` is not installed.
+        """
+        if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
+            raise ValueError(f"budget must be a positive number of env steps, got {budget!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        cfg = self.config
+        if cfg.tensorboard_log is not None and importlib.util.find_spec("tensorboard") is None:
+            raise ImportError(
+                "tensorboard_log needs the 'tensorboard' package, which is not installed "
+                "(pip install tensorboard), or set tensorboard_log=None"
+            )
+        try:
+            binding = _binding_of(env)
+        except ValueError as exc:
+            raise ValueError(f"agent {self.name!r} cannot run on {_env_name(env)}: {exc}") from None
+        budget, seed = int(budget), int(seed)
+
+        eval_env = self._make_eval_env(env, budget, seed)
+        try:
+            with _torch_threads(cfg.torch_threads):
+                model = SAC(
+                    "MlpPolicy",
+                    env,
+                    learning_rate=cfg.learning_rate,
+                    buffer_size=min(cfg.buffer_size, budget),
+                    learning_starts=cfg.learning_starts,
+                    batch_size=cfg.batch_size,
+                    tau=cfg.tau,
+                    gamma=cfg.gamma,
+                    train_freq=cfg.train_freq,
+                    gradient_steps=cfg.gradient_steps,
+                    policy_kwargs={"net_arch": list(cfg.net_arch)},
+                    tensorboard_log=cfg.tensorboard_log,
+                    seed=seed,
+                    device=cfg.device,
+                    verbose=0,
+                )
+                evaluator = None if eval_env is None else _Evaluator(eval_env, cfg.eval_freq, cfg.n_eval_episodes)
+                callbacks: List[BaseCallback] = [] if evaluator is None else [evaluator]
+                if cfg.progress_bar:
+                    callbacks.append(_ProgressBar(budget))
+                model.learn(total_timesteps=budget, callback=CallbackList(callbacks), tb_log_name="sac")
+        finally:
+            if eval_env is not None:
+                eval_env.close()
+        model.actor.set_training_mode(False)
+        self.binding, self._actor = binding, model.actor
+        return {
+            "samples": int(model.num_timesteps),
+            "episodes": int(model._episode_num),
+            "gradient_steps": int(model._n_updates),
+            "eval": [] if evaluator is None else evaluator.records,
+        }
+
+    def _make_eval_env(self, env: gym.Env, budget: int, seed: int) -> Optional[DummyVecEnv]:
+        """A seeded second env from ``env``'s gymnasium spec, or None when no evaluation falls in the budget."""
+        cfg = self.config
+        if cfg.eval_freq == 0 or cfg.eval_freq > budget:
+            return None
+        spec = getattr(env, "spec", None)
+        if spec is None:
+            warnings.warn(f"{_env_name(env)} has no gymnasium spec to build an evaluation env from: "
+                          "training without evaluations", stacklevel=3)
+            return None
+        eval_env = DummyVecEnv([lambda: gym.make(spec)])
+        eval_env.seed(seed + _EVAL_SEED_OFFSET)
+        return eval_env
+
+    def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
+        """Deterministic SAC action (n,): the squashed policy mean in the env's action bounds.
+
+        On a vilc env this is the normalised stiffness action in [-1, 1]^n.
+        """
+        obs = self._check_obs(obs)
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"observation contains NaN or inf: {obs}")
+        action, _ = self._actor.predict(obs.astype(np.float32), deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+    # -- persistence ------------------------------------------------------------------
+    def _arrays(self) -> Dict[str, np.ndarray]:
+        arrays = {_ACTOR_PREFIX + k: v.detach().cpu().numpy() for k, v in self._actor.state_dict().items()}
+        arrays["action_low"] = self._actor.action_space.low
+        arrays["action_high"] = self._actor.action_space.high
+        return arrays
+
+    def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
+        n = self.binding.action_dim
+        actor = self._build_actor(gym.spaces.Box(-1.0, 1.0, (n,), np.float32))
+        shapes = {_ACTOR_PREFIX + k: tuple(v.shape) for k, v in actor.state_dict().items()}
+        self._expect_arrays(arrays, {**shapes, "action_low": (n,), "action_high": (n,)})
+        if not all(np.all(np.isfinite(arrays[k])) for k in shapes):
+            raise ValueError("saved actor weights contain NaN or inf")
+        low, high = _checked_bounds(arrays["action_low"], arrays["action_high"])
+        actor.action_space = gym.spaces.Box(low, high, dtype=np.float32)
+        actor.load_state_dict({k[len(_ACTOR_PREFIX):]: torch.from_numpy(np.asarray(arrays[k], dtype=np.float32))
+                               for k in shapes})
+        actor.set_training_mode(False)
+        self._actor = actor
+
+    def _build_actor(self, action_space: gym.spaces.Box) -> Actor:
+        """An SB3 SAC actor of the bound dimensions and configured widths (what ``MlpPolicy`` builds)."""
+        obs_space = gym.spaces.Box(-np.inf, np.inf, (self.binding.obs_dim,), np.float32)
+        return Actor(obs_space, action_space, net_arch=list(self.config.net_arch),
+                     features_extractor=FlattenExtractor(obs_space), features_dim=self.binding.obs_dim,
+                     activation_fn=torch.nn.ReLU).to(self.config.device)
+
+    @classmethod
+    def load(cls: Type[A], path: PathLike, env: Optional[gym.Env] = None) -> A:
+        """Restore a saved SAC agent; with ``env`` (vilc or plain), refuse other dimensions or bounds.
+
+        Raises:
+            FileNotFoundError: if ``path`` does not exist.
+            ValueError: for a corrupt or foreign file, or one saved for other dimensions
+                or action bounds than ``env``'s.
+        """
+        agent = super().load(path)
+        if env is not None:
+            diffs = agent.binding.differences(_binding_of(env))
+            low, high = _action_bounds(env.action_space)
+            space = agent._actor.action_space
+            if low.shape == space.low.shape and not (np.array_equal(low, space.low)
+                                                     and np.array_equal(high, space.high)):
+                diffs.append(f"action bounds [{space.low.tolist()}, {space.high.tolist()}] vs "
+                             f"[{low.tolist()}, {high.tolist()}]")
+            if diffs:
+                raise ValueError(
+                    f"{path}: saved for other dimensions than {_env_name(env)} (saved vs env): " + "; ".join(diffs)
+                )
+        return agent
