@@ -43,7 +43,11 @@ def lines(path: Path) -> List[str]:
 def test_quick_and_full_profiles() -> None:
     quick, full = get_profile("quick"), get_profile("full")
     assert quick.tasks == BASELINE_TASKS and len(quick.tasks) == 8
-    assert quick.agents == BASELINE_AGENTS == ("compliant", "stiff", "force_scheduled", "adaptive")
+    assert quick.agents[:4] == BASELINE_AGENTS == ("compliant", "stiff", "force_scheduled", "adaptive")
+    assert {"sac", "pilco"} <= set(quick.agents)
+    thesis = get_profile("thesis")
+    # learning agents get small budgets in "quick", the thesis's in "thesis"; baselines use none
+    assert quick.budget("sac") < thesis.budget("sac") == 500_000
     assert len(quick.seeds) == 2 and 1 <= quick.eval_episodes <= 5
     assert len(full.seeds) > len(quick.seeds) and full.eval_episodes > quick.eval_episodes
     # Evaluation resets: same for every agent, distinct across seeds and episodes.

@@ -246,7 +246,10 @@ class PILCOAgent(Agent):
         reason = super().why_not_applicable(env)
         if reason is not None:
             return reason
-        layout = EnvBinding.from_env(env).obs_layout
+        binding = EnvBinding.from_env(env)
+        if binding.action_kind != "force_gains":
+            return f"it learns force-controller gains, but the task's action sets {binding.action_kind}"
+        layout = binding.obs_layout
         for key, index in STATE_PARTS:
             if key not in layout or layout[key][1] - layout[key][0] <= index:
                 return f"the observation has no {key!r} with a z component (PILCO's state is F, p_z, v_z)"

@@ -26,6 +26,16 @@ BASELINE_TASKS: Tuple[str, ...] = (
     "vilc/SweepForceTracking-HFMC-v0",
 )
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
+#: learning agents of the quick profile, with budgets (env steps) and settings sized for minutes
+QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco")
+QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200}
+QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
+    "sac": {"learning_starts": 100, "eval_freq": 0},
+    "pilco": {"lbfgs_iterations": 10, "gp_iterations": 50, "max_points": 150},
+}
+#: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
+#: a handful of episodes)
+THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pilco": 750}
 
 
 @dataclass(frozen=True)
@@ -138,12 +148,26 @@ class Profile:
 PROFILES: Dict[str, Profile] = {
     "quick": Profile(
         name="quick",
-        description="smoke leaderboard: 8 task variants x 4 baselines x 2 seeds x 3 episodes (~5 min on 2 cores)",
+        description="smoke leaderboard: 8 task variants x (4 baselines + SAC, PILCO on small budgets) x 2 seeds "
+                    "x 3 episodes (~15 min on 2 cores)",
         tasks=BASELINE_TASKS,
-        agents=BASELINE_AGENTS,
+        agents=BASELINE_AGENTS + QUICK_LEARNERS,
         seeds=(0, 1),
         eval_episodes=3,
         train_budget=2_000,
+        agent_budgets=QUICK_BUDGETS,
+        agent_kwargs=QUICK_AGENT_KWARGS,
+    ),
+    "thesis": Profile(
+        name="thesis",
+        description="the thesis's budgets: SAC 500k steps per task, PILCO 15 episodes; 5 seeds x 20 episodes "
+                    "(days on 2 cores; resumable)",
+        tasks=BASELINE_TASKS,
+        agents=BASELINE_AGENTS + QUICK_LEARNERS,
+        seeds=(0, 1, 2, 3, 4),
+        eval_episodes=20,
+        train_budget=100_000,
+        agent_budgets=THESIS_BUDGETS,
     ),
     "full": Profile(
         name="full",
