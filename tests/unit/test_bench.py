@@ -284,3 +284,18 @@ def test_transfer_agent_without_from_model_is_refused(tmp_path) -> None:
         run_benchmark(toy_profile(transfer_source=TOY_ID, transfer_agents=("stiff",)), tmp_path, progress=False)
     with pytest.raises(ValueError, match="transfer_source"):
         toy_profile(transfer_agents=("memo_test",))
+
+
+def test_learning_curves_normalise_each_seed_and_plot(tmp_path) -> None:
+    from vilc_tasks.bench.report import learning_curves, plot_learning_curves
+
+    def rec(seed, costs):
+        return {"agent": "devilc", "task": TOY_ID, "seed": seed, "status": "ok",
+                "train_stats": {"episode_costs": costs}, "finished_at": "x"}
+
+    records = [rec(0, [-40.0, -20.0, -10.0]), rec(1, [-8.0, -4.0, -2.0, -1.0])]
+    curves = learning_curves(records)[TOY_ID]["devilc"]
+    assert curves.shape == (2, 3)  # cut to the shortest run
+    assert np.allclose(curves, [[1.0, 0.5, 0.25], [1.0, 0.5, 0.25]])
+    paths = plot_learning_curves(records, tmp_path)
+    assert paths[TOY_ID].exists() and paths[TOY_ID].stat().st_size > 1000

@@ -260,8 +260,10 @@ def leaderboard_markdown(
     title: str = "vilc-bench leaderboard",
     plots: Optional[Mapping[str, str]] = None,
     source: str = RESULTS_FILE,
+    learning_plots: Optional[Mapping[str, str]] = None,
 ) -> str:
-    """The Markdown leaderboard; ``plots`` maps task id -> image path relative to the file."""
+    """The Markdown leaderboard; ``plots`` and ``learning_plots`` map task id -> image path
+    (stiffness profiles, learning curves) relative to the file."""
     tables = summarise(records)
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
@@ -323,6 +325,8 @@ def leaderboard_markdown(
             lines += notes + [""]
         if plots and task in plots:
             lines += [f"![{task_label(task)} profiles]({plots[task]})", ""]
+        if learning_plots and task in learning_plots:
+            lines += [f"![{task_label(task)} learning curves]({learning_plots[task]})", ""]
     return "\n".join(lines)
 
 
@@ -404,6 +408,58 @@ def plot_traces(records: Iterable[Mapping[str, Any]], plot_dir: Path) -> Dict[st
             for task, per_task in traces.items()}
 
 
+#: per-episode training costs an agent may report in its train stats (DEVILC: summed env
+#: cost; PILCO: force MSE); the first one found is the agent's learning curve
+LEARNING_CURVE_KEYS = ("episode_costs", "episode_force_mse")
+
+
+def learning_curves(records: Iterable[Mapping[str, Any]]) -> Dict[str, Dict[str, np.ndarray]]:
+    """Task -> agent -> (seeds, episodes) per-episode training cost normalised by each seed's
+    largest episode cost (thesis fig. 10.7); seeds with fewer episodes are cut to the shortest."""
+    raw: Dict[str, Dict[str, List[List[float]]]] = {}
+    for rec in latest_records(records):
+        stats = rec.get("train_stats") or {} if rec["status"] == "ok" else {}
+        key = next((k for k in LEARNING_CURVE_KEYS if stats.get(k)), None)
+        if key is None:
+            continue
+        costs = np.abs(np.asarray(stats[key], dtype=float))
+        if costs.size and np.nanmax(costs) > 0:
+            raw.setdefault(rec["task"], {}).setdefault(rec["agent"], []).append(list(costs / np.nanmax(costs)))
+    out: Dict[str, Dict[str, np.ndarray]] = {}
+    for task, agents in raw.items():
+        for agent, runs in agents.items():
+            n = min(len(r) for r in runs)
+            out.setdefault(task, {})[agent] = np.array([r[:n] for r in runs])
+    return out
+
+
+def plot_learning_curves(records: Iterable[Mapping[str, Any]], plot_dir: Path) -> Dict[str, Path]:
+    """One PNG per task with learning curves (mean and range over seeds); task id -> file."""
+    curves = learning_curves(records)
+    if not curves:
+        return {}
+    from matplotlib.figure import Figure
+
+    plot_dir = Path(plot_dir)
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for task, agents in curves.items():
+        fig = Figure(figsize=(5.0, 3.4), constrained_layout=True)
+        ax = fig.subplots()
+        for agent, runs in sorted(agents.items()):
+            episodes = np.arange(1, runs.shape[1] + 1)
+            line, = ax.plot(episodes, runs.mean(0), marker="o", label=f"{agent} ({runs.shape[0]} seeds)")
+            ax.fill_between(episodes, runs.min(0), runs.max(0), color=line.get_color(), alpha=0.2)
+        ax.set_xlabel("training episode")
+        ax.set_ylabel("normalised episode cost")
+        ax.set_title(f"{task_label(task)}: learning curves")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+        paths[task] = plot_dir / f"learning_{_slug(task)}.png"
+        fig.savefig(paths[task], dpi=110)
+    return paths
+
+
 # -- everything ---------------------------------------------------------------------
 @dataclass
 class Report:
@@ -427,11 +483,14 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
         raise FileNotFoundError(f"no results at {results}: run the benchmark first")
     records = read_records(results)
     plot_paths = plot_traces(records, out_dir / PLOT_DIR) if plots else {}
+    curve_paths = plot_learning_curves(records, out_dir / PLOT_DIR) if plots else {}
     markdown = leaderboard_markdown(
         records,
         title=title or f"vilc-bench leaderboard: {out_dir.name}",
         plots={task: p.relative_to(out_dir).as_posix() for task, p in plot_paths.items()},
+        learning_plots={task: p.relative_to(out_dir).as_posix() for task, p in curve_paths.items()},
     )
+    plot_paths.update({f"learning:{task}": p for task, p in curve_paths.items()})
     md_path = out_dir / MARKDOWN_FILE
     md_path.write_text(markdown, encoding="utf-8")
     return Report(write_csv(records, out_dir / CSV_FILE), md_path, plot_paths, markdown)
