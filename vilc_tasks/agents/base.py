@@ -45,6 +45,8 @@ TRANSLATIONAL_AXES: Tuple[str, ...] = ("x", "y", "z")
 # so that ``import vilc_tasks.agents.base`` stays cheap (no torch for the baselines).
 _BUILTIN_AGENT_MODULES: Tuple[str, ...] = (
     "vilc_tasks.agents.baselines",
+    "vilc_tasks.agents.pets",
+    "vilc_tasks.agents.mpvic",
     "vilc_tasks.agents.pilco",
     "vilc_tasks.agents.sac",
 )

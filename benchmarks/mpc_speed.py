@@ -1,0 +1,101 @@
+"""Time of one MPVIC CEM-MPC step against the matmul FLOP bound measured in the same run.
+
+Thesis settings: 5-member ensemble of 3 x 256 MLPs (12 -> 6 outputs, Gaussian
+head), population 200, 10 CEM iterations, horizon 5, 20 TS-inf particles.
+The bound is the step's multiply-add count over the fp32 matmul rate of a
+large square matmul on the same threads. Three planners are timed:
+
+- "thesis, sampled": aleatoric noise sampled, all 20 particles run (the
+  PETS-style rollout); target <= 1.3x the bound.
+- "thesis": MPVIC's default rollout of member means, one particle per member
+  (the other 15 would repeat trajectories): ratio against its own FLOPs.
+- "fast": the fast preset; target >= 10 Hz.
+
+Each is timed at every thread count given: on a machine whose cores are shared
+with other processes, one thread can beat two (the threads wait for each other).
+
+    python benchmarks/mpc_speed.py [--threads 1 2] [--steps 3]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
+from vilc_tasks.toys.impedance import ImpedanceToy
+
+
+def matmul_rate(n: int = 2048, repeats: int = 10) -> float:
+    """fp32 FLOP/s of an n x n matmul (best of ``repeats``)."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    a @ b
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - t)
+    return 2.0 * n**3 / best
+
+
+def step_flops(agent: MPVICAgent) -> float:
+    """Multiply-add FLOPs of the ensemble forward passes in one MPC step, as the rollout runs them."""
+    cfg, model = agent.config, agent.model.config
+    sampled = agent.dynamics.stochastic
+    head = 2 * model.out_dim if sampled else model.out_dim  # the variance head runs only when sampling
+    sizes = (model.in_dim, *model.hidden, head)
+    per_row = sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))  # one member, one row
+    particles = cfg.particles if sampled else model.ensemble_size  # each particle runs one member
+    return float(per_row * cfg.population * particles * cfg.horizon * cfg.iterations)
+
+
+def time_steps(agent: MPVICAgent, env: ImpedanceToy, steps: int) -> float:
+    """Median wall time of one ``act`` (s)."""
+    obs, _ = env.reset(seed=0)
+    agent.reset()
+    agent.act(obs)  # warm-up
+    times = []
+    for _ in range(steps):
+        t = time.perf_counter()
+        action = agent.act(obs)
+        times.append(time.perf_counter() - t)
+        obs, *_ = env.step(action)
+    return float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--steps", type=int, default=3)
+    args = parser.parse_args()
+    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=50)
+    rows = (("thesis, sampled", "thesis", True), ("thesis", "thesis", False), ("fast", "fast", False))
+    agents = {}
+    for label, preset, sampled in rows:
+        agents[label] = MPVICAgent(preset=preset, sample_noise=sampled)
+        agents[label].train(env, budget=30, seed=0)  # one random episode: a fitted model of the preset's size
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        rate = matmul_rate()
+        print(f"torch threads {threads}; matmul ceiling {rate / 1e9:.1f} GFLOP/s (fp32, 2048^2)")
+        for label, preset, sampled in rows:
+            report(label, preset, sampled, agents[label], env, rate, args.steps)
+
+
+def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: ImpedanceToy, rate: float, steps: int) -> None:
+    """Print one planner's step time, rate and ratio to the FLOP bound (``rate`` in FLOP/s)."""
+    flops = step_flops(agent)
+    seconds = time_steps(agent, env, steps)
+    bound = flops / rate
+    target = "target <= 1.3x" if sampled else ("target >= 10 Hz" if preset == "fast" else "")
+    print(
+        f"{label:16s} {PRESETS[preset]}, hidden {agent.config.hidden}: {flops / 1e9:5.1f} GFLOP/step, "
+        f"{seconds * 1e3:6.0f} ms/step ({1.0 / seconds:5.1f} Hz), bound {bound * 1e3:5.0f} ms, "
+        f"ratio {seconds / bound:5.2f}x  {target}"
+    )
+
+
+if __name__ == "__main__":
+    main()

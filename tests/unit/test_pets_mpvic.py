@@ -1,0 +1,184 @@
+"""PETS and MPVIC on the impedance toy: stiffness follows the push, learning beats fixed stiffness,
+persistence is exact, foreign model files are refused, budgets are respected."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from vilc_tasks.agents.base import Agent
+from vilc_tasks.agents.baselines import FixedStiffnessAgent
+from vilc_tasks.agents.models import PENN, PENNConfig
+from vilc_tasks.agents.mpvic import MPVICAgent
+from vilc_tasks.agents.pets import PETSAgent
+from vilc_tasks.toys.impedance import ImpedanceToy, impedance_step
+
+torch.set_num_threads(1)
+
+SMALL = dict(hidden=(64, 64), population=100, elites=20, iterations=5, particles=5, max_epochs=100, lr=3e-3)
+
+
+def _episode(env, agent, seed=0):
+    obs, _ = env.reset(seed=seed)
+    agent.reset()
+    total, stiffness, actions = 0.0, [], []
+    while True:
+        action = agent.act(obs)
+        actions.append(action)
+        obs, r, terminated, truncated, info = env.step(action)
+        total += r
+        stiffness.append(info["stiffness"][2])
+        if terminated or truncated:
+            return total, np.array(stiffness), np.array(actions)
+
+
+def _pulse_env():
+    """10 N push along z from 1 s to 2 s of a 5 s episode."""
+    return ImpedanceToy(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50)
+
+
+def _best_fixed_return(env) -> float:
+    best = -np.inf
+    for k in np.linspace(20.0, 2000.0, 34):
+        agent = FixedStiffnessAgent(stiffness=float(k))
+        agent.train(env, 0, 0)
+        best = max(best, _episode(env, agent)[0])
+    return best
+
+
+def test_mpc_with_the_true_model_stiffens_under_a_larger_push_and_relaxes_after_it():
+    env = ImpedanceToy(push="step", force=(0.0, 0.0, 5.0), t_on=1.0, t_off=3.0, horizon=45)
+    weak = MPVICAgent(preset="fast")
+    weak.use_analytic_model(env)
+    _, k_weak, _ = _episode(env, weak)
+    strong_env = ImpedanceToy(push="step", force=(0.0, 0.0, 20.0), t_on=1.0, t_off=3.0, horizon=45)
+    strong = MPVICAgent(preset="fast")
+    strong.use_analytic_model(strong_env)
+    _, k_strong, _ = _episode(strong_env, strong)
+    before, during, after = slice(3, 10), slice(13, 30), slice(38, 45)
+    assert np.median(k_strong[during]) > 1.5 * np.median(k_weak[during])
+    for k in (k_weak, k_strong):
+        assert np.median(k[during]) > 4.0 * np.median(k[before])
+        assert np.median(k[after]) < 0.25 * np.median(k[during])
+
+
+def test_pets_beats_the_best_fixed_stiffness_within_300_samples():
+    env = _pulse_env()
+    agent = PETSAgent(**SMALL)
+    stats = agent.train(env, budget=300, seed=0)
+    assert stats["samples"] == 300
+    assert _episode(env, agent)[0] > _best_fixed_return(env)
+
+
+@pytest.fixture(scope="module")
+def mpvic_file(tmp_path_factory):
+    """An MPVIC model learnt on the toy's training mode (random pushes and goals)."""
+    train_env = ImpedanceToy(dofs=("z",), push="train", horizon=50)
+    agent = MPVICAgent(**SMALL)
+    stats = agent.train(train_env, budget=300, seed=0)
+    assert stats["samples"] == 300 and stats["eps"] and all(e == 1.0 for e in stats["eps"])
+    path = tmp_path_factory.mktemp("mpvic") / "mpvic.npz"
+    agent.save(path)
+    return path
+
+
+def test_mpvic_model_transfers_and_beats_the_best_fixed_stiffness(mpvic_file):
+    """Learnt on random pushes and goals, evaluated on the pulse (same episode seed for every contender)."""
+    env = _pulse_env()
+    agent = MPVICAgent.from_model(str(mpvic_file), **SMALL)
+    stats = agent.train(env, budget=1000, seed=0)
+    assert stats["samples"] == 0  # binding only, no learning
+    total, stiffness, _ = _episode(env, agent)
+    assert total > _best_fixed_return(env)
+    before, during = slice(3, 10), slice(11, 20)  # the push acts from step 10 to step 19
+    assert np.median(stiffness[during]) > 3.0 * np.median(stiffness[before])
+
+
+def test_mirrored_transitions_are_the_impedance_law_mirrored():
+    env = ImpedanceToy(dofs=("z",), push="train", horizon=20)
+    agent = MPVICAgent(**{**SMALL, "max_epochs": 1})
+    agent.train(env, budget=20, seed=0)
+    obs, _ = env.reset(seed=1)
+    action = np.array([-0.7], dtype=np.float32)
+    next_obs, _, _, _, info = env.step(action)
+    x, y = agent._training_set(obs[None], action[None], next_obs[None])
+    lay = env.obs_layout
+    mirror = obs.copy()  # the same step from the mirrored state, force and goal
+    for part in ("eef_pos", "eef_vel", "f_ext", "goal_pos"):
+        mirror[lay[part]] = -obs[lay[part]]
+    pos, vel = impedance_step(
+        mirror[lay["eef_pos"]], mirror[lay["eef_vel"]], mirror[lay["f_ext"]], mirror[lay["goal_pos"]],
+        info["stiffness"], env.mass, env.control_dt, env.substeps,
+    )
+    np.testing.assert_allclose(x[1, 9:], x[0, 9:])  # ln K is unchanged
+    np.testing.assert_allclose(y[1], np.concatenate([pos - mirror[lay["eef_pos"]], vel - mirror[lay["eef_vel"]]]), atol=1e-5)
+
+
+def test_one_model_file_drives_tasks_with_other_adapted_dofs(mpvic_file):
+    env = ImpedanceToy(dofs=("x", "y"), push="constant", force=(8.0, 0.0, 0.0), horizon=10)
+    agent = MPVICAgent.from_model(str(mpvic_file), **SMALL)
+    assert agent.train(env, budget=100, seed=0)["samples"] == 0
+    action = agent.act(env.reset(seed=0)[0])
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1.0)
+
+
+@pytest.mark.parametrize("agent_cls", [PETSAgent, MPVICAgent])
+def test_save_load_reproduces_actions_exactly(agent_cls, tmp_path):
+    env = ImpedanceToy(dofs=("z",), push="sinusoid", force=(0.0, 0.0, 10.0), horizon=20)
+    agent = agent_cls(**{**SMALL, "max_epochs": 5})
+    agent.train(env, budget=40, seed=3)
+    path = tmp_path / "agent.npz"
+    agent.save(path)
+    again = Agent.load(path, env=env)
+    assert type(again) is agent_cls
+    _, _, first = _episode(env, agent)
+    _, _, second = _episode(env, again)
+    np.testing.assert_array_equal(first, second)
+
+
+def test_files_for_other_dimensions_are_refused(tmp_path):
+    env_1d = ImpedanceToy(dofs=("z",), push="constant", horizon=10)
+    env_2d = ImpedanceToy(dofs=("x", "z"), push="constant", horizon=10)
+    pets = PETSAgent(**{**SMALL, "max_epochs": 2})
+    pets.train(env_1d, budget=10, seed=0)
+    pets.save(tmp_path / "pets.npz")
+    with pytest.raises(ValueError, match="other dimensions"):
+        Agent.load(tmp_path / "pets.npz", env=env_2d)
+    with pytest.raises(ValueError, match="not a MPVICAgent"):
+        MPVICAgent.from_model(str(tmp_path / "pets.npz")).train(env_1d, 10, 0)
+    PENN(PENNConfig(7, 4, ensemble_size=5, hidden=(8,))).save(tmp_path / "penn.npz")
+    with pytest.raises(ValueError, match="maps 7 inputs to 4 outputs, but 12 inputs and 6 outputs"):
+        MPVICAgent.from_model(str(tmp_path / "penn.npz")).train(env_1d, 10, 0)
+
+
+def test_budget_is_respected_mid_episode():
+    env = ImpedanceToy(dofs=("z",), push="step", horizon=30)
+    stats = PETSAgent(**{**SMALL, "max_epochs": 2}).train(env, budget=45, seed=0)
+    assert stats["samples"] == 45 and stats["episodes"] == 2
+
+
+def test_generic_gymnasium_env_with_a_torch_reward():
+    import gymnasium as gym
+
+    env = gym.make("Pendulum-v1")
+
+    def pendulum_reward(obs, action, next_obs):
+        theta = torch.atan2(obs[..., 1], obs[..., 0])
+        return -(theta**2 + 0.1 * obs[..., 2] ** 2 + 0.001 * action[..., 0] ** 2)
+
+    agent = PETSAgent(reward_fn=pendulum_reward, **{**SMALL, "max_epochs": 3})
+    stats = agent.train(env, budget=30, seed=0)
+    assert stats["samples"] == 30
+    action = agent.act(env.reset(seed=0)[0])
+    assert action.shape == (1,) and -2.0 <= action[0] <= 2.0  # env units
+    with pytest.raises(RuntimeError, match="cannot be saved"):
+        agent.save("unused.npz")
+
+
+def test_bad_options_raise():
+    with pytest.raises(ValueError, match="valid presets"):
+        MPVICAgent(preset="turbo")
+    with pytest.raises(ValueError, match="multiple of ensemble_size"):
+        PETSAgent(particles=7)
+    with pytest.raises(ValueError, match="valid ones"):
+        MPVICAgent(exploration="greedy")

@@ -1,0 +1,370 @@
+"""PETS (Chua et al. 2018): PENN dynamics + CEM-MPC with TS-inf, learnt on the task itself.
+
+Training alternates model fitting and MPC episodes within a budget of env steps:
+``random_episodes`` episodes of uniformly random actions first, then, every
+episode, refit the PENN on all data and act by CEM-MPC on the task's own
+reward. ``act`` plans with the same MPC.
+
+What the model predicts. On a vilc env the observation's dynamic part is
+everything except ``f_ext`` and ``goal_pos``: the model predicts its change
+from (obs, action), and f_ext and the goal are held at their current values
+over the planning horizon (the planner cannot foresee a push; it reacts at the
+next decision). On any other env with a continuous Box action space the whole
+observation is dynamic; pass the batched torch reward ``reward_fn(obs, action,
+next_obs)`` (action in env units) to the constructor. Such an agent acts in env
+units and cannot be saved (the file format needs the vilc binding).
+
+Act is deterministic: the planner's random stream restarts from the training
+seed at every :meth:`reset`.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Callable, ClassVar, Dict, List, Mapping, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
+from vilc_tasks.agents.models import FitConfig, PENN, PENNConfig
+from vilc_tasks.agents.optim import CEM, CEMConfig
+from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout_objective
+from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
+
+HELD_PARTS: Tuple[str, ...] = ("f_ext", "goal_pos")
+_COMMON_PARTS = ("eef_pos", "eef_vel", "f_ext", "goal_pos", "stiffness")
+
+
+@dataclass
+class MPCConfig:
+    """Planner and model options shared by the model-based agents.
+
+    Attributes:
+        horizon: MPC horizon (steps).
+        particles: TS-inf particles per action sequence (a multiple of ensemble_size).
+        population, elites, iterations, alpha: CEM options (alpha = smoothing).
+        ensemble_size, hidden, activation: PENN architecture.
+        random_episodes: episodes of random actions before the first model fit.
+        max_epochs, batch_size, lr: PENN training options.
+        sample_noise: rollouts draw each step from the member's Gaussian (aleatoric
+            noise, as PETS); False propagates the member means, and each member then
+            needs one particle per sequence.
+    """
+
+    horizon: int = 5
+    particles: int = 20
+    population: int = 200
+    elites: int = 40
+    iterations: int = 10
+    alpha: float = 0.1
+    ensemble_size: int = 5
+    hidden: Tuple[int, ...] = (256, 256, 256)
+    activation: str = "silu"
+    random_episodes: int = 1
+    max_epochs: int = 30
+    batch_size: int = 256
+    lr: float = 1e-3
+    sample_noise: bool = True
+
+    def __post_init__(self) -> None:
+        self.hidden = tuple(int(h) for h in self.hidden)
+        if self.particles % self.ensemble_size or self.particles <= 0:
+            raise ValueError(
+                f"particles ({self.particles}) must be a positive multiple of ensemble_size ({self.ensemble_size})"
+            )
+        if self.horizon < 1 or self.random_episodes < 1:
+            raise ValueError(f"horizon and random_episodes must be >= 1, got {self.horizon}, {self.random_episodes}")
+        self.cem_config()  # validates the CEM options
+
+    def cem_config(self) -> CEMConfig:
+        return CEMConfig(population=self.population, elites=self.elites, iterations=self.iterations, alpha=self.alpha)
+
+    def fit_config(self) -> FitConfig:
+        return FitConfig(max_epochs=self.max_epochs, batch_size=self.batch_size, lr=self.lr)
+
+
+def task_reward_fn(binding: EnvBinding, weights: CostWeights) -> RewardFn:
+    """The vilc tasks' pure reward (thesis eq. 11.2) rebuilt from a binding and cost weights.
+
+    Every vilc env's ``reward_fn`` is :func:`vilc_tasks.specs.base.reward` of its spec, which
+    depends only on the observation layout and stiffness bounds the binding saves.
+    """
+    extras = tuple((k, b - a) for k, (a, b) in binding.obs_layout.items() if k not in _COMMON_PARTS)
+    spec = TaskSpec(
+        name=binding.task_id or "task",
+        adapted_dofs=binding.adapted_dofs,
+        k_min=binding.stiffness_min[0],
+        k_max=binding.stiffness_max[0],
+        extras=extras,
+    )
+    layout = {k: (s.start, s.stop) for k, s in spec.obs_layout.items()}
+    if layout != dict(binding.obs_layout) or len(set(binding.stiffness_min)) > 1 or len(set(binding.stiffness_max)) > 1:
+        raise ValueError(
+            f"the observation layout {dict(binding.obs_layout)} or stiffness bounds are not those of a vilc task spec"
+        )
+
+    def fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        return reward(obs, action, next_obs, spec, weights)
+
+    return fn
+
+
+def collect_episode(
+    env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], max_steps: int, seed: int
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Run one episode of at most ``max_steps`` steps; return (obs, actions, next_obs, return).
+
+    ``policy`` maps an observation to an env action.
+    """
+    obs, _ = env.reset(seed=seed)
+    rows: List[Tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    total = 0.0
+    for _ in range(max_steps):
+        action = policy(obs)
+        next_obs, r, terminated, truncated, _ = env.step(action)
+        rows.append((np.asarray(obs, float), np.asarray(action, float), np.asarray(next_obs, float)))
+        total += float(r)
+        obs = next_obs
+        if terminated or truncated:
+            break
+    o, a, n = (np.stack(c) for c in zip(*rows))
+    return o, a, n, total
+
+
+class ModelBasedAgent(Agent):
+    """CEM-MPC over a learnt (or injected) model; subclasses define what the model sees.
+
+    Subclasses implement :meth:`_layout` (model input features and predicted entries)
+    and may override :meth:`_model_dims`.
+    """
+
+    Config: ClassVar[type] = MPCConfig
+
+    def __init__(self, config: Any = None, **options: Any) -> None:
+        super().__init__(config, **options)
+        self.model: Optional[PENN] = None
+        self.dynamics: Optional[Dynamics] = None
+        self.reward_fn: Optional[RewardFn] = None
+        self.weights: Optional[CostWeights] = None
+        self.seed = 0
+        self._cem: Optional[CEM] = None
+        self._disagreement_weight = 0.0
+
+    # -- what the model sees (per subclass) ---------------------------------------------
+    def _model_dims(self) -> Tuple[int, int]:
+        raise NotImplementedError
+
+    def _layout(self) -> Tuple[Callable[[torch.Tensor, torch.Tensor], torch.Tensor], torch.Tensor]:
+        """(featurize(obs, action) -> model input, observation entries the model predicts)."""
+        raise NotImplementedError
+
+    def _training_set(
+        self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray
+    ) -> Tuple[np.ndarray, np.ndarray]:
+        """Model inputs and targets for transitions (obs, action, next_obs), rows aligned."""
+        return self._inputs(obs, actions), self._targets(obs, next_obs)
+
+    def _targets(self, obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        _, index = self._layout()
+        return next_obs[:, index.numpy()] - obs[:, index.numpy()]
+
+    def _inputs(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        featurize, _ = self._layout()
+        with torch.no_grad():
+            return featurize(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions, dtype=torch.float32)).numpy()
+
+    # -- model and planner ----------------------------------------------------------------
+    def _new_model(self, seed: int) -> PENN:
+        in_dim, out_dim = self._model_dims()
+        cfg = self.config
+        return PENN(PENNConfig(in_dim, out_dim, cfg.ensemble_size, cfg.hidden, cfg.activation), seed=seed)
+
+    def set_model(self, model: PENN) -> None:
+        """Plan with ``model`` (its dimensions must fit this agent's binding)."""
+        expected = self._model_dims()
+        got = (model.config.in_dim, model.config.out_dim)
+        if got != expected:
+            raise ValueError(f"model maps {got[0]} inputs to {got[1]} outputs, this agent needs {expected}")
+        if self.config.particles % model.ensemble_size:
+            raise ValueError(
+                f"particles ({self.config.particles}) must be a multiple of the model's {model.ensemble_size} members"
+            )
+        self.model = model
+        featurize, index = self._layout()
+        self.dynamics = ModelDynamics(model, featurize, index, self.config.sample_noise)
+
+    def set_dynamics(self, dynamics: Dynamics) -> None:
+        """Plan with known dynamics instead of a PENN (e.g. the analytic toy model)."""
+        self.model = None
+        self.dynamics = dynamics
+
+    def _fit(self, data: List[Tuple[np.ndarray, np.ndarray, np.ndarray]], seed: int) -> Dict[str, Any]:
+        obs, actions, next_obs = (np.concatenate(c) for c in zip(*data))
+        if self.model is None:
+            self.set_model(self._new_model(seed))
+        return self.model.fit(*self._training_set(obs, actions, next_obs), self.config.fit_config(), seed)
+
+    def _start_planner(self, seed: int) -> None:
+        n = self._action_dim()
+        self.seed = int(seed)
+        self._cem = CEM(self.config.cem_config(), self.config.horizon, n, seed=self.seed)
+
+    def reset(self) -> None:
+        """Forget the previous plan and restart the planner's random stream (deterministic acting)."""
+        if self._cem is not None:
+            self._cem.reset()
+            self._cem.generator.manual_seed(self.seed)
+
+    def _plan(self, obs: np.ndarray, particles: Optional[int] = None) -> np.ndarray:
+        """First action (normalised, [-1, 1]) of the CEM-MPC plan from ``obs`` (config particles by default)."""
+        if self.dynamics is None or self._cem is None:
+            raise RuntimeError(f"agent {self.name!r} has no model: call train(env, budget, seed) or load() first")
+        obs_t = torch.as_tensor(obs, dtype=torch.float32)
+        particles = particles or self.config.particles
+        weight = self._disagreement_weight
+
+        def objective(pop: torch.Tensor) -> torch.Tensor:
+            return rollout_objective(self.dynamics, obs_t, pop, particles, self.reward_fn, weight, self._cem.generator)
+
+        with torch.inference_mode():
+            plan = self._cem.plan(objective)
+        return plan[0].numpy().astype(np.float32)
+
+    def _action_dim(self) -> int:
+        return self._require_binding().action_dim
+
+    # -- persistence ---------------------------------------------------------------------
+    def _arrays(self) -> Dict[str, np.ndarray]:
+        if self.model is None:
+            raise RuntimeError(f"agent {self.name!r} plans with injected dynamics, which cannot be saved")
+        arrays = self.model.to_arrays(prefix="model.")
+        arrays["seed"] = np.array(self.seed)
+        arrays["cost_weights"] = np.array([getattr(self.weights, f.name) for f in dataclasses.fields(CostWeights)])
+        return arrays
+
+    def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
+        for key in ("seed", "cost_weights"):
+            if key not in arrays:
+                raise ValueError(f"{type(self).__name__} file lacks the array {key!r}")
+        names = [f.name for f in dataclasses.fields(CostWeights)]
+        values = np.asarray(arrays["cost_weights"], dtype=float)
+        if values.shape != (len(names),):
+            raise ValueError(f"cost_weights has shape {values.shape}, expected ({len(names)},)")
+        self.weights = CostWeights(**dict(zip(names, values.tolist())))
+        self.reward_fn = task_reward_fn(self.binding, self.weights)
+        in_dim, out_dim = self._model_dims()
+        model = PENN.from_arrays({k: v for k, v in arrays.items() if k.startswith("model.")}, "model.", in_dim, out_dim)
+        self.set_model(model)
+        self._start_planner(int(arrays["seed"]))
+
+
+@register_agent
+class PETSAgent(ModelBasedAgent):
+    """PETS on the task's own reward; see the module docstring."""
+
+    name: ClassVar[str] = "pets"
+
+    def __init__(self, config: Any = None, reward_fn: Optional[RewardFn] = None, **options: Any) -> None:
+        super().__init__(config, **options)
+        self._given_reward = reward_fn
+        self._generic: Optional[Tuple[int, np.ndarray, np.ndarray]] = None  # obs_dim, action low, high
+
+    @classmethod
+    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
+        if not isinstance(env.action_space, gym.spaces.Box) or len(env.action_space.shape) != 1:
+            return f"it needs a 1-D continuous Box action space, got {env.action_space}"
+        if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
+            return f"it needs a 1-D Box observation space, got {env.observation_space}"
+        return None
+
+    def _model_dims(self) -> Tuple[int, int]:
+        obs_dim = self._generic[0] if self._generic else self._require_binding().obs_dim
+        _, index = self._layout()
+        return obs_dim + self._action_dim(), len(index)
+
+    def _action_dim(self) -> int:
+        return len(self._generic[1]) if self._generic else super()._action_dim()
+
+    def _layout(self):
+        if self._generic:
+            index = torch.arange(self._generic[0])
+        else:
+            binding = self._require_binding()
+            held = {i for part in HELD_PARTS if part in binding.obs_layout for i in range(*binding.obs_layout[part])}
+            index = torch.tensor([i for i in range(binding.obs_dim) if i not in held])
+
+        def featurize(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+            return torch.cat([obs, action], dim=-1)
+
+        return featurize, index
+
+    def _to_env_action(self, action: np.ndarray) -> np.ndarray:
+        if not self._generic:
+            return action
+        low, high = self._generic[1], self._generic[2]
+        return (low + 0.5 * (np.clip(action, -1, 1) + 1.0) * (high - low)).astype(np.float32)
+
+    def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
+        """Random episodes, then alternate model fit and CEM-MPC episodes; at most ``budget`` steps."""
+        reason = self.why_not_applicable(env)
+        if reason is not None:
+            raise ValueError(f"agent {self.name!r} cannot run on {env}: {reason}")
+        if Agent.why_not_applicable(env) is None:
+            binding = self._bind(env)
+            self._generic = None
+            self.weights = getattr(env.unwrapped, "weights", None)
+            self.reward_fn = self._given_reward or (
+                task_reward_fn(binding, self.weights) if self.weights is not None else env.unwrapped.reward_fn
+            )
+        else:
+            if self._given_reward is None:
+                raise ValueError(f"{env} is not a vilc env: pass reward_fn=... (batched torch reward) to PETSAgent")
+            space = env.action_space
+            self._generic = (int(env.observation_space.shape[0]), space.low.astype(float), space.high.astype(float))
+            low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
+            given = self._given_reward
+
+            def in_env_units(obs, action, next_obs):
+                return given(obs, low + 0.5 * (action.clamp(-1, 1) + 1.0) * (high - low), next_obs)
+
+            self.reward_fn = in_env_units
+        self.model = None
+        self._start_planner(seed)
+        rng = np.random.default_rng(seed)
+        data, returns, samples, episode = [], [], 0, 0
+        n = self._action_dim()
+        while samples < budget:
+            if episode < self.config.random_episodes:
+                policy = lambda obs: self._to_env_action(rng.uniform(-1, 1, n).astype(np.float32))  # noqa: E731
+            else:
+                self._fit(data, seed + episode)
+                self.reset()
+                policy = lambda obs: self._to_env_action(self._plan(np.asarray(obs, float)))  # noqa: E731
+            o, a, nx, ret = collect_episode(env, policy, budget - samples, seed + episode)
+            if self._generic:  # the model sees normalised actions
+                a = 2.0 * (a - self._generic[1]) / (self._generic[2] - self._generic[1]) - 1.0
+            data.append((o, a, nx))
+            returns.append(ret)
+            samples += len(o)
+            episode += 1
+        fit = self._fit(data, seed + episode)
+        self.reset()
+        return {"samples": samples, "episodes": episode, "episode_returns": returns, "final_fit": fit}
+
+    def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
+        """First action of the CEM-MPC plan (normalised on vilc envs, env units otherwise)."""
+        if self._generic:
+            obs = np.asarray(obs, dtype=np.float64)
+            if obs.shape != (self._generic[0],):
+                raise ValueError(f"agent 'pets' expects an observation of shape ({self._generic[0]},), got {obs.shape}")
+        else:
+            obs = self._check_obs(obs)
+        return self._to_env_action(self._plan(obs))
+
+    def save(self, path) -> None:
+        """Write the agent (vilc envs only: the file format needs the binding and cost weights)."""
+        if self._generic or self.weights is None:
+            raise RuntimeError("a PETS agent trained on a non-vilc env (no task spec and cost weights) cannot be saved")
+        super().save(path)

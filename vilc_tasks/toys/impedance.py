@@ -1,0 +1,318 @@
+"""A point mass under variable impedance control: the VIC closed loop without a robot.
+
+Per world axis the end-effector obeys the impedance law of thesis eq. 6.5,
+
+    M a = K (x_goal - x) - D v + f_ext,    D = 2 sqrt(K M)  (critical damping),
+
+with f_ext the force the environment exerts on the end-effector (N, world
+frame; the sign of the public API). :func:`impedance_step` integrates it with
+semi-implicit Euler substeps and works on numpy arrays and batched torch
+tensors, so a planner can use the exact toy dynamics as its model.
+
+:class:`ImpedanceToy` wraps it in the vilc env contract (same observation
+layout, bounds, pure reward and metrics as the simulator tasks), seconds
+instead of minutes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Dict, Optional, Sequence, Tuple
+
+import gymnasium as gym
+import numpy as np
+
+from vilc_tasks.controllers.config import AXES
+from vilc_tasks.controllers.vic import action_to_stiffness, critical_damping, stiffness_to_action
+from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
+
+Array = Any  # numpy array or torch tensor
+
+PUSH_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sinusoid", "train")
+
+
+def impedance_step(
+    pos: Array,
+    vel: Array,
+    f_ext: Array,
+    goal: Array,
+    K: Array,
+    mass: float = 1.0,
+    dt: float = 0.1,
+    substeps: int = 10,
+) -> Tuple[Array, Array]:
+    """Advance the critically damped impedance loop by ``dt`` seconds, f_ext and K held.
+
+    All arrays broadcast over leading batch dimensions, axes last (numpy or torch).
+
+    Args:
+        pos: end-effector position x (m), (..., d).
+        vel: end-effector velocity v (m/s), (..., d).
+        f_ext: force of the environment on the end-effector (N), (..., d).
+        goal: impedance reference x_goal (m), (..., d).
+        K: diagonal stiffness (N/m), (..., d).
+        mass: apparent mass M (kg), the same on every axis.
+        dt: step length (s).
+        substeps: semi-implicit Euler substeps per step.
+
+    Returns:
+        (pos, vel) after ``dt``.
+    """
+    h = dt / substeps
+    D = critical_damping(K, mass)
+    for _ in range(substeps):
+        acc = (K * (goal - pos) - D * vel + f_ext) / mass
+        vel = vel + h * acc
+        pos = pos + h * vel
+    return pos, vel
+
+
+@dataclass(frozen=True)
+class Push:
+    """External force profile of :class:`ImpedanceToy` (N, world frame, time in s).
+
+    Attributes:
+        kind: "none"; "constant" (``force`` all the time); "step" (``force``
+            from ``t_on`` to ``t_off``); "sinusoid" (``force`` sin(2 pi
+            ``frequency`` t)); "train" (thesis Algorithm 6 training mode: every
+            ``period`` s a new force ~ U(-``train_force``, ``train_force``) N and
+            a new goal offset ~ U(-``train_goal``, ``train_goal``) m on each axis).
+        force: force vector (3,) of the deterministic kinds (N).
+        t_on, t_off: switching times of "step" (s).
+        frequency: frequency of "sinusoid" (Hz).
+        period: resampling period of "train" (s).
+        train_force: force bound of "train" (N).
+        train_goal: goal-offset bound of "train" (m).
+    """
+
+    kind: str = "none"
+    force: Tuple[float, float, float] = (0.0, 0.0, 10.0)
+    t_on: float = 1.0
+    t_off: float = 3.0
+    frequency: float = 0.5
+    period: float = 1.0
+    train_force: float = 20.0
+    train_goal: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.kind not in PUSH_KINDS:
+            raise ValueError(f"unknown push kind {self.kind!r}; valid kinds are {list(PUSH_KINDS)}")
+        force = np.asarray(self.force, dtype=float)
+        if force.shape != (3,) or not np.all(np.isfinite(force)):
+            raise ValueError(f"push force must be 3 finite numbers (N, world x/y/z), got {self.force!r}")
+        object.__setattr__(self, "force", tuple(float(f) for f in force))
+        scalars = ("t_on", "t_off", "frequency", "period", "train_force", "train_goal")
+        bad = [n for n in scalars if not (np.isfinite(getattr(self, n)) and getattr(self, n) >= 0)]
+        if bad:
+            raise ValueError(f"push parameters {bad} must be finite and >= 0")
+        if self.t_off < self.t_on:
+            raise ValueError(f"push t_off={self.t_off} s is before t_on={self.t_on} s")
+        if self.kind == "train" and self.period <= 0:
+            raise ValueError("push period must be > 0 s for the 'train' profile")
+
+    def sample(self, times: np.ndarray, home: np.ndarray, rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
+        """Force (T, 3) in N and goal (T, 3) in m at each time (s) of ``times``."""
+        n = len(times)
+        goal = np.tile(home, (n, 1))
+        force = np.zeros((n, 3))
+        f = np.asarray(self.force)
+        if self.kind == "constant":
+            force[:] = f
+        elif self.kind == "step":
+            on = (times >= self.t_on - 1e-9) & (times < self.t_off - 1e-9)
+            force[on] = f
+        elif self.kind == "sinusoid":
+            force = np.sin(2.0 * np.pi * self.frequency * times)[:, None] * f
+        elif self.kind == "train":
+            segment = np.floor(times / self.period + 1e-9).astype(int)
+            n_seg = int(segment.max()) + 1
+            seg_force = rng.uniform(-self.train_force, self.train_force, (n_seg, 3))
+            seg_goal = rng.uniform(-self.train_goal, self.train_goal, (n_seg, 3))
+            force = seg_force[segment]
+            goal = goal + seg_goal[segment]
+        return force, goal
+
+
+class ImpedanceToy(gym.Env):
+    """Point mass under critically damped VIC, pushed by a force profile; vilc env contract.
+
+    Observation (float32, layout of a :class:`TaskSpec` named "ImpedanceToy"):
+    eef_pos (m), eef_vel (m/s), f_ext (N, force on the end-effector, the one
+    acting over the next control step), goal_pos (m), stiffness (N/m, the
+    adapted axes' stiffness last commanded). Action: normalised stiffness of
+    the adapted axes in [-1, 1]; the other axes keep ``fixed_stiffness``.
+    Reward: the spec's pure reward (thesis eq. 11.2). The episode is truncated
+    after ``horizon`` steps; it never terminates.
+
+    Args:
+        dofs: adapted axes, a non-empty subset of ("x", "y", "z") in that order.
+        push: a :class:`Push`, or a kind name (then ``push_options`` are its fields).
+        horizon: episode length (steps of ``1 / control_freq`` s).
+        mass: apparent mass (kg).
+        k_min, k_max: adapted stiffness bounds (N/m).
+        fixed_stiffness: stiffness of all three axes before adaptation (N/m).
+        control_freq: decision rate (Hz).
+        substeps: integration substeps per decision.
+        alpha_Q, alpha_R: cost scale factors (see :class:`CostWeights`).
+        home: start position and goal without offset (m).
+        **push_options: fields of :class:`Push` when ``push`` is a kind name.
+    """
+
+    metadata: Dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        dofs: Sequence[str] = ("z",),
+        push: Any = "none",
+        horizon: int = 50,
+        mass: float = 1.0,
+        k_min: float = 20.0,
+        k_max: float = 2000.0,
+        fixed_stiffness: Sequence[float] = (1000.0, 1000.0, 1000.0),
+        control_freq: float = 10.0,
+        substeps: int = 10,
+        alpha_Q: float = 1.0,
+        alpha_R: float = 0.1,
+        home: Sequence[float] = (0.0, 0.0, 0.0),
+        **push_options: Any,
+    ) -> None:
+        dofs = tuple(dofs)
+        if not dofs or any(d not in AXES for d in dofs) or list(dofs) != sorted(set(dofs), key=AXES.index):
+            raise ValueError(f"dofs must be a non-empty ordered subset of {AXES}, got {dofs}")
+        if isinstance(push, Push):
+            if push_options:
+                raise ValueError(f"push options {sorted(push_options)} given with a Push instance")
+        elif isinstance(push, str):
+            push = Push(kind=push, **push_options)
+        else:
+            raise ValueError(f"push must be a Push or one of {list(PUSH_KINDS)}, got {push!r}")
+        if not (isinstance(horizon, int) and horizon > 0):
+            raise ValueError(f"horizon must be a positive number of steps, got {horizon!r}")
+        if not (np.isfinite(mass) and mass > 0 and control_freq > 0 and substeps >= 1):
+            raise ValueError(f"need mass > 0 kg, control_freq > 0 Hz, substeps >= 1; got {mass}, {control_freq}, {substeps}")
+        fixed = np.asarray(fixed_stiffness, dtype=float)
+        if fixed.shape != (3,) or not np.all(np.isfinite(fixed)) or np.any(fixed <= 0):
+            raise ValueError(f"fixed_stiffness must be 3 positive N/m values, got {fixed_stiffness!r}")
+        self.push = push
+        self.mass = float(mass)
+        self.substeps = int(substeps)
+        self.home = np.asarray(home, dtype=float)
+        self.task_spec = TaskSpec(
+            name="ImpedanceToy",
+            adapted_dofs=dofs,
+            k_min=float(k_min),
+            k_max=float(k_max),
+            fixed_stiffness=tuple(float(k) for k in fixed),
+            horizon=horizon,
+            control_freq=float(control_freq),
+        )
+        self.weights: CostWeights = self.task_spec.cost_weights(alpha_Q, alpha_R)
+        n = len(dofs)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.task_spec.obs_dim,), np.float32)
+        self.stiffness_min = np.full(n, self.task_spec.k_min)
+        self.stiffness_max = np.full(n, self.task_spec.k_max)
+        self.fixed_stiffness = fixed
+        self.control_dt = 1.0 / float(control_freq)
+        self._axes = np.asarray(self.task_spec.adapted_index)
+        self._needs_reset = True
+
+    # --- the vilc contract ----------------------------------------------------------------
+    @property
+    def obs_layout(self) -> Dict[str, slice]:
+        return self.task_spec.obs_layout
+
+    @property
+    def adapted_dofs(self) -> Tuple[str, ...]:
+        return self.task_spec.adapted_dofs
+
+    @property
+    def supports_adaptive_law(self) -> bool:
+        return False
+
+    def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
+        """Normalised action for stiffness K (N/m) of the adapted axes."""
+        return stiffness_to_action(np.asarray(K, dtype=float), self.stiffness_min, self.stiffness_max).astype(np.float32)
+
+    def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
+        """Stiffness (N/m) commanded by a normalised action."""
+        return action_to_stiffness(np.asarray(a, dtype=float), self.stiffness_min, self.stiffness_max)
+
+    def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
+        """The env's reward as a pure, batched function (numpy or torch)."""
+        return reward(obs, action, next_obs, self.task_spec, self.weights)
+
+    def episode_metrics(self) -> Dict[str, float]:
+        """Deviation from the goal (m), mean adapted stiffness (N/m), peak force (N), summed cost."""
+        n = max(self._n, 1)
+        return {
+            "mean_deviation_m": self._dev_sum / n,
+            "max_deviation_m": self._dev_max,
+            "mean_stiffness": self._k_sum / n,
+            "max_force_n": self._f_max,
+            "cost_sum": self._cost_sum,
+        }
+
+    # --- gymnasium --------------------------------------------------------------------------
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        times = np.arange(self.task_spec.horizon + 1) * self.control_dt
+        self._forces, self._goals = self.push.sample(times, self.home, self.np_random)
+        self._t = 0
+        self._pos = self._goals[0].copy()
+        self._vel = np.zeros(3)
+        self._K = self.fixed_stiffness.copy()
+        self._K[self._axes] = np.clip(self._K[self._axes], self.stiffness_min, self.stiffness_max)
+        self._n, self._dev_sum, self._dev_max, self._k_sum, self._f_max, self._cost_sum = 0, 0.0, 0.0, 0.0, 0.0, 0.0
+        self._needs_reset = False
+        self._obs = self._observe()
+        return self._obs.astype(np.float32), self._info()
+
+    def step(self, action: np.ndarray):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (the episode has ended or not started)")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised stiffness in [-1, 1]")
+        a = np.clip(a, -1.0, 1.0)
+        self._K[self._axes] = self.action_to_stiffness(a)
+        f, goal = self._forces[self._t], self._goals[self._t]
+        self._pos, self._vel = impedance_step(
+            self._pos, self._vel, f, goal, self._K, self.mass, self.control_dt, self.substeps
+        )
+        self._t += 1
+        next_obs = self._observe()
+        r = float(self.reward_fn(self._obs, a, next_obs))
+        self._obs = next_obs
+        dev = float(np.linalg.norm(goal - self._pos))
+        self._n += 1
+        self._dev_sum += dev
+        self._dev_max = max(self._dev_max, dev)
+        self._k_sum += float(np.mean(self._K[self._axes]))
+        self._f_max = max(self._f_max, float(np.linalg.norm(f)))
+        self._cost_sum -= r
+        truncated = self._t >= self.task_spec.horizon
+        info = self._info()
+        if truncated:
+            self._needs_reset = True
+            info["episode_metrics"] = self.episode_metrics()
+        return next_obs.astype(np.float32), r, False, truncated, info
+
+    def _observe(self) -> np.ndarray:
+        lay = self.obs_layout
+        obs = np.zeros(self.task_spec.obs_dim)
+        obs[lay["eef_pos"]] = self._pos
+        obs[lay["eef_vel"]] = self._vel
+        obs[lay["f_ext"]] = self._forces[self._t]
+        obs[lay["goal_pos"]] = self._goals[self._t]
+        obs[lay["stiffness"]] = self._K[self._axes]
+        return obs
+
+    def _info(self) -> Dict[str, Any]:
+        return {
+            "stiffness": self._K.copy(),
+            "f_ext": self._forces[self._t].copy(),
+            "goal_pos": self._goals[self._t].copy(),
+            "deviation": float(np.linalg.norm(self._goals[self._t] - self._pos)),
+        }
