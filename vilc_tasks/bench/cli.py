@@ -50,7 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds", nargs="+", metavar="SEED", help="training seeds, replacing the profile's")
     parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes per (agent, task, seed)")
     parser.add_argument("--budget", type=int, metavar="STEPS",
-                        help="training sample budget per (agent, task, seed), env steps")
+                        help="training sample budget per (agent, task, seed), env steps, for every agent "
+                             "(replacing the profile's per-agent budgets)")
+    parser.add_argument("--torch-threads", type=int, default=1, metavar="N",
+                        help="torch threads for the learning agents (default 1: on 2 cores shared with the "
+                             "simulator one thread was measured 5x faster than two)")
     parser.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: results/<profile>/)")
     parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
@@ -77,6 +81,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.list:
         _print_list()
         return 0
+    if args.torch_threads < 1:
+        print(f"vilc-bench: error: --torch-threads must be >= 1, got {args.torch_threads}", file=sys.stderr)
+        return 2
+    import torch
+
+    torch.set_num_threads(args.torch_threads)
     try:
         profile = get_profile(args.profile).with_overrides(
             tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),

@@ -27,15 +27,22 @@ BASELINE_TASKS: Tuple[str, ...] = (
 )
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
 #: learning agents of the quick profile, with budgets (env steps) and settings sized for minutes
-QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco")
-QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200}
+QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco", "mpvic")
+QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200, "mpvic": 300}
 QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
     "sac": {"learning_starts": 100, "eval_freq": 0},
     "pilco": {"lbfgs_iterations": 10, "gp_iterations": 50, "max_points": 150},
+    "mpvic": {"preset": "fast"},
+    "pets": {"iterations": 5, "population": 100, "elites": 20, "particles": 5},
 }
+#: MPVIC learns its impedance model once per seed on CartesianCompliance's training mode
+#: (random pushes and goal offsets, thesis Alg. 6) and is reused on every task
+TRANSFER = dict(transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
+                transfer_env_kwargs={"force_profile": "train"})
+TRANSFER_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0")
 #: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
 #: a handful of episodes)
-THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pilco": 750}
+THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pets": 100_000, "mpvic": 100_000, "pilco": 750}
 
 
 @dataclass(frozen=True)
@@ -120,7 +127,8 @@ class Profile:
         eval_episodes: Optional[int] = None,
         train_budget: Optional[int] = None,
     ) -> "Profile":
-        """A copy with the given fields replaced (``None`` keeps the profile's value)."""
+        """A copy with the given fields replaced (``None`` keeps the profile's value); a
+        ``train_budget`` replaces the per-agent budgets too."""
         changes: Dict[str, Any] = {
             "tasks": None if tasks is None else tuple(tasks),
             "agents": None if agents is None else tuple(agents),
@@ -128,6 +136,8 @@ class Profile:
             "eval_episodes": eval_episodes,
             "train_budget": train_budget,
         }
+        if train_budget is not None:
+            changes["agent_budgets"] = {}
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
     def budget(self, agent: str) -> int:
@@ -148,8 +158,8 @@ class Profile:
 PROFILES: Dict[str, Profile] = {
     "quick": Profile(
         name="quick",
-        description="smoke leaderboard: 8 task variants x (4 baselines + SAC, PILCO on small budgets) x 2 seeds "
-                    "x 3 episodes (~15 min on 2 cores)",
+        description="smoke leaderboard: 8 task variants x (4 baselines + SAC, PILCO, MPVIC on small budgets) x 2 "
+                    "seeds x 3 episodes",
         tasks=BASELINE_TASKS,
         agents=BASELINE_AGENTS + QUICK_LEARNERS,
         seeds=(0, 1),
@@ -157,17 +167,32 @@ PROFILES: Dict[str, Profile] = {
         train_budget=2_000,
         agent_budgets=QUICK_BUDGETS,
         agent_kwargs=QUICK_AGENT_KWARGS,
+        **TRANSFER,
+    ),
+    "transfer": Profile(
+        name="transfer",
+        description="thesis table 11.2 in small: MPVIC learnt on CartesianCompliance (300 steps) vs PETS and SAC "
+                    "trained on each task (1000 steps), 2 seeds x 3 episodes",
+        tasks=TRANSFER_TASKS,
+        agents=("stiff", "force_scheduled", "mpvic", "pets", "sac"),
+        seeds=(0, 1),
+        eval_episodes=3,
+        train_budget=1_000,
+        agent_budgets={"mpvic": 300},
+        agent_kwargs=QUICK_AGENT_KWARGS,
+        **TRANSFER,
     ),
     "thesis": Profile(
         name="thesis",
-        description="the thesis's budgets: SAC 500k steps per task, PILCO 15 episodes; 5 seeds x 20 episodes "
-                    "(days on 2 cores; resumable)",
+        description="the thesis's budgets: SAC 500k, PETS and MPVIC 100k steps, PILCO 15 episodes; 5 seeds x 20 "
+                    "episodes (days on 2 cores; resumable)",
         tasks=BASELINE_TASKS,
-        agents=BASELINE_AGENTS + QUICK_LEARNERS,
+        agents=BASELINE_AGENTS + QUICK_LEARNERS + ("pets",),
         seeds=(0, 1, 2, 3, 4),
         eval_episodes=20,
         train_budget=100_000,
         agent_budgets=THESIS_BUDGETS,
+        **TRANSFER,
     ),
     "full": Profile(
         name="full",
