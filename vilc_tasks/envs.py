@@ -9,18 +9,19 @@ themselves, so a planner using the pure function optimises exactly the env rewar
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Optional
 
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.specs.base import TaskSpec, action_to_values, reward, values_to_action
+from vilc_tasks.contract import SpecEnvContract
+from vilc_tasks.specs.base import TaskSpec
 from vilc_tasks.specs.tasks import SPECS
 
 BACKENDS = ("robosuite",)
 
 
-class VilcEnv(gym.Env):
+class VilcEnv(SpecEnvContract, gym.Env):
     """One task on one backend behind the gymnasium interface.
 
     Args:
@@ -63,46 +64,12 @@ class VilcEnv(gym.Env):
         self._obs: Optional[np.ndarray] = None
         self._needs_reset = True
 
-    # --- the vilc contract --------------------------------------------------------------------
-    @property
-    def obs_layout(self) -> Dict[str, slice]:
-        return self.task_spec.obs_layout
-
-    @property
-    def adapted_dofs(self) -> Tuple[str, ...]:
-        return self.task_spec.adapted_dofs
-
-    @property
-    def action_kind(self) -> str:
-        """``"stiffness"`` (action = adapted K) or ``"force_gains"`` (action = force-controller gains)."""
-        return self.task_spec.action_kind
-
-    @property
-    def action_map(self) -> str:
-        """``"linear"`` or ``"log"``: how [-1, 1] maps onto [stiffness_min, stiffness_max]."""
-        return self.task_spec.action_map
-
-    @property
-    def supports_adaptive_law(self) -> bool:
-        return self.task_spec.action_kind == "force_gains"
-
+    # --- the vilc contract (the rest comes from SpecEnvContract) -------------------------------
     def adaptive_law_action(self) -> np.ndarray:
         """Action selecting the force controller's default (hand-set) gains (force-tracking tasks)."""
         if not self.supports_adaptive_law:
             raise ValueError(f"{self.task_name} has no adaptive force controller (action_kind={self.action_kind!r})")
         return self.sim_env.default_action()
-
-    def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
-        """Normalised action for stiffness K (N/m) of the adapted axes (or for gains, see ``action_kind``)."""
-        return values_to_action(K, self.stiffness_min, self.stiffness_max, self.action_map).astype(np.float32)
-
-    def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
-        """Stiffness (N/m) or gains commanded by a normalised action."""
-        return action_to_values(a, self.stiffness_min, self.stiffness_max, self.action_map)
-
-    def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
-        """The env's reward as a pure, batched function (numpy or torch)."""
-        return reward(obs, action, next_obs, self.task_spec, self.weights)
 
     def episode_metrics(self) -> Dict[str, float]:
         """Task metrics of the episode so far (deviation, success, forces)."""
@@ -121,12 +88,7 @@ class VilcEnv(gym.Env):
     def step(self, action: np.ndarray):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not started)")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised {self.action_kind} in [-1, 1]")
-        a = np.clip(a, -1.0, 1.0)
+        a = self.checked_action(action)
         full = np.concatenate([a, self.sim_env.gripper_action()])
         _, _, done, info = self.sim_env.step(full)
         next_obs = self.sim_env.vilc_observation()

@@ -22,8 +22,9 @@ import gymnasium as gym
 import numpy as np
 
 from vilc_tasks.controllers.config import AXES
-from vilc_tasks.controllers.vic import action_to_stiffness, critical_damping, stiffness_to_action
-from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
+from vilc_tasks.contract import SpecEnvContract
+from vilc_tasks.controllers.vic import critical_damping
+from vilc_tasks.specs.base import CostWeights, TaskSpec
 
 Array = Any  # numpy array or torch tensor
 
@@ -132,7 +133,7 @@ class Push:
         return force, goal
 
 
-class ImpedanceToy(gym.Env):
+class ImpedanceToy(SpecEnvContract, gym.Env):
     """Point mass under critically damped VIC, pushed by a force profile; vilc env contract.
 
     Observation (float32, layout of a :class:`TaskSpec` named "ImpedanceToy"):
@@ -216,31 +217,7 @@ class ImpedanceToy(gym.Env):
         self._axes = np.asarray(self.task_spec.adapted_index)
         self._needs_reset = True
 
-    # --- the vilc contract ----------------------------------------------------------------
-    @property
-    def obs_layout(self) -> Dict[str, slice]:
-        return self.task_spec.obs_layout
-
-    @property
-    def adapted_dofs(self) -> Tuple[str, ...]:
-        return self.task_spec.adapted_dofs
-
-    @property
-    def supports_adaptive_law(self) -> bool:
-        return False
-
-    def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
-        """Normalised action for stiffness K (N/m) of the adapted axes."""
-        return stiffness_to_action(np.asarray(K, dtype=float), self.stiffness_min, self.stiffness_max).astype(np.float32)
-
-    def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
-        """Stiffness (N/m) commanded by a normalised action."""
-        return action_to_stiffness(np.asarray(a, dtype=float), self.stiffness_min, self.stiffness_max)
-
-    def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
-        """The env's reward as a pure, batched function (numpy or torch)."""
-        return reward(obs, action, next_obs, self.task_spec, self.weights)
-
+    # --- the vilc contract comes from SpecEnvContract ------------------------------------------
     def episode_metrics(self) -> Dict[str, float]:
         """Deviation from the goal (m), mean adapted stiffness (N/m), peak force (N), summed cost."""
         n = max(self._n, 1)
@@ -270,12 +247,7 @@ class ImpedanceToy(gym.Env):
     def step(self, action: np.ndarray):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not started)")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised stiffness in [-1, 1]")
-        a = np.clip(a, -1.0, 1.0)
+        a = self.checked_action(action)
         self._K[self._axes] = self.action_to_stiffness(a)
         f, goal = self._forces[self._t], self._goals[self._t]
         self._pos, self._vel = impedance_step(
