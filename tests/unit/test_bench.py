@@ -299,3 +299,11 @@ def test_learning_curves_normalise_each_seed_and_plot(tmp_path) -> None:
     assert np.allclose(curves, [[1.0, 0.5, 0.25], [1.0, 0.5, 0.25]])
     paths = plot_learning_curves(records, tmp_path)
     assert paths[TOY_ID].exists() and paths[TOY_ID].stat().st_size > 1000
+
+
+def test_agent_tasks_restrict_where_an_agent_runs(tmp_path) -> None:
+    profile = toy_profile(agents=("stiff", "compliant"), seeds=(0,), eval_episodes=1,
+                          agent_tasks={"compliant": ()})
+    assert not profile.runs("compliant", TOY_ID) and profile.runs("stiff", TOY_ID)
+    run_benchmark(profile, tmp_path, progress=False)
+    assert {r["agent"] for r in read_records(tmp_path / RESULTS_FILE)} == {"stiff"}

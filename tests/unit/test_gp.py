@@ -41,8 +41,10 @@ def fitted():
     sf2 = np.array([2.0, 1.0])
     sn = np.array([0.1, 0.2])
     X, Y = _gp_prior_data(400, ls, sf2, sn, seed=3)
+    before = torch.get_num_threads()
     torch.set_num_threads(1)
     gp = ExactGP(iterations=200, lr=0.05).fit(torch.tensor(X), torch.tensor(Y))
+    torch.set_num_threads(before)
     return gp, X, Y, ls, sf2, sn
 
 

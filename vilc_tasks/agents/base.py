@@ -49,6 +49,7 @@ _BUILTIN_AGENT_MODULES: Tuple[str, ...] = (
     "vilc_tasks.agents.mpvic",
     "vilc_tasks.agents.pilco",
     "vilc_tasks.agents.sac",
+    "vilc_tasks.agents.devilc",
 )
 
 PathLike = Union[str, Path]

@@ -57,8 +57,10 @@ class CMAConfig:
         noise_handling: UH-CMA-ES noise handling (``cma.NoiseHandler``).
         max_reevals: with noise handling, the most evaluations aggregated (median)
             into one fitness value.
-        max_evals: total budget of objective evaluations (rows scored) over all
-            runs; ``None`` = no budget, the runs stop on cma's own criteria.
+        max_evals: budget of objective evaluations (rows scored) over all runs, a
+            generation may overshoot it and the final choice's ``final_evals``
+            per run come on top; ``None`` = no budget, the runs stop on cma's
+            own criteria.
         max_iter: generations per run; ``None`` = cma's default.
         bounds: ``None`` or ``(lower, upper)`` box for every variable.
         final_evals: evaluations of each run's final mean when choosing the result.
@@ -236,7 +238,7 @@ class _Search:
             else:
                 n_large += 1
                 kind, popsize, sigma, max_iter = "large", popsize0 * 2**n_large, cfg.sigma0, cfg.max_iter
-            info, mean = self.run_once(kind, popsize, sigma, max_iter, len(runs))
+            info, mean = self.run_once(kind, popsize, sigma, max_iter)
             runs.append(info)
             means.append(mean)
             if kind == "small":
@@ -258,7 +260,9 @@ class _Search:
             runs=tuple(runs),
         )
 
-    def run_once(self, kind: str, popsize: int, sigma: float, max_iter: Optional[int], index: int):
+    def run_once(self, kind: str, popsize: int, sigma: float,
+                 max_iter: Optional[int]) -> Tuple[RunInfo, np.ndarray]:
+        """One CMA-ES run of the restart sequence; returns its summary and final mean."""
         cfg = self.cfg
         opts: Dict[str, Any] = {
             **cfg.cma_options,

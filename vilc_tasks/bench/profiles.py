@@ -27,22 +27,25 @@ BASELINE_TASKS: Tuple[str, ...] = (
 )
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
 #: learning agents of the quick profile, with budgets (env steps) and settings sized for minutes
-QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco", "mpvic")
-QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200, "mpvic": 300}
+QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco", "mpvic", "devilc")
+QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200, "mpvic": 300, "devilc": 150}
 QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
     "sac": {"learning_starts": 100, "eval_freq": 0},
     "pilco": {"lbfgs_iterations": 10, "gp_iterations": 50, "max_points": 150},
     "mpvic": {"preset": "fast"},
     "pets": {"iterations": 5, "population": 100, "elites": 20, "particles": 5},
+    "devilc": {"cma_max_iter": 30, "search_evals": 1500},
 }
+#: DEVILC runs on its thesis tasks (ch. 10: falling object, push)
+DEVILC_TASKS = {"devilc": ("vilc/FallingObject-v0", "vilc/Push-v0")}
 #: MPVIC learns its impedance model once per seed on CartesianCompliance's training mode
 #: (random pushes and goal offsets, thesis Alg. 6) and is reused on every task
 TRANSFER = dict(transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
                 transfer_env_kwargs={"force_profile": "train"})
 TRANSFER_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0")
 #: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
-#: a handful of episodes)
-THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pets": 100_000, "mpvic": 100_000, "pilco": 750}
+#: a handful of episodes; ch. 10: DEVILC about 12 episodes of FallingObject)
+THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pets": 100_000, "mpvic": 100_000, "pilco": 750, "devilc": 360}
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class Profile:
         transfer_agents: agents trained on ``transfer_source`` only; they must offer
             ``from_model(path, **options)``.
         transfer_env_kwargs: ``gym.make`` kwargs of the source env (e.g. its training mode).
+        agent_tasks: agent name -> the only tasks it runs on (e.g. the thesis's tasks of a slow
+            learner); agents not listed run on every task.
     """
 
     name: str
@@ -89,6 +94,7 @@ class Profile:
     transfer_source: Optional[str] = None
     transfer_agents: Tuple[str, ...] = ()
     transfer_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    agent_tasks: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         problems = []
@@ -140,6 +146,10 @@ class Profile:
             changes["agent_budgets"] = {}
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
+    def runs(self, agent: str, task: str) -> bool:
+        """Whether ``agent`` runs on ``task`` (see ``agent_tasks``)."""
+        return agent not in self.agent_tasks or task in self.agent_tasks[agent]
+
     def budget(self, agent: str) -> int:
         """Training budget (env steps) of ``agent`` on each (task, seed) - or, for a transfer
         agent, on the transfer source once per seed."""
@@ -167,6 +177,7 @@ PROFILES: Dict[str, Profile] = {
         train_budget=2_000,
         agent_budgets=QUICK_BUDGETS,
         agent_kwargs=QUICK_AGENT_KWARGS,
+        agent_tasks=DEVILC_TASKS,
         **TRANSFER,
     ),
     "transfer": Profile(
@@ -192,6 +203,7 @@ PROFILES: Dict[str, Profile] = {
         eval_episodes=20,
         train_budget=100_000,
         agent_budgets=THESIS_BUDGETS,
+        agent_tasks=DEVILC_TASKS,
         **TRANSFER,
     ),
     "full": Profile(

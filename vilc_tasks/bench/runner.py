@@ -84,11 +84,13 @@ def validate_profile(profile: Profile) -> Profile:
         agent_class(name)
         make_agent(name, **profile.agent_kwargs.get(name, {}))
     source = resolve_task_id(profile.transfer_source) if profile.transfer_source else None
+    agent_tasks = {a: tuple(resolve_task_id(t) for t in ts) for a, ts in profile.agent_tasks.items()}
     for name in profile.transfer_agents:
         if not callable(getattr(agent_class(name), "from_model", None)):
             raise ValueError(f"transfer agent {name!r} cannot reuse a learnt file on other tasks "
                              "(its class has no from_model(path, **options))")
-    return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs, transfer_source=source)
+    return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs, transfer_source=source,
+                               agent_tasks=agent_tasks)
 
 
 def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path) -> Tuple[Agent, int]:
@@ -371,7 +373,7 @@ def run_benchmark(
     summary = RunSummary(results_path=path)
 
     done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
-    wanted = [(a, t, s) for t in profile.tasks for a in profile.agents for s in profile.seeds]
+    wanted = [(a, t, s) for t in profile.tasks for a in profile.agents for s in profile.seeds if profile.runs(a, t)]
     pending = [k for k in wanted if k not in done]
     summary.resumed = len(wanted) - len(pending)
     if summary.resumed:
