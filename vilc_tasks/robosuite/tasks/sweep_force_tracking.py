@@ -7,6 +7,7 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
+from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.robosuite.models import SpringSurfaceObject
 from vilc_tasks.robosuite.scene import setup_task, table_model
 from vilc_tasks.specs.base import force_tracking_cost
@@ -37,7 +38,8 @@ class SweepForceTracking(ManipulationEnv):
     **Overview**: the Panda carries a rod with a 15 mm spherical tip (``SweepTipGripper``)
     5 mm above a flat compliant surface. Phase 1 (0 - ``contact_time`` s): establish
     contact and reach the desired force f_d = 3 N along z. Phase 2: sweep 5 cm along +x
-    at constant speed while tracking f_d and holding y and the orientation; then hold.
+    (smooth cubic profile: 2 cm/s on average, 3 cm/s at most) while tracking f_d and holding
+    y and the orientation; then hold.
 
     **Surface**: a plate on a vertical spring-damper (``SpringSurfaceObject``) of known
     stiffness ``surface_stiffness`` (N/m, default 1000) and damping ``surface_damping``
@@ -181,8 +183,6 @@ class SweepForceTracking(ManipulationEnv):
     # --- actions ------------------------------------------------------------------------------
     def default_action(self) -> np.ndarray:
         """Normalised action of the controller's default gains (the hand-set parameters)."""
-        from vilc_tasks.controllers.vic import log_range_to_action
-
         cfg = self.core.arm.config
         values = (cfg.gamma_p, cfg.gamma_d) if self.controller_name == "vic_force" else (cfg.k_lambda, cfg.d_lambda)
         return log_range_to_action(np.array(values), self.SPEC.action_low, self.SPEC.action_high).astype(np.float32)
