@@ -307,3 +307,14 @@ def test_agent_tasks_restrict_where_an_agent_runs(tmp_path) -> None:
     assert not profile.runs("compliant", TOY_ID) and profile.runs("stiff", TOY_ID)
     run_benchmark(profile, tmp_path, progress=False)
     assert {r["agent"] for r in read_records(tmp_path / RESULTS_FILE)} == {"stiff"}
+
+
+def test_samples_to_match_reads_the_first_curve_point_reaching_the_reference() -> None:
+    from vilc_tasks.bench.report import samples_to_match, training_curve
+
+    sac = {"train_stats": {"eval": [{"samples": 100, "mean_return": -50.0}, {"samples": 200, "mean_return": -9.0}]}}
+    pets = {"train_stats": {"episode_returns": [-40.0, -12.0, -8.0], "episode_end_samples": [50, 100, 150]}}
+    assert training_curve(sac) == ((100.0, -50.0), (200.0, -9.0))
+    assert samples_to_match([training_curve(sac), training_curve(pets)], reference=-10.0) == 175.0
+    assert samples_to_match([training_curve(pets)], reference=-1.0) is None
+    assert training_curve({"train_stats": {}}) == ()

@@ -333,7 +333,7 @@ class PETSAgent(ModelBasedAgent):
         self.model = None
         self._start_planner(seed)
         rng = np.random.default_rng(seed)
-        data, returns, samples, episode = [], [], 0, 0
+        data, returns, ends, samples, episode = [], [], [], 0, 0
         n = self._action_dim()
         while samples < budget:
             if episode < self.config.random_episodes:
@@ -348,10 +348,12 @@ class PETSAgent(ModelBasedAgent):
             data.append((o, a, nx))
             returns.append(ret)
             samples += len(o)
+            ends.append(samples)
             episode += 1
         fit = self._fit(data, seed + episode)
         self.reset()
-        return {"samples": samples, "episodes": episode, "episode_returns": returns, "final_fit": fit}
+        return {"samples": samples, "episodes": episode, "episode_returns": returns, "episode_end_samples": ends,
+                "final_fit": fit}
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """First action of the CEM-MPC plan (normalised on vilc envs, env units otherwise)."""

@@ -190,7 +190,8 @@ PROFILES: Dict[str, Profile] = {
         eval_episodes=3,
         train_budget=1_000,
         agent_budgets={"mpvic": 300},
-        agent_kwargs=QUICK_AGENT_KWARGS,
+        # SAC evaluates during training so that the report can read off the samples it needs
+        agent_kwargs={**QUICK_AGENT_KWARGS, "sac": {"learning_starts": 100, "eval_freq": 200, "n_eval_episodes": 2}},
         **TRANSFER,
     ),
     "thesis": Profile(

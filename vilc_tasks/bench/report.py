@@ -110,6 +110,8 @@ class AgentSummary:
         trained_on: task id the agent learnt on (the transfer source for a transfer agent).
         transferred: learnt once on the transfer source and reused here with no retraining.
         source_samples: mean samples per seed it used there (transfer agents).
+        curves: per seed, the (samples, return) points of its training curve, if it records one
+            (SAC's evaluations; PETS's training episodes).
     """
 
     agent: str
@@ -127,6 +129,7 @@ class AgentSummary:
     trained_on: str = ""
     transferred: bool = False
     source_samples: float = 0.0
+    curves: Tuple[Tuple[Tuple[float, float], ...], ...] = ()
 
 
 def _mean_std(values: Sequence[float]) -> Tuple[float, float]:
@@ -162,6 +165,7 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSumma
             wall_time_s=float(np.mean([r["wall_time_s"] for r in ok])), note="; ".join(notes),
             trained_on=str(ok[0].get("trained_on", task)), transferred=bool(ok[0].get("transferred", False)),
             source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
+            curves=tuple(c for c in (training_curve(r) for r in ok) if c),
         ))
     for rows in tables.values():
         scored = [r for r in rows if r.status == "ok"]
@@ -230,6 +234,29 @@ def _force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[
             + _table(["Task", "Agent", *FORCE_TRACKING_METRICS], body) + [""])
 
 
+def training_curve(record: Mapping[str, Any]) -> Tuple[Tuple[float, float], ...]:
+    """(samples, return) points of an entry's training: SAC's evaluations (``eval``), or the
+    returns of PETS-style training episodes (``episode_returns`` at ``episode_end_samples``)."""
+    stats = record.get("train_stats") or {}
+    if stats.get("eval"):
+        return tuple((float(e["samples"]), float(e["mean_return"])) for e in stats["eval"])
+    if stats.get("episode_returns") and stats.get("episode_end_samples"):
+        return tuple(zip(map(float, stats["episode_end_samples"]), map(float, stats["episode_returns"])))
+    return ()
+
+
+def samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]], reference: float) -> Optional[float]:
+    """Mean over seeds of the first sample count at which the training curve reaches
+    ``reference`` (a return); None when a seed never does (or there are no curves)."""
+    firsts = []
+    for curve in curves:
+        hit = next((n for n, ret in curve if ret >= reference), None)
+        if hit is None:
+            return None
+        firsts.append(hit)
+    return float(np.mean(firsts)) if firsts else None
+
+
 def _transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     """Agents learnt on one task and evaluated on others with no retraining, next to the
     agents that trained on each task itself (thesis table 11.2); empty without transfer."""
@@ -243,15 +270,21 @@ def _transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         for s in ok:
             if s.agent not in transfer and s.samples == 0:
                 continue  # baselines learn nothing: the per-task tables list them
-            matches = "" if s.agent in transfer or math.isnan(reference) else (
-                "yes" if s.return_mean >= reference else "no")
+            matches, needed = "", ""
+            if s.agent not in transfer and not math.isnan(reference):
+                matches = "yes" if s.return_mean >= reference else "no"
+                if s.curves:
+                    n = samples_to_match(s.curves, reference)
+                    needed = f"{n:.0f}" if n is not None else f"> {s.samples:.0f}"
             body.append([task_label(task), s.agent, task_label(s.trained_on), f"{s.samples:.0f}",
-                         f"{s.source_samples:.0f}", _pm(s.return_mean, s.return_std, len(s.seeds)), matches])
-    return (["## Transfer", "", "Agents marked with another training task learnt there once per seed and "
-             "act on every task with no retraining; the others trained on the task itself with the samples "
-             "shown. 'Matches' says whether a retrained agent's return reaches the transferred agent's.", ""]
+                         f"{s.source_samples:.0f}", _pm(s.return_mean, s.return_std, len(s.seeds)), matches, needed])
+    return (["## Transfer", "", "Transfer agents learnt once per seed on the source task and act on every task "
+             "with no retraining; the others trained on the task itself with the samples shown. 'Matches': "
+             "whether the retrained agent's final return reaches the transferred agent's; 'samples to match': "
+             "the first point of its training curve that does (SAC: evaluations; PETS: training episodes), "
+             "mean over seeds (thesis table 11.2).", ""]
             + _table(["Task", "Agent", "Trained on", "Samples on task", "Samples on source", "Return",
-                      "Matches transfer"], body) + [""])
+                      "Matches transfer", "Samples to match"], body) + [""])
 
 
 def leaderboard_markdown(
