@@ -28,10 +28,10 @@ BASELINE_TASKS: Tuple[str, ...] = (
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
 #: learning agents of the quick profile, with budgets (env steps) and settings sized for minutes
 QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco", "mpvic", "devilc")
-QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 200, "mpvic": 300, "devilc": 150}
+QUICK_BUDGETS: Dict[str, int] = {"sac": 300, "pilco": 300, "mpvic": 300, "devilc": 150}
 QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
     "sac": {"learning_starts": 100, "eval_freq": 0},
-    "pilco": {"lbfgs_iterations": 10, "gp_iterations": 50, "max_points": 150},
+    "pilco": {"lbfgs_iterations": 15, "gp_iterations": 50, "max_points": 150},
     "mpvic": {"preset": "fast"},
     "pets": {"iterations": 5, "population": 100, "elites": 20, "particles": 5},
     "devilc": {"cma_max_iter": 30, "search_evals": 1500},

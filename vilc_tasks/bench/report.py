@@ -267,6 +267,8 @@ def _transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     for task, rows in tables.items():
         ok = [s for s in rows if s.status == "ok"]
         reference = max((s.return_mean for s in ok if s.agent in transfer), default=math.nan)
+        if math.isnan(reference):
+            continue  # no transfer agent ran here (e.g. a force-tracking task)
         for s in ok:
             if s.agent not in transfer and s.samples == 0:
                 continue  # baselines learn nothing: the per-task tables list them
