@@ -1,4 +1,5 @@
-"""Custom robosuite models: the cup end-effector and the drawer cabinet (assets under vilc_tasks/assets)."""
+"""Custom robosuite models: the cup and sweep-tip end-effectors, the drawer cabinet and the
+spring-mounted surface (assets under vilc_tasks/assets)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -11,16 +12,13 @@ from robosuite.models.objects import MujocoXMLObject
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 
 
-class CupGripper(GripperModel):
-    """Cup on an L-bracket, 0.2 m beside the flange; no actuated joints (dof 0).
+class RigidTool(GripperModel):
+    """An end-effector tool without actuated joints (dof 0), loaded from ``assets/grippers/<XML>``."""
 
-    The end-effector site ``grip_site`` sits at the centre of the cup floor, so
-    the impedance holds the cup and the sensed wrench is about that point.
-    Usable as ``gripper_types="CupGripper"`` in any robosuite env after ``import vilc_tasks``.
-    """
+    XML = ""
 
     def __init__(self, idn: int | str = 0) -> None:
-        super().__init__(str(ASSETS / "grippers" / "cup_gripper.xml"), idn=idn)
+        super().__init__(str(ASSETS / "grippers" / self.XML), idn=idn)
 
     def format_action(self, action: np.ndarray) -> np.ndarray:
         return action
@@ -28,6 +26,17 @@ class CupGripper(GripperModel):
     @property
     def init_qpos(self) -> None:
         return None
+
+
+class CupGripper(RigidTool):
+    """Cup on an L-bracket, 0.2 m beside the flange; no actuated joints (dof 0).
+
+    The end-effector site ``grip_site`` sits at the centre of the cup floor, so
+    the impedance holds the cup and the sensed wrench is about that point.
+    Usable as ``gripper_types="CupGripper"`` in any robosuite env after ``import vilc_tasks``.
+    """
+
+    XML = "cup_gripper.xml"
 
     @property
     def _important_geoms(self) -> dict:
@@ -37,7 +46,7 @@ class CupGripper(GripperModel):
 GRIPPER_MAPPING.setdefault("CupGripper", CupGripper)
 
 
-class SweepTipGripper(GripperModel):
+class SweepTipGripper(RigidTool):
     """Rod with a 15 mm spherical tip 0.12 m out of the flange; no actuated joints (dof 0).
 
     ``grip_site`` is the sphere's centre. The sphere geom ``tip`` collides only through
@@ -45,17 +54,7 @@ class SweepTipGripper(GripperModel):
     with which contact stiffness. Usable as ``gripper_types="SweepTipGripper"``.
     """
 
-    TIP_RADIUS = 0.015  # m
-
-    def __init__(self, idn: int | str = 0) -> None:
-        super().__init__(str(ASSETS / "grippers" / "sweep_tip.xml"), idn=idn)
-
-    def format_action(self, action: np.ndarray) -> np.ndarray:
-        return action
-
-    @property
-    def init_qpos(self) -> None:
-        return None
+    XML = "sweep_tip.xml"
 
     @property
     def _important_geoms(self) -> dict:
