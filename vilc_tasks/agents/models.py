@@ -125,7 +125,9 @@ class PENN(nn.Module):
             h = xn[e] if xn.dim() == 3 else xn
             for i, (W, b) in enumerate(zip(self.weights, self.biases)):
                 if i < last:
-                    h = self._act(F.linear(h, W[e], b[e]))
+                    h = F.linear(h, W[e], b[e])
+                    # in place when no gradient is recorded (planning): saves an allocation per layer
+                    h = self._act(h, inplace=not torch.is_grad_enabled())
                 elif with_logvar:
                     h = F.linear(h, W[e], b[e])
                 else:  # the mean rows of the head only
