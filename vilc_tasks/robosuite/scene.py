@@ -93,6 +93,35 @@ def level_orientation(R: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
+class VilcTask:
+    """The robosuite-side task interface every task shares; mixed in before ``ManipulationEnv``
+    (``class Push(VilcTask, ManipulationEnv)``). A task sets ``GRIPPER_COMMAND`` and extends
+    :meth:`task_info`; it defines ``vilc_observation`` and ``episode_metrics`` itself."""
+
+    GRIPPER_COMMAND = 0.0  # constant command of the gripper part (-1 open, 1 closed; none for the cup)
+
+    def reward(self, action: Optional[np.ndarray] = None) -> float:
+        return -self.core.cost()
+
+    def _post_action(self, action: np.ndarray):
+        reward, done, info = super()._post_action(action)
+        info.update(self.task_info())
+        return reward, done, info
+
+    def task_info(self) -> Dict[str, Any]:
+        """Per-step info: the core's step info (recorded into the episode statistics)."""
+        return self.core.record(self.core.step_info())
+
+    def _check_success(self) -> bool:
+        return False
+
+    def gripper_action(self) -> np.ndarray:
+        return self.core.gripper_action(self.GRIPPER_COMMAND)
+
+    def terminated(self) -> bool:
+        return False
+
+
 class TaskCore:
     """State and helpers shared by the task environments.
 

@@ -6,13 +6,13 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
-from vilc_tasks.robosuite.scene import setup_task, table_model
+from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import CARTESIAN_COMPLIANCE
 
 FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
 
 
-class CartesianCompliance(ManipulationEnv):
+class CartesianCompliance(VilcTask, ManipulationEnv):
     """**Task card - CartesianCompliance** (thesis ch. 11, task a)
 
     **Overview**: a Panda arm under force-based VIC holds its end-effector at a
@@ -36,6 +36,7 @@ class CartesianCompliance(ManipulationEnv):
     """
 
     SPEC = CARTESIAN_COMPLIANCE
+    GRIPPER_COMMAND = -1.0
 
     def __init__(
         self,
@@ -112,26 +113,9 @@ class CartesianCompliance(ManipulationEnv):
         phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
         return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        return reward, done, info
-
-    def _check_success(self) -> bool:
-        return False
-
     # --- vilc interface ---------------------------------------------------------------------
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation()
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(-1.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         return self.core.episode_metrics()

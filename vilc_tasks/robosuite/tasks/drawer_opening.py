@@ -7,13 +7,13 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from vilc_tasks.robosuite.models import DrawerObject
-from vilc_tasks.robosuite.scene import TABLE_TOP, setup_task, table_model
+from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import DRAWER_OPENING
 
 CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 
 
-class DrawerOpening(ManipulationEnv):
+class DrawerOpening(VilcTask, ManipulationEnv):
     """**Task card - DrawerOpening** (thesis ch. 11 task e, real robot only in the thesis)
 
     **Overview**: the closed Panda fingers hang inside a U-shaped drawer handle. At
@@ -30,6 +30,7 @@ class DrawerOpening(ManipulationEnv):
     """
 
     SPEC = DRAWER_OPENING
+    GRIPPER_COMMAND = 1.0
 
     def __init__(
         self,
@@ -110,27 +111,14 @@ class DrawerOpening(ManipulationEnv):
         """How far the drawer is open (m)."""
         return float(self.sim.data.qpos[self.slide_qpos])
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        info["opening_m"] = self.opening()
-        info["is_success"] = self._check_success()
-        return reward, done, info
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), "opening_m": self.opening(), "is_success": self._check_success()}
 
     def _check_success(self) -> bool:
         return self.opening() >= self.distance - 0.01
 
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation({"drawer_opening": np.array([self.opening()])})
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(1.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         out = self.core.episode_metrics()

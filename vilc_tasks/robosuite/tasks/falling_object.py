@@ -7,14 +7,14 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
-from vilc_tasks.robosuite.scene import setup_task, table_model
+from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
 VARIANTS = ("single", "sequence")
 BALL_RADIUS = 0.03  # m
 
 
-class FallingObject(ManipulationEnv):
+class FallingObject(VilcTask, ManipulationEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b)
 
     **Overview**: the arm carries a cup (``CupGripper``) and is compliant at rest
@@ -147,26 +147,11 @@ class FallingObject(ManipulationEnv):
         live = [i for i in range(len(self.balls)) if self._dropped[i] and not self._removed[i]]
         return self.sim.data.xpos[self.ball_body[live[-1]]].copy() if live else np.zeros(3)
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        info["balls_in_cup"] = self.balls_in_cup()
-        return reward, done, info
-
-    def _check_success(self) -> bool:
-        return False
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), "balls_in_cup": self.balls_in_cup()}
 
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation({"object_pos": self.object_pos()})
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(0.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         out = self.core.episode_metrics()

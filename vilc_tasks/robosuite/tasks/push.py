@@ -7,14 +7,14 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BoxObject
 
-from vilc_tasks.robosuite.scene import TABLE_TOP, setup_task, table_model
+from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import PUSH
 
 CUBE_HALF = 0.025  # m
 SUCCESS_RADIUS = 0.01  # m
 
 
-class Push(ManipulationEnv):
+class Push(VilcTask, ManipulationEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c)
 
     **Overview**: the closed Panda gripper rests against a 5 cm cube (turned 45 deg so
@@ -33,6 +33,7 @@ class Push(ManipulationEnv):
     """
 
     SPEC = PUSH
+    GRIPPER_COMMAND = 1.0
 
     def __init__(
         self,
@@ -128,27 +129,14 @@ class Push(ManipulationEnv):
         """Horizontal distance of the cube's centre from its target (m)."""
         return float(np.linalg.norm((self.cube_pos() - self.cube_target)[:2]))
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        info["cube_error_m"] = self.cube_error()
-        info["is_success"] = self._check_success()
-        return reward, done, info
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), "cube_error_m": self.cube_error(), "is_success": self._check_success()}
 
     def _check_success(self) -> bool:
         return self.cube_error() < SUCCESS_RADIUS
 
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation({"cube_pos": self.cube_pos(), "cube_target": self.cube_target})
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(1.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         out = self.core.episode_metrics()

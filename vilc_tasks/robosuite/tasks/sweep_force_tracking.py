@@ -9,7 +9,7 @@ from robosuite.utils.mjcf_utils import new_element
 
 from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.robosuite.models import SpringSurfaceObject
-from vilc_tasks.robosuite.scene import setup_task, table_model
+from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
 from vilc_tasks.specs.base import force_tracking_cost
 from vilc_tasks.specs.tasks import SPEC_VARIANTS
 
@@ -32,7 +32,7 @@ def steady_state_time(t: np.ndarray, f: np.ndarray, f_d: float, band: float) -> 
     return float(t[last + 1]) if last + 1 < t.size else float("inf")
 
 
-class SweepForceTracking(ManipulationEnv):
+class SweepForceTracking(VilcTask, ManipulationEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9)
 
     **Overview**: the Panda carries a rod with a 15 mm spherical tip (``SweepTipGripper``)
@@ -237,9 +237,9 @@ class SweepForceTracking(ManipulationEnv):
         f_err = float(st.last_wrench[2]) - self.desired_force
         return -float(force_tracking_cost(f_err, self.core.goal_pos[:2] - st.pos[:2], self.core.weights))
 
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.step_info())
+    def task_info(self) -> Dict[str, Any]:
+        # the impedance statistics of the core do not apply: the force metrics come from the log
+        info = self.core.step_info()
         arm = self.core.arm
         info.update(
             phase=self.phase(), f_contact=self.contact_force(), f_desired=self.desired_force,
@@ -247,20 +247,11 @@ class SweepForceTracking(ManipulationEnv):
         )
         if self.controller_name == "vic_force":
             info.update(stiffness_z=float(arm.law.K), damping_z=float(arm.law.D))
-        return reward, done, info
-
-    def _check_success(self) -> bool:
-        return False
+        return info
 
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation({"f_desired": [self.desired_force], "phase": [float(self.phase())]},
                                      action_values=self.gains())
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(0.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         t = np.asarray(self._log["t"])

@@ -16,7 +16,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import find_elements
 
-from vilc_tasks.robosuite.scene import TABLE_TOP, setup_task, table_model
+from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import WATER_FILLING, WATER_POURING
 
 #: MuJoCo options for a stable sphere pile (values as ``<option>`` attributes)
@@ -236,7 +236,7 @@ def _episode_metrics(env: Any) -> Dict[str, float]:
     return out
 
 
-class WaterFilling(ManipulationEnv):
+class WaterFilling(VilcTask, ManipulationEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c)
 
     **Overview**: the arm holds an empty cup (``CupGripper``, inner 0.118 m square, rim 0.079 m
@@ -349,26 +349,11 @@ class WaterFilling(ManipulationEnv):
         """Particle counts per place (see :class:`WaterAccounting`) and the held water mass (kg)."""
         return _water_metrics(self)
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        info.update(self.water_metrics())
-        return reward, done, info
-
-    def _check_success(self) -> bool:
-        return False
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), **self.water_metrics()}
 
     def vilc_observation(self) -> np.ndarray:
         return self.core.observation({"water_mass": [self.water_metrics()["water_mass"]]})
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(0.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         return _episode_metrics(self)
@@ -396,7 +381,7 @@ def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET
     return body
 
 
-class WaterPouring(ManipulationEnv):
+class WaterPouring(VilcTask, ManipulationEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d)
 
     **Overview**: the arm holds a cup (``CupGripper``) full of water (``n_particles`` spheres,
@@ -546,15 +531,10 @@ class WaterPouring(ManipulationEnv):
         out["tilt"] = self.tilt()
         return out
 
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        return -self.core.cost()
-
-    def _post_action(self, action: np.ndarray):
-        reward, done, info = super()._post_action(action)
-        info.update(self.core.record(self.core.step_info()))
-        info.update(self.water_metrics())
+    def task_info(self) -> Dict[str, Any]:
+        info = {**super().task_info(), **self.water_metrics()}
         info["is_success"] = info["fraction_in_target"] >= SUCCESS_FRACTION
-        return reward, done, info
+        return info
 
     def _check_success(self) -> bool:
         return self.water_metrics()["fraction_in_target"] >= SUCCESS_FRACTION
@@ -562,12 +542,6 @@ class WaterPouring(ManipulationEnv):
     def vilc_observation(self) -> np.ndarray:
         m = self.water_metrics()
         return self.core.observation({"water_mass": [m["water_mass"]], "tilt": [m["tilt"]]})
-
-    def gripper_action(self) -> np.ndarray:
-        return self.core.gripper_action(0.0)
-
-    def terminated(self) -> bool:
-        return False
 
     def episode_metrics(self) -> Dict[str, float]:
         out = _episode_metrics(self)
