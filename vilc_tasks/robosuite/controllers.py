@@ -210,61 +210,30 @@ def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
 
 
-class VICArm(Controller):
-    """Variable impedance arm controller, types ``"VIC"`` and ``"VIC_FORCE"``.
+class _ArmPart(Controller):
+    """What our arm parts share: their config, the simulator reads (:class:`ArmState`), the
+    [-1, 1] action limits, the sensed wrench, the world-frame reference and the start of an
+    action (checks, peak reset, pose increment in "delta" mode)."""
 
-    ``"VIC"`` (:class:`VICConfig`): action ``[pose increment (6, "delta" mode only),
-    normalised stiffness of the adapted axes]``; translational damping D = 2 sqrt(K M).
+    name_ = ""
 
-    ``"VIC_FORCE"`` (:class:`VICForceConfig`): force tracking along z with the adaptive
-    law (SPEC 1.2) updating K_z and D_z every simulation step; action ``[pose increment,
-    gamma_P, gamma_D]`` with the gammas normalised log-uniformly over their bounds.
-    The orientation impedance is fixed in both.
-    """
-
-    def __init__(self, **params: Any) -> None:
-        rs, ours = _split_params(params)
-        kind = params.get("type", "VIC")
-        self.config: VICConfig = (VICForceConfig if kind == "VIC_FORCE" else VICConfig).from_dict(ours)
-        self.force_mode = isinstance(self.config, VICForceConfig)
+    def __init__(self, config: Any, rs: Dict[str, Any], control_dim: int) -> None:
+        self.config = config
         super().__init__(
             rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
             part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
         )
-        cfg = self.config
-        self.state = ArmState(self, cfg.control_rate)
-        self.adapted = np.array(cfg.adapted_index, dtype=int)
-        self.k_min = np.array(cfg.stiffness_min)
-        self.k_max = np.array(cfg.stiffness_max)
-        self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
-        self.control_dim = cfg.pose_dim + (2 if self.force_mode else len(self.adapted))
+        self.state = ArmState(self, config.control_rate)
+        self.control_dim = config.pose_dim + control_dim
         self.input_min, self.input_max = -1.0, 1.0
-        self.tank = EnergyTank(cfg.tank) if cfg.tank is not None else None
-        self.reset_goal()
 
-    # --- robosuite part-controller interface -------------------------------------------------
     @property
     def name(self) -> str:
-        return "VIC"
+        return self.name_
 
     @property
     def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
         return -np.ones(self.control_dim), np.ones(self.control_dim)
-
-    def reset_goal(self) -> None:
-        """Hold the current pose with the configured initial stiffness."""
-        self.goal_pos = self.state.pos
-        self.goal_ori = self.state.rot
-        self.stiffness = np.array(self.config.stiffness, dtype=float)
-        self.applied_stiffness = self.stiffness.copy()
-        if self.force_mode:
-            cfg = self.config
-            K0 = self.stiffness[2]
-            D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
-            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
-                                   (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
-        self.state.reset_readings()
-        self.torques = None
 
     @property
     def last_wrench(self) -> np.ndarray:
@@ -276,19 +245,84 @@ class VICArm(Controller):
         """Largest-force wrench sensed since the last action."""
         return self.state.peak_wrench
 
-    def set_goal(self, action: np.ndarray) -> None:
-        action = _checked_action(action, self.control_dim, "VIC")
+    def _hold_current_pose(self) -> None:
+        """Reference = the current pose; readings and held torques forgotten."""
+        self.goal_pos = self.state.pos
+        self.goal_ori = self.state.rot
+        self.state.reset_readings()
+        self.torques = None
+
+    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
+        """Set the world-frame pose reference (m, rotation matrix)."""
+        self.goal_pos = np.array(pos, dtype=float)
+        if ori is not None:
+            self.goal_ori = np.array(ori, dtype=float)
+
+    def _begin_action(self, action: np.ndarray) -> np.ndarray:
+        """Check an action, reset the peak wrench, apply its pose increment; returns the part
+        after the pose increment."""
+        action = _checked_action(action, self.control_dim, self.name_)
         self.state.peak_wrench = np.zeros(6)
         n_pose = self.config.pose_dim
         if n_pose:
             self.goal_pos, self.goal_ori = _increment_pose(self.goal_pos, self.goal_ori, action[:6],
                                                            self.config.delta_scale)
+        return action[n_pose:]
+
+    def update_initial_joints(self, initial_joints: np.ndarray) -> None:
+        super().update_initial_joints(initial_joints)
+        self.state.refresh_model()
+        self.reset_goal()
+
+
+class VICArm(_ArmPart):
+    """Variable impedance arm controller, types ``"VIC"`` and ``"VIC_FORCE"``.
+
+    ``"VIC"`` (:class:`VICConfig`): action ``[pose increment (6, "delta" mode only),
+    normalised stiffness of the adapted axes]``; translational damping D = 2 sqrt(K M).
+
+    ``"VIC_FORCE"`` (:class:`VICForceConfig`): force tracking along z with the adaptive
+    law (SPEC 1.2) updating K_z and D_z every simulation step; action ``[pose increment,
+    gamma_P, gamma_D]`` with the gammas normalised log-uniformly over their bounds.
+    The orientation impedance is fixed in both.
+    """
+
+    name_ = "VIC"
+
+    def __init__(self, **params: Any) -> None:
+        rs, ours = _split_params(params)
+        kind = params.get("type", "VIC")
+        cfg: VICConfig = (VICForceConfig if kind == "VIC_FORCE" else VICConfig).from_dict(ours)
+        self.force_mode = isinstance(cfg, VICForceConfig)
+        self.adapted = np.array(cfg.adapted_index, dtype=int)
+        super().__init__(cfg, rs, 2 if self.force_mode else len(self.adapted))
+        self.k_min = np.array(cfg.stiffness_min)
+        self.k_max = np.array(cfg.stiffness_max)
+        self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
+        self.tank = EnergyTank(cfg.tank) if cfg.tank is not None else None
+        self.reset_goal()
+
+    # --- robosuite part-controller interface -------------------------------------------------
+    def reset_goal(self) -> None:
+        """Hold the current pose with the configured initial stiffness."""
+        self._hold_current_pose()
+        self.stiffness = np.array(self.config.stiffness, dtype=float)
+        self.applied_stiffness = self.stiffness.copy()
         if self.force_mode:
             cfg = self.config
-            self.law.set_gammas(vic.action_to_log_range(action[n_pose], *cfg.gamma_p_bounds),
-                                vic.action_to_log_range(action[n_pose + 1], *cfg.gamma_d_bounds))
+            K0 = self.stiffness[2]
+            D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
+            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
+                                   (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
+
+    def set_goal(self, action: np.ndarray) -> None:
+        rest = self._begin_action(action)
+        if self.force_mode:
+            cfg = self.config
+            self.law.set_gammas(vic.action_to_log_range(rest[0], *cfg.gamma_p_bounds),
+                                vic.action_to_log_range(rest[1], *cfg.gamma_d_bounds))
         else:
-            self.set_normalised_stiffness(action[n_pose:])
+            self.set_normalised_stiffness(rest)
 
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
         """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
@@ -298,12 +332,6 @@ class VICArm(Controller):
     def set_stiffness(self, K: np.ndarray) -> None:
         """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
         self.stiffness = np.clip(np.asarray(K, dtype=float), self.k_min, self.k_max)
-
-    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
-        """Set the world-frame pose reference (m, rotation matrix)."""
-        self.goal_pos = np.array(pos, dtype=float)
-        if ori is not None:
-            self.goal_ori = np.array(ori, dtype=float)
 
     def run_controller(self) -> np.ndarray:
         st = self.state
@@ -340,13 +368,7 @@ class VICArm(Controller):
         super().run_controller()
         return self.torques
 
-    def update_initial_joints(self, initial_joints: np.ndarray) -> None:
-        super().update_initial_joints(initial_joints)
-        self.state.refresh_model()
-        self.reset_goal()
-
-
-class HFMCArm(Controller):
+class HFMCArm(_ArmPart):
     """Hybrid force/motion arm controller (type ``"HFMC"``), see :class:`HFMCConfig`.
 
     Force along -z (the push into a surface below), motion on x, y, rx, ry, rz.
@@ -354,43 +376,19 @@ class HFMCArm(Controller):
     normalised log-uniformly over their bounds.
     """
 
+    name_ = "HFMC"
+
     def __init__(self, **params: Any) -> None:
         rs, ours = _split_params(params)
-        self.config: HFMCConfig = HFMCConfig.from_dict(ours)
-        super().__init__(
-            rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
-            part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
-        )
-        self.state = ArmState(self, self.config.control_rate)
-        self.hfmc = HFMC(self.config)
-        self.control_dim = self.config.pose_dim + 2
-        self.input_min, self.input_max = -1.0, 1.0
+        cfg: HFMCConfig = HFMCConfig.from_dict(ours)
+        super().__init__(cfg, rs, 2)
+        self.hfmc = HFMC(cfg)
         self.reset_goal()
 
-    @property
-    def name(self) -> str:
-        return "HFMC"
-
-    @property
-    def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return -np.ones(self.control_dim), np.ones(self.control_dim)
-
     def reset_goal(self) -> None:
-        self.goal_pos = self.state.pos
-        self.goal_ori = self.state.rot
+        """Hold the current pose (z is force-controlled) with the force controller reset."""
+        self._hold_current_pose()
         self.hfmc.reset()
-        self.state.reset_readings()
-        self.torques = None
-
-    @property
-    def last_wrench(self) -> np.ndarray:
-        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
-        return self.state.last_wrench
-
-    @property
-    def peak_wrench(self) -> np.ndarray:
-        """Largest-force wrench sensed since the last action."""
-        return self.state.peak_wrench
 
     @property
     def applied_stiffness(self) -> np.ndarray:
@@ -399,20 +397,10 @@ class HFMCArm(Controller):
         k = self.config.motion_stiffness
         return np.array([k, k, 0.0])
 
-    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
-        """Set the world-frame motion reference (m, rotation matrix); z is force-controlled."""
-        self.goal_pos = np.array(pos, dtype=float)
-        if ori is not None:
-            self.goal_ori = np.array(ori, dtype=float)
-
     def set_goal(self, action: np.ndarray) -> None:
-        action = _checked_action(action, self.control_dim, "HFMC")
-        self.state.peak_wrench = np.zeros(6)
-        cfg, n_pose = self.config, self.config.pose_dim
-        if n_pose:
-            self.goal_pos, self.goal_ori = _increment_pose(self.goal_pos, self.goal_ori, action[:6], cfg.delta_scale)
-        self.hfmc.set_force_gains(vic.action_to_log_range(action[n_pose], *cfg.k_lambda_bounds),
-                                  vic.action_to_log_range(action[n_pose + 1], *cfg.d_lambda_bounds))
+        rest, cfg = self._begin_action(action), self.config
+        self.hfmc.set_force_gains(vic.action_to_log_range(rest[0], *cfg.k_lambda_bounds),
+                                  vic.action_to_log_range(rest[1], *cfg.d_lambda_bounds))
 
     def run_controller(self) -> np.ndarray:
         st = self.state
@@ -433,11 +421,6 @@ class HFMCArm(Controller):
         self.torques = self.clip_torques(tau)
         super().run_controller()
         return self.torques
-
-    def update_initial_joints(self, initial_joints: np.ndarray) -> None:
-        super().update_initial_joints(initial_joints)
-        self.state.refresh_model()
-        self.reset_goal()
 
 
 PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm, "VIC_FORCE": VICArm, "HFMC": HFMCArm}
