@@ -261,8 +261,8 @@ class WaterFilling(VilcTask, ManipulationEnv):
     ``n_spilled``, ``n_airborne``, ``n_unreleased``; pose deviation ``mean_deviation_mm`` /
     ``max_deviation_mm`` (mm) besides the common metrics.
 
-    **Speed** (``benchmarks/particles.py``, 2-core machine, 100 particles): about 36 env steps/s,
-    3.6 simulated s per wall s (50: 53, 200: 19 env steps/s; no water: 54).
+    **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 45 env
+    steps/s, 4.5 simulated s per wall s (50: 72, 200: 29 env steps/s; no water: 135).
     """
 
     SPEC = WATER_FILLING
@@ -409,9 +409,9 @@ class WaterPouring(VilcTask, ManipulationEnv):
     ``n_in_cup``, ``n_spilled``, ``n_airborne``, ``water_mass`` held (kg), ``tilt`` (rad,
     measured), deviation ``mean_deviation_mm`` / ``max_deviation_mm`` (mm).
 
-    **Speed** (``benchmarks/particles.py``, 2-core machine, 100 particles): about 15 env steps/s,
-    1.5 simulated s per wall s, the full pile being the costly part (50: 31, 200: 12 env
-    steps/s; no water: 54); ``reset`` takes about 1 s (the water settles for ``settle_time``).
+    **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 28 env
+    steps/s, 2.8 simulated s per wall s, the full pile being the costly part (50: 53, 200: 12
+    env steps/s; no water: 135); ``reset`` takes about 0.5 s (the water settles for ``settle_time``).
     """
 
     SPEC = WATER_POURING
