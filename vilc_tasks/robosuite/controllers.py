@@ -3,7 +3,7 @@
 robosuite has no registry for new arm part-controller types, so a composite
 controller ``VILC`` (registered with ``register_composite_controller``) builds
 our arm parts and hands every other part (the gripper) to robosuite's own
-factory. The control math lives in :mod:`vilc_tasks.controllers`; this module
+factory. The control laws live in :mod:`vilc_tasks.controllers.laws`; this module
 only reads the simulator (Jacobian, mass matrix, bias torques, wrist sensor)
 and writes torques.
 """
@@ -18,14 +18,8 @@ from robosuite.controllers.parts.controller import Controller
 from robosuite.controllers.parts.controller_factory import controller_factory
 
 from vilc_tasks.controllers import vic
-from vilc_tasks.controllers.adaptive import AdaptiveLaw
-from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
-from vilc_tasks.controllers.hfmc import HFMC
+from vilc_tasks.controllers.laws import make_law
 from vilc_tasks.controllers.sensing import external_wrench
-from vilc_tasks.controllers.tank import EnergyTank
-
-# Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
-_HFMC_MOTION = np.array([0, 1, 3, 4, 5])
 
 # Keys robosuite injects into every arm part config; they are not controller settings.
 _ROBOSUITE_KEYS = {
@@ -155,10 +149,6 @@ class ArmState:
             self.peak_wrench = w
         return w
 
-    def posture_torque(self, q0: np.ndarray, kp: float) -> np.ndarray | float:
-        """Nullspace posture torque (N m)."""
-        return vic.nullspace_torque(self.H, self.J, self.Jbar, q0, self.q, self.qd, kp) if kp > 0 else 0.0
-
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
         m, d = self.m, self.d
@@ -183,53 +173,27 @@ def _split_params(params: Dict[str, Any]) -> tuple[Dict[str, Any], Dict[str, Any
     return robosuite_params, ours
 
 
-def _checked_action(action: np.ndarray, dim: int, name: str) -> np.ndarray:
-    action = np.asarray(action, dtype=float)
-    if action.shape != (dim,):
-        raise ValueError(f"{name} action must have shape ({dim},), got {action.shape}")
-    if not np.all(np.isfinite(action)):
-        raise ValueError(f"{name} action contains NaN or inf: {action}")
-    return action
-
-
-def _increment_pose(
-    pos: np.ndarray, ori: np.ndarray, a: np.ndarray, delta_scale: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Apply a normalised world-frame pose increment [dx, dy, dz, drx, dry, drz] to a held reference."""
-    a = np.clip(a, -1.0, 1.0)
-    lin, ang = delta_scale
-    return pos + lin * a[:3], _rotvec_to_mat(ang * a[3:6]) @ ori
-
-
-def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rv))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = rv / angle
-    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
-
-
 class _ArmPart(Controller):
-    """What our arm parts share: their config, the simulator reads (:class:`ArmState`), the
-    [-1, 1] action limits, the sensed wrench, the world-frame reference and the start of an
-    action (checks, peak reset, pose increment in "delta" mode)."""
+    """A robosuite arm part around one backend-neutral law (:mod:`vilc_tasks.controllers.laws`):
+    the simulator reads (:class:`ArmState`), the [-1, 1] action limits, the sensed wrench, the
+    world-frame reference and the torques, held between control updates."""
 
-    name_ = ""
-
-    def __init__(self, config: Any, rs: Dict[str, Any], control_dim: int) -> None:
-        self.config = config
+    def __init__(self, **params: Any) -> None:
+        rs, ours = _split_params(params)
+        self.ctrl = make_law(params.get("type", "VIC"), ours)
+        self.config = self.ctrl.config
         super().__init__(
             rs["sim"], rs["joint_indexes"], rs["actuator_range"], ref_name=rs["ref_name"],
             part_name=rs["part_name"], naming_prefix=rs["naming_prefix"], lite_physics=rs.get("lite_physics", True),
         )
-        self.state = ArmState(self, config.control_rate)
-        self.control_dim = config.pose_dim + control_dim
+        self.state = ArmState(self, self.config.control_rate)
+        self.control_dim = self.ctrl.control_dim
         self.input_min, self.input_max = -1.0, 1.0
+        self.reset_goal()
 
     @property
     def name(self) -> str:
-        return self.name_
+        return self.ctrl.name
 
     @property
     def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -245,29 +209,39 @@ class _ArmPart(Controller):
         """Largest-force wrench sensed since the last action."""
         return self.state.peak_wrench
 
-    def _hold_current_pose(self) -> None:
-        """Reference = the current pose; readings and held torques forgotten."""
-        self.goal_pos = self.state.pos
-        self.goal_ori = self.state.rot
-        self.state.reset_readings()
-        self.torques = None
+    @property
+    def goal_pos(self) -> np.ndarray:
+        return self.ctrl.goal_pos
+
+    @property
+    def goal_ori(self) -> np.ndarray:
+        return self.ctrl.goal_ori
+
+    @property
+    def applied_stiffness(self) -> np.ndarray:
+        return self.ctrl.applied_stiffness
 
     def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
         """Set the world-frame pose reference (m, rotation matrix)."""
-        self.goal_pos = np.array(pos, dtype=float)
-        if ori is not None:
-            self.goal_ori = np.array(ori, dtype=float)
+        self.ctrl.set_reference(pos, ori)
 
-    def _begin_action(self, action: np.ndarray) -> np.ndarray:
-        """Check an action, reset the peak wrench, apply its pose increment; returns the part
-        after the pose increment."""
-        action = _checked_action(action, self.control_dim, self.name_)
+    def reset_goal(self) -> None:
+        """Hold the current pose with the configured initial gains; readings and held torques forgotten."""
+        self.ctrl.hold(self.state.pos, self.state.rot)
+        self.ctrl.reset_gains()
+        self.state.reset_readings()
+        self.torques = None
+
+    def set_goal(self, action: np.ndarray) -> None:
         self.state.peak_wrench = np.zeros(6)
-        n_pose = self.config.pose_dim
-        if n_pose:
-            self.goal_pos, self.goal_ori = _increment_pose(self.goal_pos, self.goal_ori, action[:6],
-                                                           self.config.delta_scale)
-        return action[n_pose:]
+        self.ctrl.command(self.ctrl.begin_action(action))
+
+    def run_controller(self) -> np.ndarray:
+        st = self.state
+        if st.step() or self.torques is None:
+            self.torques = self.clip_torques(self.ctrl.torque(st, self.initial_joint))
+        super().run_controller()
+        return self.torques  # held between control updates
 
     def update_initial_joints(self, initial_joints: np.ndarray) -> None:
         super().update_initial_joints(initial_joints)
@@ -276,151 +250,67 @@ class _ArmPart(Controller):
 
 
 class VICArm(_ArmPart):
-    """Variable impedance arm controller, types ``"VIC"`` and ``"VIC_FORCE"``.
+    """Variable impedance arm controller, types ``"VIC"`` and ``"VIC_FORCE"`` (:class:`VICLaw`).
 
     ``"VIC"`` (:class:`VICConfig`): action ``[pose increment (6, "delta" mode only),
     normalised stiffness of the adapted axes]``; translational damping D = 2 sqrt(K M).
 
     ``"VIC_FORCE"`` (:class:`VICForceConfig`): force tracking along z with the adaptive
-    law (SPEC 1.2) updating K_z and D_z every simulation step; action ``[pose increment,
+    law (SPEC 1.2) updating K_z and D_z at every control update; action ``[pose increment,
     gamma_P, gamma_D]`` with the gammas normalised log-uniformly over their bounds.
     The orientation impedance is fixed in both.
     """
 
-    name_ = "VIC"
+    @property
+    def force_mode(self) -> bool:
+        return self.ctrl.force_mode
 
-    def __init__(self, **params: Any) -> None:
-        rs, ours = _split_params(params)
-        kind = params.get("type", "VIC")
-        cfg: VICConfig = (VICForceConfig if kind == "VIC_FORCE" else VICConfig).from_dict(ours)
-        self.force_mode = isinstance(cfg, VICForceConfig)
-        self.adapted = np.array(cfg.adapted_index, dtype=int)
-        super().__init__(cfg, rs, 2 if self.force_mode else len(self.adapted))
-        self.k_min = np.array(cfg.stiffness_min)
-        self.k_max = np.array(cfg.stiffness_max)
-        self.mass6 = np.array([*cfg.mass, cfg.ori_inertia, cfg.ori_inertia, cfg.ori_inertia])
-        self.tank = EnergyTank(cfg.tank) if cfg.tank is not None else None
-        self.reset_goal()
+    @property
+    def adapted(self) -> np.ndarray:
+        return self.ctrl.adapted
 
-    # --- robosuite part-controller interface -------------------------------------------------
-    def reset_goal(self) -> None:
-        """Hold the current pose with the configured initial stiffness."""
-        self._hold_current_pose()
-        self.stiffness = np.array(self.config.stiffness, dtype=float)
-        self.applied_stiffness = self.stiffness.copy()
-        if self.force_mode:
-            cfg = self.config
-            K0 = self.stiffness[2]
-            D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
-            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d,
-                                   (self.k_min[2], self.k_max[2]), cfg.damping_bounds)
+    @property
+    def k_min(self) -> np.ndarray:
+        return self.ctrl.k_min
 
-    def set_goal(self, action: np.ndarray) -> None:
-        rest = self._begin_action(action)
-        if self.force_mode:
-            cfg = self.config
-            self.law.set_gammas(vic.action_to_log_range(rest[0], *cfg.gamma_p_bounds),
-                                vic.action_to_log_range(rest[1], *cfg.gamma_d_bounds))
-        else:
-            self.set_normalised_stiffness(rest)
+    @property
+    def k_max(self) -> np.ndarray:
+        return self.ctrl.k_max
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Commanded translational stiffness (N/m)."""
+        return self.ctrl.stiffness
+
+    @property
+    def law(self) -> Any:
+        """The adaptive law of the force-tracking mode."""
+        return self.ctrl.law
+
+    @property
+    def tank(self) -> Any:
+        return self.ctrl.tank
 
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
         """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
-        idx = self.adapted
-        self.stiffness[idx] = vic.action_to_stiffness(np.asarray(a, dtype=float), self.k_min[idx], self.k_max[idx])
+        self.ctrl.set_normalised_stiffness(a)
 
     def set_stiffness(self, K: np.ndarray) -> None:
         """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
-        self.stiffness = np.clip(np.asarray(K, dtype=float), self.k_min, self.k_max)
+        self.ctrl.set_stiffness(K)
 
-    def run_controller(self) -> np.ndarray:
-        st = self.state
-        if not st.step() and self.torques is not None:
-            super().run_controller()
-            return self.torques  # held between control updates
-        cfg = self.config
-        pos, rot, twist = st.pos, st.rot, st.twist()
-        pose_err = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        wrench = st.last_wrench
-        K_cmd = self.stiffness
-        if self.tank is not None:
-            # the tank is filled by the damping that acted, i.e. that of the last applied stiffness
-            D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
-            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, st.period)
-        self.applied_stiffness = K_cmd
-        # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
-        f_robot = np.zeros(6)
-        if cfg.fext_feedback:
-            f_robot[:3] = -wrench[:3]
-        if self.force_mode:
-            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
-            # the law always uses the sensed force, with or without force feedback in the impedance
-            K_z, D_z = self.law.step(-pose_err[2], twist[2], cfg.desired_force - wrench[2], st.period)
-            self.stiffness[2] = K_cmd[2] = float(K_z)
-        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
-        D6 = vic.critical_damping(K6, self.mass6)
-        if self.force_mode:
-            D6[2] = float(D_z)
-        alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
-        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        tau = st.J.T @ f_c + st.bias + st.posture_torque(self.initial_joint, cfg.nullspace_kp)
-        self.torques = self.clip_torques(tau)
-        super().run_controller()
-        return self.torques
 
 class HFMCArm(_ArmPart):
-    """Hybrid force/motion arm controller (type ``"HFMC"``), see :class:`HFMCConfig`.
+    """Hybrid force/motion arm controller (type ``"HFMC"``, :class:`HFMCLaw`), see :class:`HFMCConfig`.
 
     Force along -z (the push into a surface below), motion on x, y, rx, ry, rz.
     Action: ``[pose increment (6, "delta" mode only), K_lambda, D_lambda]``, the gains
     normalised log-uniformly over their bounds.
     """
 
-    name_ = "HFMC"
-
-    def __init__(self, **params: Any) -> None:
-        rs, ours = _split_params(params)
-        cfg: HFMCConfig = HFMCConfig.from_dict(ours)
-        super().__init__(cfg, rs, 2)
-        self.hfmc = HFMC(cfg)
-        self.reset_goal()
-
-    def reset_goal(self) -> None:
-        """Hold the current pose (z is force-controlled) with the force controller reset."""
-        self._hold_current_pose()
-        self.hfmc.reset()
-
     @property
-    def applied_stiffness(self) -> np.ndarray:
-        """Translational gains: the motion PD stiffness on x, y (1/s^2: HFMC shapes accelerations),
-        0 on the force-controlled z."""
-        k = self.config.motion_stiffness
-        return np.array([k, k, 0.0])
-
-    def set_goal(self, action: np.ndarray) -> None:
-        rest, cfg = self._begin_action(action), self.config
-        self.hfmc.set_force_gains(vic.action_to_log_range(rest[0], *cfg.k_lambda_bounds),
-                                  vic.action_to_log_range(rest[1], *cfg.d_lambda_bounds))
-
-    def run_controller(self) -> np.ndarray:
-        st = self.state
-        if not st.step() and self.torques is not None:
-            super().run_controller()
-            return self.torques  # held between control updates
-        pos, rot, twist = st.pos, st.rot, st.twist()
-        err6 = np.concatenate([self.goal_pos - pos, vic.orientation_error(self.goal_ori, rot)])
-        wrench = st.last_wrench
-        f_robot = np.zeros(6)
-        f_robot[:3] = -wrench[:3]
-        lam = self.hfmc.force_multiplier(f_robot)
-        dlam = self.hfmc.force_rate(st.J, st.qd)
-        m = _HFMC_MOTION
-        alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, st.period)
-        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        tau = st.J.T @ f_c + st.bias + st.posture_torque(self.initial_joint, self.config.nullspace_kp)
-        self.torques = self.clip_torques(tau)
-        super().run_controller()
-        return self.torques
+    def hfmc(self) -> Any:
+        return self.ctrl.hfmc
 
 
 PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm, "VIC_FORCE": VICArm, "HFMC": HFMCArm}

@@ -1,0 +1,254 @@
+"""The arm control laws as stateful objects shared by every simulator backend.
+
+A law holds what persists between control updates (the world-frame pose reference,
+the commanded stiffness or force gains, the adaptive law, the energy tank) and
+turns one control update's simulator reads into joint torques. The backends only
+fill an :class:`ArmReads`-like object (any object with these attributes) and write
+the torques: robosuite from MuJoCo, ManiSkill from SAPIEN's pinocchio model.
+
+Actions are normalised in [-1, 1]: ``[pose increment (6, "delta" reference only),
+law parameters]`` where the parameters are the adapted axes' stiffness (VIC),
+(gamma_P, gamma_D) (VIC-force) or (K_lambda, D_lambda) (HFMC).
+"""
+from __future__ import annotations
+
+from typing import Any, Optional, Protocol, Tuple
+
+import numpy as np
+
+from vilc_tasks.controllers import vic
+from vilc_tasks.controllers.adaptive import AdaptiveLaw
+from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
+from vilc_tasks.controllers.hfmc import HFMC
+from vilc_tasks.controllers.tank import EnergyTank
+
+# Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
+HFMC_MOTION = np.array([0, 1, 3, 4, 5])
+
+
+class ArmReads(Protocol):
+    """What a law reads from the simulator at a control update (world frame, SI units).
+
+    Attributes:
+        pos: end-effector position (m), (3,).
+        rot: end-effector orientation, rotation matrix (3, 3).
+        J: end-effector Jacobian [J_pos; J_rot] over the arm joints (6, n).
+        H: joint-space inertia (n, n). Lambda (6, 6), Jbar (n, 6): task inertia and the
+            dynamically consistent inverse (:func:`vic.task_space_inertia`).
+        bias: gravity + Coriolis joint torques (N m), (n,).
+        q, qd: joint positions (rad) and velocities (rad/s), (n,).
+        last_wrench: env-on-robot wrench at the end-effector (N, N m), (6,).
+        period: control period (s).
+    """
+
+    pos: np.ndarray
+    rot: np.ndarray
+    J: np.ndarray
+    H: np.ndarray
+    Lambda: np.ndarray
+    Jbar: np.ndarray
+    bias: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    last_wrench: np.ndarray
+    period: float
+
+    def twist(self) -> np.ndarray: ...
+
+
+def checked_action(action: Any, dim: int, name: str) -> np.ndarray:
+    """The action as a float array of shape (dim,), refusing a wrong shape, NaN or inf."""
+    action = np.asarray(action, dtype=float)
+    if action.shape != (dim,):
+        raise ValueError(f"{name} action must have shape ({dim},), got {action.shape}")
+    if not np.all(np.isfinite(action)):
+        raise ValueError(f"{name} action contains NaN or inf: {action}")
+    return action
+
+
+def rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector (rad)."""
+    angle = float(np.linalg.norm(rv))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = rv / angle
+    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
+
+
+def increment_pose(
+    pos: np.ndarray, ori: np.ndarray, a: np.ndarray, delta_scale: Tuple[float, float]
+) -> Tuple[np.ndarray, np.ndarray]:
+    """Apply a normalised world-frame pose increment [dx, dy, dz, drx, dry, drz] to a held reference."""
+    a = np.clip(a, -1.0, 1.0)
+    lin, ang = delta_scale
+    return pos + lin * a[:3], rotvec_to_mat(ang * a[3:6]) @ ori
+
+
+def posture_torque(st: ArmReads, q0: np.ndarray, kp: float) -> np.ndarray | float:
+    """Nullspace posture torque towards ``q0`` (N m); 0 when ``kp`` is 0."""
+    return vic.nullspace_torque(st.H, st.J, st.Jbar, q0, st.q, st.qd, kp) if kp > 0 else 0.0
+
+
+class _Law:
+    """Pose reference and action handling every law shares."""
+
+    name = ""
+
+    def __init__(self, config: Any, n_params: int) -> None:
+        self.config = config
+        self.control_dim = config.pose_dim + n_params
+        self.goal_pos = np.zeros(3)
+        self.goal_ori = np.eye(3)
+
+    def hold(self, pos: np.ndarray, rot: np.ndarray) -> None:
+        """Take the given pose (m, rotation matrix) as the reference."""
+        self.goal_pos = np.array(pos, dtype=float)
+        self.goal_ori = np.array(rot, dtype=float)
+
+    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
+        """Set the world-frame pose reference (m, rotation matrix)."""
+        self.goal_pos = np.array(pos, dtype=float)
+        if ori is not None:
+            self.goal_ori = np.array(ori, dtype=float)
+
+    def begin_action(self, action: Any) -> np.ndarray:
+        """Check an action and apply its pose increment; returns the law-parameter part."""
+        action = checked_action(action, self.control_dim, self.name)
+        n_pose = self.config.pose_dim
+        if n_pose:
+            self.goal_pos, self.goal_ori = increment_pose(self.goal_pos, self.goal_ori, action[:6],
+                                                          self.config.delta_scale)
+        return action[n_pose:]
+
+    def pose_error(self, st: ArmReads) -> np.ndarray:
+        """[x_r - x (m), orientation error (rad)], world frame."""
+        return np.concatenate([self.goal_pos - st.pos, vic.orientation_error(self.goal_ori, st.rot)])
+
+
+class VICLaw(_Law):
+    """Force-based Cartesian VIC with inertia shaping (:class:`VICConfig`), or in force-tracking
+    mode (:class:`VICForceConfig`) with the adaptive law updating K_z and D_z at every control
+    update. Translational damping D = 2 sqrt(K M); the orientation impedance is fixed."""
+
+    def __init__(self, config: VICConfig) -> None:
+        self.force_mode = isinstance(config, VICForceConfig)
+        self.adapted = np.array(config.adapted_index, dtype=int)
+        super().__init__(config, 2 if self.force_mode else len(self.adapted))
+        self.name = "VIC_FORCE" if self.force_mode else "VIC"
+        self.k_min = np.array(config.stiffness_min)
+        self.k_max = np.array(config.stiffness_max)
+        self.mass6 = np.array([*config.mass, config.ori_inertia, config.ori_inertia, config.ori_inertia])
+        self.tank = EnergyTank(config.tank) if config.tank is not None else None
+        self.reset_gains()
+
+    def reset_gains(self) -> None:
+        """Back to the configured initial stiffness (and adaptive-law state)."""
+        cfg = self.config
+        self.stiffness = np.array(cfg.stiffness, dtype=float)
+        self.applied_stiffness = self.stiffness.copy()
+        if self.force_mode:
+            K0 = self.stiffness[2]
+            D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
+            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d, (self.k_min[2], self.k_max[2]),
+                                   cfg.damping_bounds)
+
+    def command(self, params: np.ndarray) -> None:
+        """Apply the law-parameter part of a normalised action."""
+        if self.force_mode:
+            cfg = self.config
+            self.law.set_gammas(vic.action_to_log_range(params[0], *cfg.gamma_p_bounds),
+                                vic.action_to_log_range(params[1], *cfg.gamma_d_bounds))
+        else:
+            self.set_normalised_stiffness(params)
+
+    def set_normalised_stiffness(self, a: np.ndarray) -> None:
+        """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
+        idx = self.adapted
+        self.stiffness[idx] = vic.action_to_stiffness(np.asarray(a, dtype=float), self.k_min[idx], self.k_max[idx])
+
+    def set_stiffness(self, K: np.ndarray) -> None:
+        """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
+        self.stiffness = np.clip(np.asarray(K, dtype=float), self.k_min, self.k_max)
+
+    def torque(self, st: ArmReads, q0: np.ndarray) -> np.ndarray:
+        """Joint torques (N m) of one control update, bias included, before any clipping."""
+        cfg = self.config
+        twist = st.twist()
+        pose_err = self.pose_error(st)
+        wrench = st.last_wrench
+        K_cmd = self.stiffness
+        if self.tank is not None:
+            # the tank is filled by the damping that acted, i.e. that of the last applied stiffness
+            D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
+            K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, st.period)
+        self.applied_stiffness = K_cmd
+        # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
+        f_robot = np.zeros(6)
+        if cfg.fext_feedback:
+            f_robot[:3] = -wrench[:3]
+        if self.force_mode:
+            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
+            # the law always uses the sensed force, with or without force feedback in the impedance
+            K_z, D_z = self.law.step(-pose_err[2], twist[2], cfg.desired_force - wrench[2], st.period)
+            self.stiffness[2] = K_cmd[2] = float(K_z)
+        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
+        D6 = vic.critical_damping(K6, self.mass6)
+        if self.force_mode:
+            D6[2] = float(D_z)
+        alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
+        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
+        return st.J.T @ f_c + st.bias + posture_torque(st, q0, cfg.nullspace_kp)
+
+
+class HFMCLaw(_Law):
+    """Hybrid force/motion control (:class:`HFMCConfig`): force along -z (the push into a
+    surface below), motion on x, y, rx, ry, rz."""
+
+    name = "HFMC"
+
+    def __init__(self, config: HFMCConfig) -> None:
+        super().__init__(config, 2)
+        self.hfmc = HFMC(config)
+
+    def reset_gains(self) -> None:
+        """Back to the configured force gains, integral state cleared."""
+        self.hfmc.reset()
+
+    @property
+    def applied_stiffness(self) -> np.ndarray:
+        """Translational gains: the motion PD stiffness on x, y (1/s^2: HFMC shapes accelerations),
+        0 on the force-controlled z."""
+        k = self.config.motion_stiffness
+        return np.array([k, k, 0.0])
+
+    def command(self, params: np.ndarray) -> None:
+        cfg = self.config
+        self.hfmc.set_force_gains(vic.action_to_log_range(params[0], *cfg.k_lambda_bounds),
+                                  vic.action_to_log_range(params[1], *cfg.d_lambda_bounds))
+
+    def torque(self, st: ArmReads, q0: np.ndarray) -> np.ndarray:
+        """Joint torques (N m) of one control update, bias included, before any clipping."""
+        twist = st.twist()
+        err6 = self.pose_error(st)
+        f_robot = np.zeros(6)
+        f_robot[:3] = -st.last_wrench[:3]
+        lam = self.hfmc.force_multiplier(f_robot)
+        dlam = self.hfmc.force_rate(st.J, st.qd)
+        m = HFMC_MOTION
+        alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, st.period)
+        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
+        return st.J.T @ f_c + st.bias + posture_torque(st, q0, self.config.nullspace_kp)
+
+
+#: config class name -> (config dataclass, law class)
+LAWS = {"VIC": (VICConfig, VICLaw), "VIC_FORCE": (VICForceConfig, VICLaw), "HFMC": (HFMCConfig, HFMCLaw)}
+
+
+def make_law(kind: str, settings: dict) -> VICLaw | HFMCLaw:
+    """Build a law from its type name ("VIC", "VIC_FORCE", "HFMC") and config fields
+    (unknown fields raise :class:`~vilc_tasks.controllers.config.ConfigError`)."""
+    if kind not in LAWS:
+        raise ValueError(f"unknown controller type {kind!r}; valid types are {sorted(LAWS)}")
+    cfg_cls, law_cls = LAWS[kind]
+    return law_cls(cfg_cls.from_dict(settings))
