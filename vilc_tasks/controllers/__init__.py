@@ -34,6 +34,23 @@ def config_path(name: str) -> Path:
     return CONFIG_DIR / f"{name}.json"
 
 
+def law_settings(name: str, **overrides: Any) -> tuple[str, Dict[str, Any]]:
+    """The arm law of a shipped config, validated: ``(type, fields)`` with type "VIC",
+    "VIC_FORCE" or "HFMC" and the fields of its config dataclass (JSON-serialisable).
+
+    Args:
+        name: "vic", "vic_force" or "hfmc".
+        overrides: fields of the config dataclass; an unknown field raises :class:`ConfigError`.
+    """
+    with open(config_path(name)) as f:
+        raw = json.load(f)
+    part = copy.deepcopy(raw["body_parts"]["arms"]["right"])
+    part.update(overrides)
+    kind = part["type"]
+    settings = {k: v for k, v in part.items() if k not in ("type", "gripper")}
+    return kind, _jsonable(CONFIG_CLASSES[kind].from_dict(settings).to_dict())
+
+
 def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, Any]:
     """Composite controller config dict for robosuite, with the arm part validated.
 
@@ -47,15 +64,11 @@ def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, 
     """
     if not isinstance(robot, str) or not robot:
         raise ConfigError(f"robot must be a robosuite robot name, got {robot!r}")
+    kind, settings = law_settings(name, **overrides)
     with open(config_path(name)) as f:
         raw = json.load(f)
-    arms = raw["body_parts"].pop("arms")
-    part = copy.deepcopy(arms["right"])
-    part.update(overrides)
-    kind = part["type"]
-    settings = {k: v for k, v in part.items() if k not in ("type", "gripper")}
-    cfg = CONFIG_CLASSES[kind].from_dict(settings)
-    part = {"type": kind, **_jsonable(cfg.to_dict()), "gripper": part.get("gripper", {"type": "GRIP"})}
+    gripper = raw["body_parts"]["arms"]["right"].get("gripper", {"type": "GRIP"})
+    part = {"type": kind, **settings, "gripper": gripper}
     return {"type": raw["type"], "body_parts": {"right": part}}
 
 
@@ -65,5 +78,5 @@ def _jsonable(d: Dict[str, Any]) -> Dict[str, Any]:
 
 __all__ = [
     "CONFIG_NAMES", "SINGLE_ARM_ROBOTS", "ConfigError", "HFMCConfig", "TankConfig", "VICConfig",
-    "VICForceConfig", "config_path", "load_config",
+    "VICForceConfig", "config_path", "law_settings", "load_config",
 ]

@@ -56,6 +56,83 @@ class ArmReads(Protocol):
     def twist(self) -> np.ndarray: ...
 
 
+class ArmStateBase:
+    """Simulator reads of one arm (the :class:`ArmReads` a law consumes), base of the backends'.
+
+    A backend implements :meth:`refresh_model` (sets J, H, Lambda, Jbar from the current state)
+    and :meth:`external_wrench`, and provides ``pos``, ``rot``, ``q``, ``qd`` and ``bias``. The
+    model is refreshed at the control rate (``due`` is True on those simulation steps); the
+    wrench is sensed every simulation step, and its peak since the last action is kept, so
+    impact spikes are not missed.
+
+    Args:
+        sim_dt: simulation time step (s).
+        control_rate: control-update rate (Hz); a rate at or above 1 / sim_dt updates every step.
+    """
+
+    J: np.ndarray
+    qd: np.ndarray
+
+    def __init__(self, sim_dt: float, control_rate: float) -> None:
+        self.refresh_every = max(1, int(round(1.0 / (sim_dt * control_rate))))
+        self.period = self.refresh_every * sim_dt  # control period (s)
+        self._calls = 0
+        self.due = True
+        self.force_noise_std = 0.0
+        self.noise_rng = np.random.default_rng()
+        self.refresh_model()
+        self.reset_readings()
+
+    def refresh_model(self) -> None:
+        raise NotImplementedError
+
+    def external_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight removed."""
+        raise NotImplementedError
+
+    def set_force_noise(self, std: float, rng: Optional[np.random.Generator] = None) -> None:
+        """Add zero-mean Gaussian noise of standard deviation ``std`` (N) to each sensed force
+        component from now on (the controller and the observation see it; ``clean_wrench``
+        keeps the noise-free value)."""
+        if not (np.isfinite(std) and std >= 0):
+            raise ValueError(f"force noise std must be >= 0 N, got {std}")
+        self.force_noise_std = float(std)
+        self.noise_rng = rng if rng is not None else np.random.default_rng()
+
+    def reset_readings(self) -> None:
+        """Forget the last wrench and its peak; the next step is a control update."""
+        self._calls = 0
+        self.last_wrench = np.zeros(6)
+        self.clean_wrench = np.zeros(6)
+        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
+
+    def step(self) -> bool:
+        """Call once per simulation step: reads the wrench and, when a control update is due,
+        refreshes the model. Returns whether the update is due."""
+        self.due = self._calls % self.refresh_every == 0
+        if self.due:
+            self.refresh_model()
+        self._calls += 1
+        self.sense()
+        return self.due
+
+    def twist(self) -> np.ndarray:
+        """End-effector twist [v (m/s), w (rad/s)], world frame."""
+        return self.J @ self.qd
+
+    def sense(self) -> np.ndarray:
+        """Read the external wrench (see :meth:`external_wrench`) and track its peak since the last action."""
+        w = self.external_wrench()
+        self.clean_wrench = w
+        if self.force_noise_std > 0:
+            w = w.copy()
+            w[:3] += self.noise_rng.normal(0.0, self.force_noise_std, 3)
+        self.last_wrench = w
+        if w[:3] @ w[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
+            self.peak_wrench = w
+        return w
+
+
 def checked_action(action: Any, dim: int, name: str) -> np.ndarray:
     """The action as a float array of shape (dim,), refusing a wrong shape, NaN or inf."""
     action = np.asarray(action, dtype=float)

@@ -1,0 +1,233 @@
+"""ManiSkill glue for the VIC / VIC-force / HFMC control laws: a torque-level ``BaseController``.
+
+The laws are the backend-neutral objects of :mod:`vilc_tasks.controllers.laws`, the same
+ones the robosuite arm parts run. This module reads SAPIEN (CPU backend only): joint state,
+SAPIEN's pinocchio model for the end-effector Jacobian and the mass matrix,
+``compute_passive_force`` for gravity + Coriolis, and the hand's incoming joint force for
+the external wrench; it writes joint torques with ``set_qf`` before every physics substep
+(the joint drives are switched off).
+
+External wrench estimate (``f_ext``, env-on-robot, world frame, the attachment's weight and
+linear inertial force removed, as on robosuite): the incoming joint force of the sensor link
+(``panda_hand``) is the wrench its parent exerts on the hand subtree (hand, TCP, fingers or
+tool, anything rigidly attached); Newton-Euler on that subtree with its centre-of-mass
+acceleration (finite difference of its links' velocities between substeps) gives the
+environment's share. It sees friction and costs tens of microseconds per substep; contact
+sums would miss friction (PhysX reports normal impulses only).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
+
+from vilc_tasks.controllers import vic
+from vilc_tasks.controllers.laws import ArmStateBase, make_law
+from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
+
+#: Franka Emika Panda joint torque limits (N m), joints 1-7
+PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+
+
+def _rot(pose: Any) -> np.ndarray:
+    return pose.to_transformation_matrix()[:3, :3]
+
+
+class SapienArmState(ArmStateBase):
+    """SAPIEN reads for one arm on the CPU backend (see :class:`ArmStateBase`).
+
+    Args:
+        articulation: the robot (ManiSkill ``Articulation``, one sub-scene).
+        joint_index: active-joint indices of the arm joints, in order.
+        ee_link: name of the end-effector link (the controlled point), e.g. ``"panda_hand_tcp"``.
+        sensor_link: link whose incoming joint force is the wrist reading, e.g. ``"panda_hand"``.
+        sim_dt: physics step (s). control_rate: control-update rate (Hz).
+    """
+
+    def __init__(self, articulation: Any, joint_index: Sequence[int], ee_link: str, sensor_link: str,
+                 sim_dt: float, control_rate: float) -> None:
+        self.px = articulation._objs[0]
+        self.idx = np.asarray(joint_index, dtype=int)
+        self.sim_dt = float(sim_dt)
+        for name in (ee_link, sensor_link):
+            if name not in articulation.links_map:
+                raise ValueError(f"link {name!r} not in the robot; its links are {sorted(articulation.links_map)}")
+        self.ee = articulation.links_map[ee_link]._objs[0]
+        self.ee_index = self.ee.index
+        self.sensor = articulation.links_map[sensor_link]._objs[0]
+        self.sensor_index = self.sensor.index
+        self.subtree = _subtree(self.px.get_links(), self.sensor)
+        self.sub_masses = np.array([link.mass for link in self.subtree])
+        self.sub_mass = float(self.sub_masses.sum())
+        self.pin = articulation.create_pinocchio_model()
+        self._prev_vel: Optional[np.ndarray] = None
+        super().__init__(sim_dt, control_rate)
+
+    # --- ArmReads ------------------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        return self.px.get_qpos()[self.idx].astype(float)
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.px.get_qvel()[self.idx].astype(float)
+
+    @property
+    def pos(self) -> np.ndarray:
+        return np.asarray(self.ee.entity_pose.p, dtype=float)
+
+    @property
+    def rot(self) -> np.ndarray:
+        return _rot(self.ee.entity_pose).astype(float)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Gravity + Coriolis joint torques (N m) of the arm joints."""
+        return self.passive_force()[self.idx]
+
+    def passive_force(self) -> np.ndarray:
+        """Gravity + Coriolis joint forces of every active joint (N m, N)."""
+        return self.px.compute_passive_force(True, True).astype(float)
+
+    def refresh_model(self) -> None:
+        qpos = self.px.get_qpos().astype(float)
+        J_local = self.pin.compute_single_link_local_jacobian(qpos, self.ee_index)[:, self.idx]
+        R = self.rot
+        self.J = np.vstack([R @ J_local[:3], R @ J_local[3:]])
+        H = self.pin.compute_generalized_mass_matrix(qpos)
+        self.H = H[np.ix_(self.idx, self.idx)]
+        self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
+
+    def reset_readings(self) -> None:
+        super().reset_readings()
+        self._prev_vel = None
+
+    def external_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight and linear
+        inertial force removed (Newton-Euler on the sensor link's subtree)."""
+        F = self.px.get_link_incoming_joint_forces()[self.sensor_index].astype(float)
+        joint_pose = self.sensor.entity_pose * self.sensor.joint.get_pose_in_child()
+        R = _rot(joint_pose)
+        vel = np.array([link.linear_velocity for link in self.subtree], dtype=float)
+        if self._prev_vel is None:
+            a_com = np.zeros(3)
+        else:
+            a_com = self.sub_masses @ (vel - self._prev_vel) / (self.sim_dt * self.sub_mass)
+        self._prev_vel = vel
+        com = self.sub_masses @ np.array([link.entity_pose.p for link in self.subtree]) / self.sub_mass
+        force, torque = external_wrench(F[:3], F[3:], R, np.asarray(joint_pose.p, dtype=float), self.sub_mass,
+                                        com, a_com, self.pos, GRAVITY)
+        return np.concatenate([force, torque])
+
+
+def _subtree(links: List[Any], root: Any) -> List[Any]:
+    """``root`` and every link below it."""
+    out = [root]
+    for link in links:
+        p = link
+        while p.joint is not None and p.joint.parent_link is not None:
+            p = p.joint.parent_link
+            if p is root:
+                out.append(link)
+                break
+    return out
+
+
+class VILCController(BaseController):
+    """Our control laws as a ManiSkill control mode (:class:`VILCControllerConfig`).
+
+    Action: ``[pose increment (6, "delta" reference), law parameters]`` normalised in [-1, 1]
+    (the law's :attr:`control_dim`); a NaN or inf entry raises ``ValueError``. CPU backend,
+    one env per scene.
+    """
+
+    config: "VILCControllerConfig"
+    sets_target_qpos = False
+    sets_target_qvel = False
+
+    def __init__(self, config: "VILCControllerConfig", articulation: Any, control_freq: int,
+                 sim_freq: Optional[int] = None, scene: Any = None) -> None:
+        self.ctrl = make_law(config.law, dict(config.settings))
+        super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
+        if self.scene.num_envs != 1 or self.scene.gpu_sim_enabled:
+            raise ValueError("the VILC control modes run on ManiSkill's CPU backend with num_envs=1 "
+                             "(pinocchio dynamics are CPU-only); use several processes for parallel rollouts")
+        self.px = articulation._objs[0]
+        sim_dt = 1.0 / (self._sim_steps * control_freq)
+        self.state = SapienArmState(articulation, self.active_joint_indices.cpu().numpy(), config.ee_link,
+                                    config.sensor_link, sim_dt, self.ctrl.config.control_rate)
+        n = len(self.joints)
+        self.torque_limits = np.broadcast_to(np.asarray(config.torque_limits, dtype=float), (n,)).copy()
+        self.q0 = self.state.q
+        self.torques: Optional[np.ndarray] = None
+
+    def _initialize_action_space(self) -> None:
+        n = self.ctrl.control_dim
+        self.single_action_space = spaces.Box(-np.ones(n, np.float32), np.ones(n, np.float32), dtype=np.float32)
+
+    def set_drive_property(self) -> None:
+        for joint in self.joints:
+            joint.set_drive_properties(0.0, 0.0, force_limit=1e10)
+            joint.set_friction(0.0)
+
+    def reset(self) -> None:
+        """Hold the current pose with the configured initial gains; readings forgotten."""
+        st = self.state
+        self.q0 = st.q
+        st.refresh_model()
+        self.ctrl.hold(st.pos, st.rot)
+        self.ctrl.reset_gains()
+        st.reset_readings()
+        self.torques = None
+
+    def set_action(self, action: Any) -> None:
+        a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)
+        a = a.reshape(-1) if a.ndim == 2 and a.shape[0] == 1 else a
+        self.state.peak_wrench = np.zeros(6)
+        self.ctrl.command(self.ctrl.begin_action(a))
+
+    def before_simulation_step(self) -> None:
+        st = self.state
+        if st.step() or self.torques is None:
+            self.torques = np.clip(self.ctrl.torque(st, self.q0), -self.torque_limits, self.torque_limits)
+        qf = st.passive_force()
+        qf[st.idx] = self.torques
+        self.px.set_qf(qf.astype(np.float32))
+
+    # readable names used by tasks and tests
+    @property
+    def arm(self) -> Any:
+        return self.ctrl
+
+    def get_state(self) -> dict:
+        return {}
+
+
+@dataclass
+class VILCControllerConfig(ControllerConfig):
+    """Config of a VILC control mode.
+
+    Attributes:
+        joint_names: the arm joints, in order.
+        law: "VIC", "VIC_FORCE" or "HFMC".
+        settings: fields of the law's config dataclass (:class:`~vilc_tasks.controllers.VICConfig`,
+            :class:`~vilc_tasks.controllers.VICForceConfig`, :class:`~vilc_tasks.controllers.HFMCConfig`);
+            an unknown field raises ``ConfigError`` when the config is made.
+        ee_link: the controlled end-effector link.
+        sensor_link: the link whose incoming joint force is the wrist reading.
+        torque_limits: joint torque limits (N m), one per joint or one for all.
+    """
+
+    law: str = "VIC"
+    settings: Dict[str, Any] = field(default_factory=dict)
+    ee_link: str = "panda_hand_tcp"
+    sensor_link: str = "panda_hand"
+    torque_limits: Any = PANDA_TORQUE_LIMITS
+    controller_cls = VILCController
+
+    def __post_init__(self) -> None:
+        make_law(self.law, dict(self.settings))  # validates: unknown or out-of-range fields raise here
