@@ -318,6 +318,84 @@ class HFMCLaw(_Law):
         return st.J.T @ f_c + st.bias + posture_torque(st, q0, self.config.nullspace_kp)
 
 
+class LawFacade:
+    """The arm interface tasks use, on any backend: an object with ``ctrl`` (a law) and
+    ``state`` (an :class:`ArmStateBase`) gets the readings and the law's reference and gains."""
+
+    ctrl: Any
+    state: ArmStateBase
+
+    @property
+    def last_wrench(self) -> np.ndarray:
+        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
+        return self.state.last_wrench
+
+    @property
+    def peak_wrench(self) -> np.ndarray:
+        """Largest-force wrench sensed since the last action."""
+        return self.state.peak_wrench
+
+    @property
+    def goal_pos(self) -> np.ndarray:
+        return self.ctrl.goal_pos
+
+    @property
+    def goal_ori(self) -> np.ndarray:
+        return self.ctrl.goal_ori
+
+    @property
+    def applied_stiffness(self) -> np.ndarray:
+        """Translational stiffness acting now (N/m; HFMC: motion gains, 1/s^2)."""
+        return self.ctrl.applied_stiffness
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Commanded translational stiffness (N/m), VIC laws."""
+        return self.ctrl.stiffness
+
+    @property
+    def adapted(self) -> np.ndarray:
+        return self.ctrl.adapted
+
+    @property
+    def k_min(self) -> np.ndarray:
+        return self.ctrl.k_min
+
+    @property
+    def k_max(self) -> np.ndarray:
+        return self.ctrl.k_max
+
+    @property
+    def force_mode(self) -> bool:
+        return getattr(self.ctrl, "force_mode", False)
+
+    @property
+    def law(self) -> Any:
+        """The adaptive law of the force-tracking VIC mode."""
+        return self.ctrl.law
+
+    @property
+    def tank(self) -> Any:
+        return self.ctrl.tank
+
+    @property
+    def hfmc(self) -> Any:
+        """The HFMC state (gains, integral) of the HFMC law."""
+        return self.ctrl.hfmc
+
+    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
+        """Set the world-frame pose reference (m, rotation matrix)."""
+        self.ctrl.set_reference(pos, ori)
+
+    def set_normalised_stiffness(self, a: np.ndarray) -> None:
+        """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
+        self.ctrl.set_normalised_stiffness(a)
+
+    def set_stiffness(self, K: np.ndarray) -> None:
+        """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
+        self.ctrl.set_stiffness(K)
+
+
 #: config class name -> (config dataclass, law class)
 LAWS = {"VIC": (VICConfig, VICLaw), "VIC_FORCE": (VICForceConfig, VICLaw), "HFMC": (HFMCConfig, HFMCLaw)}
 

@@ -26,7 +26,7 @@ from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
 from vilc_tasks.controllers import vic
-from vilc_tasks.controllers.laws import ArmStateBase, make_law
+from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
 
 #: Franka Emika Panda joint torque limits (N m), joints 1-7
@@ -137,7 +137,7 @@ def _subtree(links: List[Any], root: Any) -> List[Any]:
     return out
 
 
-class VILCController(BaseController):
+class VILCController(LawFacade, BaseController):
     """Our control laws as a ManiSkill control mode (:class:`VILCControllerConfig`).
 
     Action: ``[pose increment (6, "delta" reference), law parameters]`` normalised in [-1, 1]
@@ -197,11 +197,6 @@ class VILCController(BaseController):
         qf = st.passive_force()
         qf[st.idx] = self.torques
         self.px.set_qf(qf.astype(np.float32))
-
-    # readable names used by tasks and tests
-    @property
-    def arm(self) -> Any:
-        return self.ctrl
 
     def get_state(self) -> dict:
         return {}

@@ -18,7 +18,7 @@ from robosuite.controllers.parts.controller import Controller
 from robosuite.controllers.parts.controller_factory import controller_factory
 
 from vilc_tasks.controllers import vic
-from vilc_tasks.controllers.laws import make_law
+from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
 from vilc_tasks.controllers.sensing import external_wrench
 
 # Keys robosuite injects into every arm part config; they are not controller settings.
@@ -28,13 +28,9 @@ _ROBOSUITE_KEYS = {
 }
 
 
-class ArmState:
-    """Simulator reads for one arm, shared by the part controllers (composition, not inheritance).
-
-    The Jacobian, joint-space inertia H and task inertia Lambda are refreshed at
-    the control rate (``due`` is True on those steps); the sensed wrench is read
-    every simulation step.
-    """
+class ArmState(ArmStateBase):
+    """MuJoCo reads for one arm: site pose, Jacobian, mass matrix, bias torques and the wrist
+    force/torque sensor (see :class:`~vilc_tasks.controllers.laws.ArmStateBase`)."""
 
     def __init__(self, ctrl: Controller, control_rate: float) -> None:
         self.sim = ctrl.sim
@@ -43,35 +39,11 @@ class ArmState:
         self.qpos_index = np.asarray(ctrl.qpos_index)
         self.qvel_index = np.asarray(ctrl.qvel_index)
         self.site_id = self.m.site(ctrl.ref_name).id
-        sim_rate = 1.0 / self.m.opt.timestep
-        self.refresh_every = max(1, int(round(sim_rate / control_rate)))
-        self.period = self.refresh_every * self.m.opt.timestep  # control period (s)
-        self._calls = 0
-        self.due = True
         self._jacp = np.zeros((3, self.m.nv))
         self._jacr = np.zeros((3, self.m.nv))
         self._H_full = np.zeros((self.m.nv, self.m.nv))
         self._find_wrist_sensor(ctrl.ref_name)
-        self.force_noise_std = 0.0
-        self.noise_rng = np.random.default_rng()
-        self.refresh_model()
-        self.reset_readings()
-
-    def set_force_noise(self, std: float, rng: Optional[np.random.Generator] = None) -> None:
-        """Add zero-mean Gaussian noise of standard deviation ``std`` (N) to each sensed force
-        component from now on (the controller and the observation see it; ``clean_wrench``
-        keeps the noise-free value)."""
-        if not (np.isfinite(std) and std >= 0):
-            raise ValueError(f"force noise std must be >= 0 N, got {std}")
-        self.force_noise_std = float(std)
-        self.noise_rng = rng if rng is not None else np.random.default_rng()
-
-    def reset_readings(self) -> None:
-        """Forget the last wrench and its peak; the next step is a control update."""
-        self._calls = 0
-        self.last_wrench = np.zeros(6)
-        self.clean_wrench = np.zeros(6)
-        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
+        super().__init__(self.m.opt.timestep, control_rate)
 
     def _find_wrist_sensor(self, ref_name: str) -> None:
         ft_name = ref_name.replace("grip_site", "ft_frame")
@@ -102,16 +74,6 @@ class ArmState:
         self.H = self._H_full[np.ix_(self.qvel_index, self.qvel_index)]
         self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
 
-    def step(self) -> bool:
-        """Call once per simulation step: reads the wrench and, when a control update is due,
-        refreshes the model. Returns whether the update is due."""
-        self.due = self._calls % self.refresh_every == 0
-        if self.due:
-            self.refresh_model()
-        self._calls += 1
-        self.sense()
-        return self.due
-
     @property
     def q(self) -> np.ndarray:
         return self.d.qpos[self.qpos_index]
@@ -128,26 +90,10 @@ class ArmState:
     def rot(self) -> np.ndarray:
         return self.d.site_xmat[self.site_id].reshape(3, 3).copy()
 
-    def twist(self) -> np.ndarray:
-        """End-effector twist [v (m/s), w (rad/s)], world frame."""
-        return self.J @ self.qd
-
     @property
     def bias(self) -> np.ndarray:
         """Gravity + Coriolis joint torques (N m)."""
         return self.d.qfrc_bias[self.qvel_index]
-
-    def sense(self) -> np.ndarray:
-        """Read the external wrench (see :meth:`external_wrench`) and track its peak since the last action."""
-        w = self.external_wrench()
-        self.clean_wrench = w
-        if self.force_noise_std > 0:
-            w = w.copy()
-            w[:3] += self.noise_rng.normal(0.0, self.force_noise_std, 3)
-        self.last_wrench = w
-        if w[:3] @ w[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
-            self.peak_wrench = w
-        return w
 
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
@@ -173,10 +119,10 @@ def _split_params(params: Dict[str, Any]) -> tuple[Dict[str, Any], Dict[str, Any
     return robosuite_params, ours
 
 
-class _ArmPart(Controller):
+class _ArmPart(LawFacade, Controller):
     """A robosuite arm part around one backend-neutral law (:mod:`vilc_tasks.controllers.laws`):
-    the simulator reads (:class:`ArmState`), the [-1, 1] action limits, the sensed wrench, the
-    world-frame reference and the torques, held between control updates."""
+    the simulator reads (:class:`ArmState`), the [-1, 1] action limits and the torques, held
+    between control updates; readings, reference and gains through :class:`LawFacade`."""
 
     def __init__(self, **params: Any) -> None:
         rs, ours = _split_params(params)
@@ -198,32 +144,6 @@ class _ArmPart(Controller):
     @property
     def control_limits(self) -> tuple[np.ndarray, np.ndarray]:
         return -np.ones(self.control_dim), np.ones(self.control_dim)
-
-    @property
-    def last_wrench(self) -> np.ndarray:
-        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
-        return self.state.last_wrench
-
-    @property
-    def peak_wrench(self) -> np.ndarray:
-        """Largest-force wrench sensed since the last action."""
-        return self.state.peak_wrench
-
-    @property
-    def goal_pos(self) -> np.ndarray:
-        return self.ctrl.goal_pos
-
-    @property
-    def goal_ori(self) -> np.ndarray:
-        return self.ctrl.goal_ori
-
-    @property
-    def applied_stiffness(self) -> np.ndarray:
-        return self.ctrl.applied_stiffness
-
-    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
-        """Set the world-frame pose reference (m, rotation matrix)."""
-        self.ctrl.set_reference(pos, ori)
 
     def reset_goal(self) -> None:
         """Hold the current pose with the configured initial gains; readings and held torques forgotten."""
@@ -261,44 +181,6 @@ class VICArm(_ArmPart):
     The orientation impedance is fixed in both.
     """
 
-    @property
-    def force_mode(self) -> bool:
-        return self.ctrl.force_mode
-
-    @property
-    def adapted(self) -> np.ndarray:
-        return self.ctrl.adapted
-
-    @property
-    def k_min(self) -> np.ndarray:
-        return self.ctrl.k_min
-
-    @property
-    def k_max(self) -> np.ndarray:
-        return self.ctrl.k_max
-
-    @property
-    def stiffness(self) -> np.ndarray:
-        """Commanded translational stiffness (N/m)."""
-        return self.ctrl.stiffness
-
-    @property
-    def law(self) -> Any:
-        """The adaptive law of the force-tracking mode."""
-        return self.ctrl.law
-
-    @property
-    def tank(self) -> Any:
-        return self.ctrl.tank
-
-    def set_normalised_stiffness(self, a: np.ndarray) -> None:
-        """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
-        self.ctrl.set_normalised_stiffness(a)
-
-    def set_stiffness(self, K: np.ndarray) -> None:
-        """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
-        self.ctrl.set_stiffness(K)
-
 
 class HFMCArm(_ArmPart):
     """Hybrid force/motion arm controller (type ``"HFMC"``, :class:`HFMCLaw`), see :class:`HFMCConfig`.
@@ -307,10 +189,6 @@ class HFMCArm(_ArmPart):
     Action: ``[pose increment (6, "delta" mode only), K_lambda, D_lambda]``, the gains
     normalised log-uniformly over their bounds.
     """
-
-    @property
-    def hfmc(self) -> Any:
-        return self.ctrl.hfmc
 
 
 PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm, "VIC_FORCE": VICArm, "HFMC": HFMCArm}
