@@ -14,10 +14,10 @@ from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
 
 from vilc_tasks.controllers import load_config
-from vilc_tasks.controllers.vic import action_to_stiffness, cross3, orientation_error
-from vilc_tasks.specs.base import CostWeights, TaskSpec, check_kwargs, impedance_cost
+from vilc_tasks.controllers.vic import cross3
+from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation  # noqa: F401 (TABLE_TOP re-exported)
+from vilc_tasks.specs.base import TaskSpec, check_kwargs
 
-TABLE_TOP = 0.8  # m, height of the table surface in every task
 
 #: robosuite keyword arguments every task accepts and forwards unchanged
 ROBOSUITE_KWARGS = (
@@ -83,16 +83,6 @@ def table_model(env: Any, objects: Sequence[Any] = (), friction: float = 1.0) ->
                             mujoco_objects=list(objects))
 
 
-def level_orientation(R: np.ndarray, yaw: float = 0.0) -> np.ndarray:
-    """Rotation with the tool z axis pointing straight down, heading of ``R`` turned by ``yaw`` (rad)."""
-    z = np.array([0.0, 0.0, -1.0])
-    x = R[:, 0] - np.dot(R[:, 0], z) * z
-    x /= np.linalg.norm(x)
-    c, s = np.cos(yaw), np.sin(yaw)
-    x = c * x + s * np.cross([0.0, 0.0, 1.0], x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
 class VilcTask:
     """The robosuite-side task interface every task shares; mixed in before ``ManipulationEnv``
     (``class Push(VilcTask, ManipulationEnv)``). A task sets ``GRIPPER_COMMAND`` and extends
@@ -122,17 +112,14 @@ class VilcTask:
         return False
 
 
-class TaskCore:
-    """State and helpers shared by the task environments.
+class TaskCore(TaskCoreBase):
+    """:class:`~vilc_tasks.core.TaskCoreBase` on robosuite: the arm part, the pre-episode
+    settle, pushes through ``xfrc_applied`` and the gripper command.
 
     Args:
         env: the robosuite environment that owns this core.
-        spec: the task's backend-neutral spec.
-        alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
-        controller: controller config name for the arm: "vic" (stiffness tasks; the spec's
-            adapted axes and bounds are passed on), "vic_force" or "hfmc" (force-tracking tasks;
-            the spec's action bounds become the controller's gain bounds).
-        controller_overrides: extra config fields for the arm controller.
+        spec, alpha_Q, alpha_R, controller, controller_overrides: see :class:`TaskCoreBase`.
+        robot: robosuite robot name.
     """
 
     def __init__(
@@ -145,34 +132,15 @@ class TaskCore:
         controller_overrides: Optional[Dict[str, Any]] = None,
         robot: str = "Panda",
     ) -> None:
+        super().__init__(spec, alpha_Q, alpha_R)
         self.env = env
-        self.spec = spec
-        self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
-        overrides: Dict[str, Any] = dict(reference="task")
-        if controller == "vic":
-            overrides.update(adapted_dofs=spec.adapted_dofs, stiffness_min=spec.k_min,
-                             stiffness_max=spec.k_max, stiffness=spec.fixed_stiffness)
-        elif controller == "vic_force":
-            overrides.update(stiffness=spec.fixed_stiffness, gamma_p_bounds=spec.action_bounds[0],
-                             gamma_d_bounds=spec.action_bounds[1])
-        elif controller == "hfmc":
-            overrides.update(k_lambda_bounds=spec.action_bounds[0], d_lambda_bounds=spec.action_bounds[1])
-        overrides.update(controller_overrides or {})
-        self.controller_config = load_config(controller, robot=robot, **overrides)
-        self.rng = np.random.default_rng()
-        self.push = np.zeros(3)
-        self.goal_pos = np.zeros(3)
-        self.home_pos = np.zeros(3)
-        self._last_action = np.zeros(spec.n_adapted)
-        self.reset_stats()
+        self.controller_config = load_config(controller, robot=robot,
+                                             **law_overrides(spec, controller, controller_overrides))
 
     # --- simulator access -----------------------------------------------------------------
     @property
     def arm(self) -> Any:
         return self.env.robots[0].part_controllers["right"]
-
-    def seed(self, seed: Optional[int]) -> None:
-        self.rng = np.random.default_rng(seed)
 
     def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
         """Level the tool, move it stiffly towards ``target`` (m, world; default: stay) for
@@ -194,10 +162,7 @@ class TaskCore:
             robot.control(hold, policy_step=False)
             env.sim.step2()
         arm.set_stiffness(saved)
-        arm.set_reference(arm.state.pos)
-        self.home_pos = arm.state.pos.copy()
-        self.goal_pos = self.home_pos.copy()
-        self.reset_stats()
+        self.take_home()
 
     def apply_push(self, force: np.ndarray) -> None:
         """Apply ``force`` (N, world) as a pure force at the end-effector point (no torque about it)."""
@@ -208,65 +173,6 @@ class TaskCore:
         d.xfrc_applied[body, 3:] = cross3(st.pos - d.xipos[body], force)
         self.push = np.asarray(force, dtype=float).copy()
 
-    # --- observation / reward --------------------------------------------------------------
-    def set_action(self, action: np.ndarray) -> None:
-        self._last_action = np.asarray(action, dtype=float)
-
-    def observation(self, extras: Optional[Dict[str, np.ndarray]] = None,
-                    action_values: Optional[np.ndarray] = None) -> np.ndarray:
-        """Flat observation in the spec's layout; ``action_values`` fills the action entry
-        (default: the applied stiffness of the adapted axes)."""
-        arm = self.arm
-        st = arm.state
-        if action_values is None:
-            action_values = arm.applied_stiffness[arm.adapted]
-        parts = [st.pos, st.twist()[:3], arm.last_wrench[:3], self.goal_pos, action_values]
-        for name, n in self.spec.extras:
-            parts.append(np.asarray(extras[name], dtype=float).reshape(n))
-        return np.concatenate(parts).astype(np.float32)
-
-    def cost(self) -> float:
-        arm = self.arm
-        st = arm.state
-        K = action_to_stiffness(self._last_action, self.spec.k_min, self.spec.k_max)
-        return float(impedance_cost(self.goal_pos - st.pos, -st.twist()[:3], K, self.weights))
-
     def gripper_action(self, value: float) -> np.ndarray:
         """Constant command for the gripper part (empty for the cup)."""
         return np.full(self.env.robots[0].gripper["right"].dof, value)
-
-    def reset_stats(self) -> None:
-        self._stats = {"n": 0, "dev_sum": 0.0, "dev_max": 0.0, "k_sum": 0.0, "f_max": 0.0}
-
-    def record(self, info: Dict[str, Any]) -> Dict[str, Any]:
-        """Accumulate episode statistics from one step's info; returns the info."""
-        s = self._stats
-        s["n"] += 1
-        s["dev_sum"] += info["deviation"]
-        s["dev_max"] = max(s["dev_max"], info["deviation"])
-        s["k_sum"] += float(np.mean(info["stiffness"][list(self.spec.adapted_index)]))
-        s["f_max"] = max(s["f_max"], float(np.linalg.norm(info["f_ext_peak"])))
-        return info
-
-    def episode_metrics(self) -> Dict[str, float]:
-        s, n = self._stats, max(self._stats["n"], 1)
-        return {
-            "mean_deviation_m": s["dev_sum"] / n,
-            "max_deviation_m": s["dev_max"],
-            "mean_stiffness": s["k_sum"] / n,
-            "max_force_n": s["f_max"],
-        }
-
-    def step_info(self) -> Dict[str, Any]:
-        arm = self.arm
-        st = arm.state
-        return {
-            "stiffness": np.array(arm.applied_stiffness),
-            "f_ext": arm.last_wrench[:3].copy(),
-            "f_ext_peak": arm.peak_wrench[:3].copy(),
-            "eef_pos": st.pos,
-            "goal_pos": self.goal_pos.copy(),
-            "deviation": float(np.linalg.norm(self.goal_pos - st.pos)),
-            "push": self.push.copy(),
-            "orientation_error": float(np.linalg.norm(orientation_error(arm.goal_ori, st.rot))),
-        }
