@@ -4,7 +4,9 @@ Importing the package registers every task with gymnasium as ``vilc/<Task>-v0``
 (tasks with a controller choice also as ``vilc/<Task>-<CONTROLLER>-v0`` for each
 non-default controller, e.g. ``vilc/SweepForceTracking-HFMC-v0``) and, when robosuite is installed, the tasks (by class name), the ``VILC``
 composite controller and the ``CupGripper`` with robosuite, so plugin use
-(``robosuite.make("FallingObject", ...)``) works after ``import vilc_tasks``.
+(``robosuite.make("FallingObject", ...)``) works after ``import vilc_tasks``. With the
+``maniskill`` extra installed it also adds our control modes to ManiSkill's Panda and
+registers the ManiSkill tasks as ``VILC-<Task>-v1`` (:mod:`vilc_tasks.maniskill`).
 No simulator is started.
 """
 from __future__ import annotations
@@ -35,4 +37,13 @@ for _id, _kwargs in _IDS.items():
 
 import vilc_tasks.robosuite  # noqa: F401,E402  (registers tasks, controller and gripper with robosuite)
 
-__all__ = ["TASK_IDS", "__version__"]
+try:  # the ManiSkill backend is an extra: ``pip install 'vilc-tasks[maniskill]'``
+    import mani_skill  # noqa: F401
+except ImportError:
+    MANISKILL = False
+else:
+    import vilc_tasks.maniskill  # noqa: F401,E402  (control modes, agents and VILC-<Task>-v1 envs)
+
+    MANISKILL = True
+
+__all__ = ["MANISKILL", "TASK_IDS", "__version__"]

@@ -134,3 +134,63 @@ class TaskCoreBase:
             "push": self.push.copy(),
             "orientation_error": float(np.linalg.norm(orientation_error(arm.goal_ori, st.rot))),
         }
+
+
+FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
+
+
+class PushProfile:
+    """External force profile of CartesianCompliance (N, world), the same on every backend.
+
+    Args:
+        profile: "train" (a force ~ U(-force_range, force_range) N per axis and a goal offset
+            ~ U(-goal_range, goal_range) m per axis, resampled every ``resample_period`` s),
+            "sinusoid" (``amplitude`` N sine at ``frequency`` Hz per axis, phases 0, 2pi/3,
+            4pi/3, plus uniform noise +-``noise`` N drawn every agent step), "constant"
+            (``force``) or "none".
+    """
+
+    def __init__(self, profile: str = "sinusoid", force: Any = (0.0, 0.0, 0.0), amplitude: float = 10.0,
+                 frequency: float = 0.25, noise: float = 5.0, resample_period: float = 1.0,
+                 force_range: float = 20.0, goal_range: float = 0.1) -> None:
+        if profile not in FORCE_PROFILES:
+            raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {profile!r}")
+        force = np.asarray(force, dtype=float)
+        if force.shape != (3,) or not np.all(np.isfinite(force)):
+            raise ValueError(f"force must be three finite numbers (N), got {force!r}")
+        self.profile = profile
+        self.constant_force = force
+        self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
+        self.resample_period, self.force_range, self.goal_range = float(resample_period), float(force_range), float(goal_range)
+        self.reset()
+
+    def reset(self) -> None:
+        self._next_resample = 0.0
+        self._noise = np.zeros(3)
+        self._train_force = np.zeros(3)
+
+    def begin_step(self, rng: np.random.Generator) -> None:
+        """Draw the per-agent-step noise of the sinusoid profile."""
+        if self.profile == "sinusoid":
+            self._noise = rng.uniform(-self.noise, self.noise, 3)
+
+    def substep(self, t: float, core: TaskCoreBase) -> np.ndarray:
+        """The force at time ``t`` (s); in "train" mode also resamples the core's goal (and the
+        arm's reference) when due."""
+        if self.profile == "train" and t >= self._next_resample:
+            core.goal_pos = core.home_pos + core.rng.uniform(-self.goal_range, self.goal_range, 3)
+            core.arm.set_reference(core.goal_pos)
+            self._train_force = core.rng.uniform(-self.force_range, self.force_range, 3)
+            self._next_resample += self.resample_period
+        return self.force(t)
+
+    def force(self, t: float) -> np.ndarray:
+        """External force (N, world) of the profile at time t (s)."""
+        if self.profile == "none":
+            return np.zeros(3)
+        if self.profile == "constant":
+            return self.constant_force
+        if self.profile == "train":
+            return self._train_force
+        phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+        return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise

@@ -18,7 +18,7 @@ from vilc_tasks.contract import SpecEnvContract
 from vilc_tasks.specs.base import TaskSpec
 from vilc_tasks.specs.tasks import SPECS
 
-BACKENDS = ("robosuite",)
+BACKENDS = ("robosuite", "maniskill")
 
 
 class VilcEnv(SpecEnvContract, gym.Env):
@@ -26,9 +26,10 @@ class VilcEnv(SpecEnvContract, gym.Env):
 
     Args:
         task: task name (a key of :data:`vilc_tasks.specs.SPECS`).
-        backend: simulator backend; "robosuite" (MuJoCo).
-        **task_kwargs: keyword arguments of the task class (robot, alpha_Q, alpha_R, task
-            options and robosuite's standard keyword arguments); unknown ones raise TypeError.
+        backend: simulator backend: "robosuite" (MuJoCo) or "maniskill" (SAPIEN, CPU; needs the
+            ``maniskill`` extra and a Vulkan driver).
+        **task_kwargs: keyword arguments of the task class (alpha_Q, alpha_R, task options, and
+            robosuite's standard keyword arguments or ManiSkill's); unknown ones raise TypeError.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -43,13 +44,7 @@ class VilcEnv(SpecEnvContract, gym.Env):
         self.task_name = task
         self.backend = backend
         self.render_mode = render_mode
-        from vilc_tasks.robosuite.tasks import TASKS
-
-        if "robot" in task_kwargs:
-            task_kwargs["robots"] = task_kwargs.pop("robot")
-        if render_mode == "rgb_array":
-            task_kwargs.setdefault("has_offscreen_renderer", True)
-        self.sim_env = TASKS[task](**task_kwargs)
+        self.sim_env = _make_task(task, backend, render_mode, task_kwargs)
         # a task with a controller choice picks its spec variant (action names and bounds)
         self.task_spec: TaskSpec = self.sim_env.core.spec
         spec = self.task_spec
@@ -78,19 +73,16 @@ class VilcEnv(SpecEnvContract, gym.Env):
     # --- gymnasium ----------------------------------------------------------------------------
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
-        self.sim_env.core.seed(int(self.np_random.integers(2**63 - 1)))
-        self.sim_env.reset()
+        info = self.sim_env.vilc_reset(int(self.np_random.integers(2**63 - 1)))
         self._obs = self.sim_env.vilc_observation()
         self._needs_reset = False
-        info = self.sim_env.core.step_info()
         return self._obs.copy(), info
 
     def step(self, action: np.ndarray):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not started)")
         a = self.checked_action(action)
-        full = np.concatenate([a, self.sim_env.gripper_action()])
-        _, _, done, info = self.sim_env.step(full)
+        done, info = self.sim_env.vilc_step(a)
         next_obs = self.sim_env.vilc_observation()
         r = float(self.reward_fn(self._obs.astype(np.float64), a, next_obs.astype(np.float64)))
         self._obs = next_obs
@@ -104,11 +96,32 @@ class VilcEnv(SpecEnvContract, gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        frame = self.sim_env.sim.render(camera_name="frontview", width=480, height=360)
-        return frame[::-1]
+        return self.sim_env.render_frame()
 
     def close(self) -> None:
         self.sim_env.close()
+
+
+def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict[str, Any]) -> Any:
+    """The task's simulator env on ``backend``."""
+    if backend == "maniskill":
+        try:
+            from vilc_tasks.maniskill.tasks import TASKS
+        except ImportError as e:
+            raise ImportError(f"backend='maniskill' needs mani-skill: pip install 'vilc-tasks[maniskill]' ({e})") from e
+        if task not in TASKS:
+            raise ValueError(f"{task} has no ManiSkill version yet; ManiSkill tasks are {sorted(TASKS)}")
+        kwargs.setdefault("obs_mode", "none")
+        if render_mode == "rgb_array":
+            kwargs.setdefault("render_mode", "rgb_array")
+        return TASKS[task](**kwargs)
+    from vilc_tasks.robosuite.tasks import TASKS
+
+    if "robot" in kwargs:
+        kwargs["robots"] = kwargs.pop("robot")
+    if render_mode == "rgb_array":
+        kwargs.setdefault("has_offscreen_renderer", True)
+    return TASKS[task](**kwargs)
 
 
 def make_env(task: str, **kwargs: Any) -> VilcEnv:

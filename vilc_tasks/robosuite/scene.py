@@ -111,6 +111,22 @@ class VilcTask:
     def terminated(self) -> bool:
         return False
 
+    def vilc_reset(self, seed: int) -> Dict[str, Any]:
+        """Reset with our core seeded by ``seed``; returns the step info at t = 0."""
+        self.core.seed(int(seed))
+        self.reset()
+        return self.core.step_info()
+
+    def vilc_step(self, action: np.ndarray) -> tuple[bool, Dict[str, Any]]:
+        """One env step with the law's action ``action`` (gripper part added); returns
+        (horizon reached, per-step info)."""
+        _, _, done, info = self.step(np.concatenate([action, self.gripper_action()]))
+        return bool(done), info
+
+    def render_frame(self) -> np.ndarray:
+        """An RGB frame (H, W, 3) of the front camera."""
+        return self.sim.render(camera_name="frontview", width=480, height=360)[::-1]
+
 
 class TaskCore(TaskCoreBase):
     """:class:`~vilc_tasks.core.TaskCoreBase` on robosuite: the arm part, the pre-episode

@@ -6,10 +6,10 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
+from vilc_tasks.core import FORCE_PROFILES, PushProfile  # noqa: F401 (FORCE_PROFILES re-exported)
 from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
 from vilc_tasks.specs.tasks import CARTESIAN_COMPLIANCE
 
-FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
 
 
 class CartesianCompliance(VilcTask, ManipulationEnv):
@@ -58,15 +58,9 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        if force_profile not in FORCE_PROFILES:
-            raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {force_profile!r}")
-        force = np.asarray(force, dtype=float)
-        if force.shape != (3,) or not np.all(np.isfinite(force)):
-            raise ValueError(f"force must be three finite numbers (N), got {force!r}")
+        self.profile = PushProfile(force_profile, force, amplitude, frequency, noise, resample_period,
+                                   force_range, goal_range)
         self.force_profile = force_profile
-        self.constant_force = force
-        self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
-        self.resample_period, self.force_range, self.goal_range = float(resample_period), float(force_range), float(goal_range)
         self._t = 0.0
         super().__init__(**setup_task(
             self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
@@ -83,35 +77,21 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
         super()._reset_internal()
         self.core.settle()
         self._t = 0.0
-        self._next_resample = 0.0
-        self._noise = np.zeros(3)
+        self.profile.reset()
         self.core.apply_push(np.zeros(3))
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
         core = self.core
         if policy_step:
             core.set_action(action[: self.SPEC.n_adapted])
-            if self.force_profile == "sinusoid":
-                self._noise = core.rng.uniform(-self.noise, self.noise, 3)
-        if self.force_profile == "train" and self._t >= self._next_resample:
-            core.goal_pos = core.home_pos + core.rng.uniform(-self.goal_range, self.goal_range, 3)
-            core.arm.set_reference(core.goal_pos)
-            self._train_force = core.rng.uniform(-self.force_range, self.force_range, 3)
-            self._next_resample += self.resample_period
-        core.apply_push(self.external_force(self._t))
+            self.profile.begin_step(core.rng)
+        core.apply_push(self.profile.substep(self._t, core))
         super()._pre_action(action, policy_step)
         self._t += self.model_timestep
 
     def external_force(self, t: float) -> np.ndarray:
         """External force (N, world) of the current profile at time t (s)."""
-        if self.force_profile == "none":
-            return np.zeros(3)
-        if self.force_profile == "constant":
-            return self.constant_force
-        if self.force_profile == "train":
-            return self._train_force
-        phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
-        return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
+        return self.profile.force(t)
 
     # --- vilc interface ---------------------------------------------------------------------
     def vilc_observation(self) -> np.ndarray:

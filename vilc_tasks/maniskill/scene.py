@@ -1,0 +1,295 @@
+"""Shared pieces of the ManiSkill tasks: the task core on SAPIEN and the base environment.
+
+Every task is a ManiSkill ``BaseEnv`` subclass registered with ``@register_env`` as
+``VILC-<Task>-v1`` (ids ManiSkill does not use), CPU backend, one env per process. The
+scene is laid out in robosuite's world frame (table top at ``TABLE_TOP`` = 0.8 m, robot base
+at (-0.56, 0, 0.912), the same start joints and the same pre-episode settle), so both
+backends report the same positions for the same physical situation.
+
+Native ManiSkill use: ``gym.make("VILC-FallingObject-v1")`` gives batched torch
+observations (``obs_mode="state"``: the agent's qpos and qvel, then our flat observation
+under ``extra/vilc``), ``reward_mode="dense"`` (= -C of :func:`vilc_tasks.specs.reward`) and
+the agent's action ``[our law's action, gripper (1, Panda with fingers)]``. The gymnasium
+interface of :class:`vilc_tasks.envs.VilcEnv` (``gym.make("vilc/<Task>-v0",
+backend="maniskill")``) uses :meth:`VilcManiSkillEnv.vilc_reset` / :meth:`vilc_step`.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.utils.building.ground import build_ground
+from mani_skill.utils.structs.types import SceneConfig, SimConfig
+
+from vilc_tasks.controllers.config import ConfigError
+from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation
+from vilc_tasks.maniskill.agents import Panda, task_agent
+from vilc_tasks.specs.base import TaskSpec
+
+ROBOT_BASE = (-0.56, 0.0, 0.912)  # m, robosuite's Panda base on the table mount
+#: robosuite's Panda start joints (rad)
+INIT_QPOS = np.array([0.0, np.pi / 16.0, 0.0, -np.pi / 2.0 - np.pi / 3.0, 0.0, np.pi - 0.2, np.pi / 4])
+SIM_FREQ = 500  # Hz, as robosuite's 2 ms step
+TABLE_SIZE = (0.8, 0.8, 0.05)  # m
+
+
+def build_box(scene: Any, name: str, half: Sequence[float], pos: Sequence[float], color: Sequence[float],
+              kind: str = "static", density: float = 1000.0, friction: Optional[float] = None) -> Any:
+    """A box actor (half sizes and position in m) built ``kind`` = "static", "kinematic" or "dynamic"."""
+    b = scene.create_actor_builder()
+    material = None
+    if friction is not None:
+        material = sapien.pysapien.physx.PhysxMaterial(friction, friction, 0.0)
+    b.add_box_collision(half_size=list(half), material=material, density=density)
+    b.add_box_visual(half_size=list(half), material=sapien.render.RenderMaterial(base_color=list(color)))
+    b.initial_pose = sapien.Pose(p=list(pos))
+    return getattr(b, f"build_{kind}")(name=name)
+
+
+class ManiSkillTaskCore(TaskCoreBase):
+    """:class:`~vilc_tasks.core.TaskCoreBase` on ManiSkill: the arm is our control mode's
+    controller; pushes are applied at the end-effector every physics substep."""
+
+    def __init__(self, env: "VilcManiSkillEnv", spec: TaskSpec, alpha_Q: Optional[float],
+                 alpha_R: Optional[float]) -> None:
+        super().__init__(spec, alpha_Q, alpha_R)
+        self.env = env
+
+    @property
+    def arm(self) -> Any:
+        ctrl = self.env.agent.controller
+        return ctrl.controllers["arm"] if hasattr(ctrl, "controllers") else ctrl
+
+    def substep(self) -> None:
+        """Physics substep without an env step (the law runs, the push acts)."""
+        env = self.env
+        env.agent.before_simulation_step()
+        env.apply_push_now()
+        env.scene.step()
+
+    def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
+        """Level the tool, move it stiffly towards ``target`` (m, world; default: stay) for
+        ``seconds`` and take the pose reached as home (as on robosuite)."""
+        arm = self.arm
+        start = arm.state.pos
+        end = start if target is None else np.asarray(target, dtype=float)
+        arm.set_reference(start, level_orientation(arm.state.rot, yaw))
+        vic = hasattr(arm.ctrl, "stiffness")
+        if vic:
+            saved = arm.stiffness.copy()
+            arm.set_stiffness(arm.k_max)
+        n = int(round(seconds * self.env.sim_freq))
+        for i in range(n):
+            arm.set_reference(start + min(1.0, 2.0 * i / n) * (end - start))
+            self.substep()
+        if vic:
+            arm.set_stiffness(saved)
+        self.take_home()
+
+    def apply_push(self, force: np.ndarray) -> None:
+        """Set the push (N, world) acting as a pure force at the end-effector point from now on."""
+        self.push = np.asarray(force, dtype=float).copy()
+
+
+class VilcManiSkillEnv(BaseEnv):
+    """Base of our ManiSkill tasks. A task sets ``SPEC``, ``AGENT`` (agent class),
+    ``CONTROLLER`` (control mode) and implements the hooks ``_load_objects``,
+    ``_init_objects``, ``_episode_start`` (after the settle), ``_pre_step`` (per env step),
+    ``_substep_hook`` (per physics substep), ``vilc_observation`` and ``episode_metrics``.
+
+    Args:
+        alpha_Q, alpha_R: cost scale factors (None: the spec's).
+        controller_overrides: extra fields of the control law's config.
+        horizon: episode length in agent steps (default: the spec's).
+        sim_freq: physics rate (Hz); the control rate is the spec's 10 Hz.
+        Other keyword arguments are ManiSkill's (``obs_mode``, ``reward_mode``, ``render_mode``, ...).
+    """
+
+    SUPPORTED_ROBOTS = ["panda", "vilc_panda_cup", "vilc_panda_sweep"]
+    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
+    SPEC: TaskSpec
+    AGENT: type = Panda
+    CONTROLLER = "vic"
+    GRIPPER_COMMAND = 0.0  # robosuite convention: -1 open, 1 closed
+    SETTLE_TARGET: Optional[Sequence[float]] = None
+    SETTLE_YAW = 0.0
+
+    def __init__(self, *args: Any, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
+                 controller_overrides: Optional[Dict[str, Any]] = None, horizon: Optional[int] = None,
+                 sim_freq: int = SIM_FREQ, robot_uids: Any = None, control_mode: Optional[str] = None,
+                 sim_config: Any = None, **kwargs: Any) -> None:
+        spec = self.task_spec()
+        control_mode = control_mode or self.CONTROLLER
+        if control_mode != self.CONTROLLER:
+            raise ValueError(f"{type(self).__name__} runs control mode {self.CONTROLLER!r}, got {control_mode!r}")
+        if robot_uids not in (None, self.AGENT.uid):
+            raise ValueError(f"{type(self).__name__} uses robot {self.AGENT.uid!r}, got {robot_uids!r}")
+        control_freq = int(spec.control_freq)
+        if sim_freq % control_freq:
+            raise ConfigError(f"sim_freq ({sim_freq} Hz) must be a multiple of the control rate {control_freq} Hz")
+        self.core = ManiSkillTaskCore(self, spec, alpha_Q, alpha_R)
+        self.horizon = int(horizon or spec.horizon)
+        self._push_link = None
+        self._t = 0.0
+        self._steps = 0
+        agent = task_agent(self.AGENT, {self.CONTROLLER: law_overrides(spec, self.CONTROLLER, controller_overrides)})
+        sim = sim_config or SimConfig(sim_freq=sim_freq, control_freq=control_freq, scene_config=self._scene_config())
+        kwargs.setdefault("obs_mode", "state")
+        kwargs.setdefault("reward_mode", "dense")
+        super().__init__(*args, robot_uids=agent, control_mode=control_mode, sim_config=sim, **kwargs)
+
+    # --- configuration hooks --------------------------------------------------------------------
+    def task_spec(self) -> TaskSpec:
+        return self.SPEC
+
+    def _scene_config(self) -> SceneConfig:
+        return SceneConfig()
+
+    @property
+    def _default_sim_config(self) -> SimConfig:
+        return SimConfig(sim_freq=SIM_FREQ, control_freq=int(self.task_spec().control_freq))
+
+    @property
+    def _default_sensor_configs(self) -> list:
+        return []
+
+    @property
+    def _default_human_render_camera_configs(self) -> Any:
+        from mani_skill.sensors.camera import CameraConfig
+        from mani_skill.utils import sapien_utils
+
+        pose = sapien_utils.look_at(eye=[0.9, 0.0, 1.5], target=[-0.1, 0.0, 0.9])
+        return CameraConfig("render_camera", pose=pose, width=480, height=360, fov=1.0, near=0.01, far=10)
+
+    # --- scene ----------------------------------------------------------------------------------
+    def _load_agent(self, options: dict) -> None:
+        super()._load_agent(options, sapien.Pose(p=list(ROBOT_BASE)))
+
+    def _load_scene(self, options: dict) -> None:
+        self.ground = build_ground(self.scene)
+        hx, hy, hz = (s / 2 for s in TABLE_SIZE)
+        self.table = build_box(self.scene, "table", (hx, hy, hz), (0.0, 0.0, TABLE_TOP - hz), (0.7, 0.6, 0.5, 1))
+        self._load_objects(options)
+
+    def _load_objects(self, options: dict) -> None:
+        """Build the task's objects (hook)."""
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
+        robot = self.agent.robot
+        qpos = torch.full_like(robot.get_qpos(), 0.04)  # fingers (if any) open
+        qpos[:, :7] = torch.as_tensor(INIT_QPOS, dtype=qpos.dtype)
+        robot.set_qpos(qpos)
+        robot.set_qvel(torch.zeros_like(robot.get_qvel()))
+        self._init_objects(options)
+
+    def _init_objects(self, options: dict) -> None:
+        """Place the task's objects at the start of an episode (hook)."""
+
+    def reset(self, seed: Any = None, options: Optional[dict] = None):
+        if seed is not None:
+            self.core.seed(int(seed if np.isscalar(seed) else seed[0]))
+        obs, info = super().reset(seed=seed, options=options)
+        self.core.apply_push(np.zeros(3))
+        self.core.settle(target=self.settle_target(), yaw=self.SETTLE_YAW)
+        self._t = 0.0
+        self._steps = 0
+        self._episode_start()
+        info = self.get_info()
+        return self.get_obs(info), info
+
+    def settle_target(self) -> Optional[np.ndarray]:
+        """Where the settle moves the end-effector before t = 0 (m, world; None: stay)."""
+        return None if self.SETTLE_TARGET is None else np.asarray(self.SETTLE_TARGET, dtype=float)
+
+    def _episode_start(self) -> None:
+        """Task state at t = 0, after the settle (hook)."""
+
+    # --- stepping -------------------------------------------------------------------------------
+    def step(self, action: Any):
+        a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action, dtype=float)
+        a = a.reshape(-1)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}")
+        self.core.set_action(a[: self.task_spec().n_adapted])
+        self._pre_step(a)
+        return super().step(action)
+
+    def _pre_step(self, action: np.ndarray) -> None:
+        """Task logic before an env step's physics (hook)."""
+
+    def _before_simulation_step(self) -> None:
+        self._substep_hook()
+        self.apply_push_now()
+        self._t += 1.0 / self.sim_freq
+
+    def _substep_hook(self) -> None:
+        """Task logic before every physics substep (hook), e.g. a time-varying push."""
+
+    def apply_push_now(self) -> None:
+        """Apply the core's push at the end-effector for the coming substep (PhysX clears it)."""
+        f = self.core.push
+        if f.any():
+            st = self.core.arm.state
+            st.ee.add_force_at_point(f.astype(np.float32), st.pos.astype(np.float32))
+
+    def _after_control_step(self) -> None:
+        self._steps += 1
+        self._info = self.task_info()
+
+    # --- vilc interface -------------------------------------------------------------------------
+    def task_info(self) -> Dict[str, Any]:
+        """Per-step info: the core's step info (recorded into the episode statistics)."""
+        return self.core.record(self.core.step_info())
+
+    def gripper_action(self) -> np.ndarray:
+        """The constant gripper part of the action (ManiSkill's sign: +1 open)."""
+        n = self.agent.action_space.shape[-1] - self.core.arm.ctrl.control_dim
+        return np.full(n, -self.GRIPPER_COMMAND)
+
+    def vilc_reset(self, seed: int) -> Dict[str, Any]:
+        """Reset with our core seeded by ``seed``; returns the step info at t = 0."""
+        self.reset(seed=int(seed) % (2**31))
+        self.core.seed(int(seed))
+        return self.core.step_info()
+
+    def vilc_step(self, action: np.ndarray) -> tuple[bool, Dict[str, Any]]:
+        """One env step with the law's action ``action`` (gripper part added); returns
+        (horizon reached, per-step info)."""
+        full = np.concatenate([np.asarray(action, dtype=float), self.gripper_action()])
+        self.step(full.astype(np.float32))
+        return self._steps >= self.horizon, self._info
+
+    def terminated(self) -> bool:
+        return False
+
+    def _check_success(self) -> bool:
+        return False
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation()
+
+    def episode_metrics(self) -> Dict[str, float]:
+        return self.core.episode_metrics()
+
+    def evaluate(self) -> dict:
+        out = {"is_success": torch.tensor([bool(self._check_success())])}
+        if self.terminated():
+            out["fail"] = torch.tensor([True])
+        return out
+
+    def _get_obs_extra(self, info: dict) -> dict:
+        return {"vilc": torch.from_numpy(self.vilc_observation())[None]}
+
+    def compute_dense_reward(self, obs: Any, action: Any, info: dict) -> torch.Tensor:
+        return torch.tensor([-self.core.cost()], dtype=torch.float32)
+
+    def compute_normalized_dense_reward(self, obs: Any, action: Any, info: dict) -> torch.Tensor:
+        return self.compute_dense_reward(obs, action, info)
+
+    def render_frame(self) -> np.ndarray:
+        """An RGB frame (H, W, 3) of the render camera."""
+        img = self.render_rgb_array()
+        return img[0].cpu().numpy() if isinstance(img, torch.Tensor) else np.asarray(img)
