@@ -15,7 +15,6 @@ Tasks pass their own law fields through :func:`task_agent`.
 """
 from __future__ import annotations
 
-import logging
 from copy import deepcopy
 from typing import Any, Dict, Optional
 
@@ -107,9 +106,10 @@ class PandaSweepTip(_ToolPanda):
 
 
 def _register() -> None:
-    log = logging.getLogger("mani_skill")
+    from mani_skill import logger as log
+
     level = log.level
-    log.setLevel(logging.ERROR)  # the override of "panda" is intended: every original mode is kept
+    log.setLevel(40)  # ERROR  # the override of "panda" is intended: every original mode is kept
     try:
         register_agent(override=True)(Panda)
     finally:
