@@ -7,17 +7,31 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: setup test demo bench clean
+.PHONY: setup test demo bench clean vulkan
+
+# SAPIEN (ManiSkill) needs a Vulkan device even on CPU: Debian 12's Mesa 22 lavapipe lacks an
+# extension it needs, Mesa 25 from bookworm-backports works (software rendering, llvmpipe).
+vulkan:
+	@v=$$(dpkg-query -W -f='$${Version}' mesa-vulkan-drivers 2>/dev/null); \
+	if dpkg --compare-versions "$$v" ge 23 2>/dev/null; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && grep -q bookworm /etc/os-release; then \
+		echo "installing Mesa's Vulkan driver from bookworm-backports (ManiSkill needs it)"; \
+		echo "deb http://deb.debian.org/debian bookworm-backports main" > /etc/apt/sources.list.d/bookworm-backports.list; \
+		apt-get update -q >/dev/null && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -q -t bookworm-backports mesa-vulkan-drivers libvulkan1 >/dev/null; \
+	else \
+		echo "ManiSkill needs a Vulkan driver (Mesa >= 23 lavapipe on a CPU machine): install mesa-vulkan-drivers and libvulkan1"; \
+	fi
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	# the CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[dev]"
+	$(BIN)/pip install -q -e ".[dev,maniskill]"
 	touch $(STAMP)
 
-setup: $(STAMP)
+setup: vulkan $(STAMP)
 
 test: setup
 	$(BIN)/python -m pytest -q
