@@ -105,10 +105,14 @@ class SapienArmState(ArmStateBase):
     def reset_readings(self) -> None:
         super().reset_readings()
         self._prev_vel = None
+        self._stale = True  # the joint forces still come from the physics step before the reset
 
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight and linear
         inertial force removed (Newton-Euler on the sensor link's subtree)."""
+        if self._stale:
+            self._stale = False
+            return np.zeros(6)
         F = self.px.get_link_incoming_joint_forces()[self.sensor_index].astype(float)
         joint_pose = self.sensor.entity_pose * self.sensor.joint.get_pose_in_child()
         R = _rot(joint_pose)
@@ -177,6 +181,7 @@ class VILCController(LawFacade, BaseController):
     def reset(self) -> None:
         """Hold the current pose with the configured initial gains; readings forgotten."""
         st = self.state
+        self.px.set_qacc(np.zeros(self.px.dof, dtype=np.float32))
         self.q0 = st.q
         st.refresh_model()
         self.ctrl.hold(st.pos, st.rot)

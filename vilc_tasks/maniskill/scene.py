@@ -136,6 +136,7 @@ class VilcManiSkillEnv(BaseEnv):
         self._t = 0.0
         self._steps = 0
         agent = task_agent(self.AGENT, {self.CONTROLLER: law_overrides(spec, self.CONTROLLER, controller_overrides)})
+        self.SUPPORTED_ROBOTS = [agent]
         sim = sim_config or SimConfig(sim_freq=sim_freq, control_freq=control_freq, scene_config=self._scene_config())
         kwargs.setdefault("obs_mode", "state")
         kwargs.setdefault("reward_mode", "dense")
@@ -192,6 +193,10 @@ class VilcManiSkillEnv(BaseEnv):
         if seed is not None:
             self.core.seed(int(seed if np.isscalar(seed) else seed[0]))
         obs, info = super().reset(seed=seed, options=options)
+        parts = getattr(self.agent.controller, "controllers", {})
+        if "gripper" in parts:  # the gripper's drive target would otherwise persist from the last episode
+            parts["gripper"].reset()
+            parts["gripper"].set_action(torch.tensor([[-self.GRIPPER_COMMAND]], dtype=torch.float32))
         self.core.apply_push(np.zeros(3))
         self.core.settle(target=self.settle_target(), yaw=self.SETTLE_YAW)
         self._t = 0.0
