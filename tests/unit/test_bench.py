@@ -318,3 +318,29 @@ def test_samples_to_match_reads_the_first_curve_point_reaching_the_reference() -
     assert samples_to_match([training_curve(sac), training_curve(pets)], reference=-10.0) == 175.0
     assert samples_to_match([training_curve(pets)], reference=-1.0) is None
     assert training_curve({"train_stats": {}}) == ()
+
+
+def test_backend_entries_are_kept_apart_and_unknown_backends_refused() -> None:
+    from vilc_tasks.bench.runner import entry_task, split_entry_task
+
+    assert entry_task("vilc/Push-v0", "robosuite") == "vilc/Push-v0"
+    assert split_entry_task(entry_task("vilc/Push-v0", "maniskill")) == ("vilc/Push-v0", "maniskill")
+    assert get_profile("parity").backends == ("robosuite", "maniskill")
+    with pytest.raises(ValueError, match="valid backends"):
+        toy_profile(backends=("robosuite", "bullet"))
+
+
+def test_parity_table_puts_the_backends_side_by_side() -> None:
+    from vilc_tasks.bench.report import leaderboard_markdown
+
+    def rec(task: str, backend: str, ret: float, dev: float) -> dict:
+        return {"status": "ok", "agent": "stiff", "task": task, "backend": backend, "seed": 0,
+                "return_mean": ret, "mean_cost_mean": -ret / 10, "metrics": {"mean_deviation_m": dev},
+                "samples": 0, "wall_time_s": 1.0, "episodes": []}
+
+    md = leaderboard_markdown([rec("vilc/Push-v0", "robosuite", -10.0, 0.02),
+                               rec("vilc/Push-v0@maniskill", "maniskill", -11.0, 0.03)])
+    assert "## Backend parity" in md
+    row = next(line for line in md.splitlines() if "| Push | stiff | mean_deviation_m |" in line)
+    assert "| 0.02" in row and "| 0.03" in row and "1.50" in row
+    assert "Push (maniskill)" in md

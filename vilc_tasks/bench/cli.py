@@ -5,6 +5,8 @@ Examples::
     vilc-bench                                   # the "quick" profile -> results/quick/
     vilc-bench --profile full --seeds 0 1 2
     vilc-bench --tasks Push FallingObject --agents stiff,force_scheduled
+    vilc-bench --backend maniskill               # the same on ManiSkill / SAPIEN
+    vilc-bench --profile parity                  # baselines on both simulators, side by side
     vilc-bench --report-only --out results/quick # rebuild CSV / Markdown / plots
 """
 from __future__ import annotations
@@ -52,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget", type=int, metavar="STEPS",
                         help="training sample budget per (agent, task, seed), env steps, for every agent "
                              "(replacing the profile's per-agent budgets)")
+    parser.add_argument("--backend", nargs="+", metavar="BACKEND",
+                        help="simulator backend(s), replacing the profile's: robosuite, maniskill, or both "
+                             "(then the report has a parity table)")
     parser.add_argument("--torch-threads", type=int, default=1, metavar="N",
                         help="torch threads for the learning agents (default 1: on 2 cores shared with the "
                              "simulator one thread was measured 5x faster than two)")
@@ -90,7 +95,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         profile = get_profile(args.profile).with_overrides(
             tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
-            eval_episodes=args.episodes, train_budget=args.budget,
+            eval_episodes=args.episodes, train_budget=args.budget, backends=_split(args.backend),
         )
         out_dir = args.out or Path("results") / profile.name
         failed = 0

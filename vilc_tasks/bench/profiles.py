@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from vilc_tasks.agents.base import UnknownNameError
+from vilc_tasks.envs import BACKENDS
 
 BASELINE_TASKS: Tuple[str, ...] = (
     "vilc/CartesianCompliance-v0",
@@ -77,6 +78,8 @@ class Profile:
         transfer_env_kwargs: ``gym.make`` kwargs of the source env (e.g. its training mode).
         agent_tasks: agent name -> the only tasks it runs on (e.g. the thesis's tasks of a slow
             learner); agents not listed run on every task.
+        backends: simulator backends every entry runs on ("robosuite", "maniskill"); with
+            several, the report adds a parity table of each metric side by side.
     """
 
     name: str
@@ -95,10 +98,11 @@ class Profile:
     transfer_agents: Tuple[str, ...] = ()
     transfer_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     agent_tasks: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
+    backends: Tuple[str, ...] = ("robosuite",)
 
     def __post_init__(self) -> None:
         problems = []
-        for attr in ("tasks", "agents", "seeds"):
+        for attr in ("tasks", "agents", "seeds", "backends"):
             values = tuple(getattr(self, attr))
             object.__setattr__(self, attr, values)
             if not values:
@@ -119,6 +123,9 @@ class Profile:
             problems.append(f"agent_budgets must be non-negative env steps, got {bad_budgets}")
         if self.transfer_agents and self.transfer_source is None:
             problems.append(f"transfer_agents {list(self.transfer_agents)} need a transfer_source task")
+        bad_backends = [b for b in self.backends if b not in BACKENDS]
+        if bad_backends:
+            problems.append(f"unknown backend(s) {bad_backends}; valid backends are {list(BACKENDS)}")
         if self.max_episode_steps < 1:
             problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
         if problems:
@@ -132,6 +139,7 @@ class Profile:
         seeds: Optional[Sequence[int]] = None,
         eval_episodes: Optional[int] = None,
         train_budget: Optional[int] = None,
+        backends: Optional[Sequence[str]] = None,
     ) -> "Profile":
         """A copy with the given fields replaced (``None`` keeps the profile's value); a
         ``train_budget`` replaces the per-agent budgets too."""
@@ -141,6 +149,7 @@ class Profile:
             "seeds": None if seeds is None else tuple(int(s) for s in seeds),
             "eval_episodes": eval_episodes,
             "train_budget": train_budget,
+            "backends": None if backends is None else tuple(backends),
         }
         if train_budget is not None:
             changes["agent_budgets"] = {}
@@ -206,6 +215,17 @@ PROFILES: Dict[str, Profile] = {
         agent_budgets=THESIS_BUDGETS,
         agent_tasks=DEVILC_TASKS,
         **TRANSFER,
+    ),
+    "parity": Profile(
+        name="parity",
+        description="cross-simulator parity: every task x the fixed-stiffness and adaptive baselines on robosuite "
+                    "and ManiSkill, 1 seed x 2 episodes, each metric side by side",
+        tasks=BASELINE_TASKS,
+        agents=BASELINE_AGENTS,
+        seeds=(0,),
+        eval_episodes=2,
+        train_budget=0,
+        backends=("robosuite", "maniskill"),
     ),
     "full": Profile(
         name="full",

@@ -25,7 +25,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from vilc_tasks.bench.runner import DONE_STATUSES, RESULTS_FILE, entry_key, read_records
+from vilc_tasks.bench.runner import (
+    DEFAULT_BACKEND, DONE_STATUSES, RESULTS_FILE, entry_key, read_records, split_entry_task,
+)
 
 CSV_FILE = "results.csv"
 MARKDOWN_FILE = "leaderboard.md"
@@ -47,8 +49,11 @@ def latest_records(records: Iterable[Mapping[str, Any]]) -> List[Dict[str, Any]]
 
 
 def task_label(task_id: str) -> str:
-    """Short task name: ``"vilc/Push-v0"`` -> ``"Push"``."""
-    return re.sub(r"-v\d+$", "", task_id.split("/")[-1])
+    """Short task name: ``"vilc/Push-v0"`` -> ``"Push"``, ``"vilc/Push-v0@maniskill"`` ->
+    ``"Push (maniskill)"``."""
+    task_id, backend = split_entry_task(task_id)
+    name = re.sub(r"-v\d+$", "", task_id.split("/")[-1])
+    return name if backend == DEFAULT_BACKEND else f"{name} ({backend})"
 
 
 def _slug(task_id: str) -> str:
@@ -234,6 +239,42 @@ def _force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[
             + _table(["Task", "Agent", *FORCE_TRACKING_METRICS], body) + [""])
 
 
+def _parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Every agent's return and metrics on robosuite and on the other backends, side by side,
+    for each task that ran on more than one; empty if none did."""
+    by_task: Dict[str, Dict[str, Dict[str, AgentSummary]]] = {}
+    for task, rows in tables.items():
+        task_id, backend = split_entry_task(task)
+        for s in rows:
+            if s.status == "ok":
+                by_task.setdefault(task_id, {}).setdefault(s.agent, {})[backend] = s
+    others = sorted({b for agents in by_task.values() for per in agents.values() for b in per} - {DEFAULT_BACKEND})
+    body = []
+    for task_id, agents in by_task.items():
+        for agent, per in sorted(agents.items()):
+            if DEFAULT_BACKEND not in per or not any(b in per for b in others):
+                continue
+            values = {"return": {b: s.return_mean for b, s in per.items()}}
+            for m in _metric_order({m for s in per.values() for m in s.metrics}):
+                values[m] = {b: s.metrics[m][0] for b, s in per.items() if m in s.metrics}
+            for m, vals in values.items():
+                if DEFAULT_BACKEND not in vals:
+                    continue
+                row = [task_label(task_id), agent, m, _num(vals[DEFAULT_BACKEND])]
+                for b in others:
+                    v = vals.get(b, math.nan)
+                    r = vals[DEFAULT_BACKEND]
+                    ratio = v / r if math.isfinite(v) and r not in (0.0,) and math.isfinite(r) else math.nan
+                    row += [_num(v), _num(ratio)]
+                body.append(row)
+    if not body:
+        return []
+    header = ["Task", "Agent", "Metric", DEFAULT_BACKEND] + [c for b in others for c in (b, f"{b} / {DEFAULT_BACKEND}")]
+    return (["## Backend parity", "", "The same agents with the same seeds on each simulator: mean over seeds of "
+             "the return and of each task metric; the ratio is the other backend's value over robosuite's.", ""]
+            + _table(header, body) + [""])
+
+
 def training_curve(record: Mapping[str, Any]) -> Tuple[Tuple[float, float], ...]:
     """(samples, return) points of an entry's training: SAC's evaluations (``eval``), or the
     returns of PETS-style training episodes (``episode_returns`` at ``episode_end_samples``)."""
@@ -335,6 +376,7 @@ def leaderboard_markdown(
     lines.append("")
     lines += _force_tracking_table(tables)
     lines += _transfer_table(tables)
+    lines += _parity_table(tables)
 
     for task in tasks:
         rows = tables[task]

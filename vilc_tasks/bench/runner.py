@@ -41,6 +41,44 @@ TRACE_INFO_KEYS = ("stiffness", "f_ext", "eef_pos", "goal_pos", "deviation")
 
 Log = Callable[[str], None]
 EntryKey = Tuple[str, str, int]
+DEFAULT_BACKEND = "robosuite"
+
+
+def entry_task(task_id: str, backend: str) -> str:
+    """The task of an entry as recorded: the id on robosuite, ``"<id>@<backend>"`` on another
+    backend (so every table and plot keeps the backends apart)."""
+    return task_id if backend == DEFAULT_BACKEND else f"{task_id}@{backend}"
+
+
+def split_entry_task(task: str) -> Tuple[str, str]:
+    """Inverse of :func:`entry_task`: (task id, backend)."""
+    task_id, _, backend = task.partition("@")
+    return task_id, backend or DEFAULT_BACKEND
+
+
+def backend_has_task(task_id: str, backend: str) -> Optional[str]:
+    """None if ``task_id`` runs on ``backend``, else the reason it does not."""
+    if backend == DEFAULT_BACKEND:
+        return None
+    try:
+        from vilc_tasks.maniskill.tasks import TASKS
+    except ImportError as e:
+        return f"the maniskill backend needs mani-skill ({e})"
+    name = gym.registry[task_id].kwargs.get("task") if task_id in gym.registry else None
+    return None if name in TASKS else f"{task_label_of(task_id)} has no ManiSkill version"
+
+
+def task_label_of(task_id: str) -> str:
+    return task_id.split("/")[-1]
+
+
+def make_task_env(task: str, profile: Profile) -> gym.Env:
+    """The env of an entry task (see :func:`entry_task`) with the profile's kwargs."""
+    task_id, backend = split_entry_task(task)
+    kwargs = dict(profile.env_kwargs.get(task_id, {}))
+    if backend != DEFAULT_BACKEND:
+        kwargs["backend"] = backend
+    return gym.make(task_id, **kwargs)
 
 
 # -- tasks --------------------------------------------------------------------------
@@ -93,19 +131,23 @@ def validate_profile(profile: Profile) -> Profile:
                                agent_tasks=agent_tasks)
 
 
-def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path) -> Tuple[Agent, int]:
-    """The transfer agent of ``seed``, learnt on the profile's transfer source (once: the file
-    ``model_dir/<agent>-seed<seed>.npz`` is reused by every later task and by a resumed run).
+def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path,
+                     backend: str = DEFAULT_BACKEND) -> Tuple[Agent, int]:
+    """The transfer agent of ``seed``, learnt on the profile's transfer source on ``backend``
+    (once: the file ``model_dir/<agent>-seed<seed>[-<backend>].npz`` is reused by every later
+    task and by a resumed run).
 
     Returns:
         The agent built from that file (not yet bound to a task) and the samples its
         learning used on the source.
     """
-    path = Path(model_dir) / f"{agent_name}-seed{seed}.npz"
+    suffix = "" if backend == DEFAULT_BACKEND else f"-{backend}"
+    path = Path(model_dir) / f"{agent_name}-seed{seed}{suffix}.npz"
     stats_path = path.with_suffix(".json")
     options = dict(profile.agent_kwargs.get(agent_name, {}))
     if not path.exists():
-        env = gym.make(profile.transfer_source, **profile.transfer_env_kwargs)
+        env = gym.make(profile.transfer_source, **profile.transfer_env_kwargs,
+                       **({} if backend == DEFAULT_BACKEND else {"backend": backend}))
         try:
             learner = make_agent(agent_name, **options)
             stats = learner.train(env, profile.budget(agent_name), seed)
@@ -157,7 +199,7 @@ def append_record(path: Path, record: Mapping[str, Any]) -> None:
 
 
 def entry_key(record: Mapping[str, Any]) -> EntryKey:
-    """The (agent, task, seed) identity of a record."""
+    """The (agent, task, seed) identity of a record (the task names its backend, :func:`entry_task`)."""
     return str(record["agent"]), str(record["task"]), int(record["seed"])
 
 
@@ -258,12 +300,13 @@ def run_entry(
     """
     started = time.perf_counter()
     agent_kwargs = dict(profile.agent_kwargs.get(agent_name, {}))
+    base_id, backend = split_entry_task(task_id)
     trained_on, source_samples = task_id, 0
     if agent_name in profile.transfer_agents:
         if model_dir is None:
             raise ValueError(f"transfer agent {agent_name!r} needs a model_dir for its learnt files")
-        agent, source_samples = pretrained_agent(agent_name, seed, profile, model_dir)
-        trained_on = profile.transfer_source
+        agent, source_samples = pretrained_agent(agent_name, seed, profile, model_dir, backend)
+        trained_on = entry_task(profile.transfer_source, backend)
         budget = 0
     else:
         agent = make_agent(agent_name, **agent_kwargs)
@@ -290,9 +333,10 @@ def run_entry(
         "profile": profile.name,
         "agent": agent_name,
         "task": task_id,
+        "backend": backend,
         "seed": seed,
         "agent_kwargs": agent_kwargs,
-        "env_kwargs": dict(profile.env_kwargs.get(task_id, {})),
+        "env_kwargs": dict(profile.env_kwargs.get(base_id, {})),
         "budget": budget,
         "samples": samples,
         "trained_on": trained_on,
@@ -373,7 +417,8 @@ def run_benchmark(
     summary = RunSummary(results_path=path)
 
     done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
-    wanted = [(a, t, s) for t in profile.tasks for a in profile.agents for s in profile.seeds if profile.runs(a, t)]
+    wanted = [(a, entry_task(t, b), s) for b in profile.backends for t in profile.tasks for a in profile.agents
+              for s in profile.seeds if profile.runs(a, t)]
     pending = [k for k in wanted if k not in done]
     summary.resumed = len(wanted) - len(pending)
     if summary.resumed:
@@ -382,12 +427,21 @@ def run_benchmark(
     episodes = profile.eval_episodes
 
     with tqdm(total=len(pending) * episodes, unit="ep", desc=profile.name, disable=not progress) as bar:
-        for task in profile.tasks:
+        for task in [entry_task(t, b) for b in profile.backends for t in profile.tasks]:
             task_pending = [(a, s) for a, t, s in pending if t == task]
             if not task_pending:
                 continue
+            missing = backend_has_task(*split_entry_task(task))
+            if missing is not None:
+                log(f"skipping {task}: not applicable ({missing})")
+                for agent_name, seed in task_pending:
+                    append_record(path, _status_record("not_applicable", agent_name, task, seed, profile,
+                                                       reason=missing))
+                summary.not_applicable.extend((a, task, missing) for a, _ in task_pending)
+                bar.update(len(task_pending) * episodes)
+                continue
             try:
-                env = gym.make(task, **profile.env_kwargs.get(task, {}))
+                env = make_task_env(task, profile)
             except Exception as exc:
                 if fail_fast:
                     raise
