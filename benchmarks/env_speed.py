@@ -15,10 +15,17 @@ controller's cost from the tasks' own scenes (contacts, extra objects). The row
 ``Wipe/OSC`` is robosuite's own contact task (Panda, default OSC): the sweep task's
 target is a ratio Sweep / Wipe >= 1.0, printed at the end.
 
+ManiSkill side (``--backend maniskill``, run after the robosuite side by default when
+mani-skill is installed): ManiSkill's own ``PushCube-v1`` with its ``pd_ee_delta_pose``
+control mode is the reference, against the same task with our ``vic`` control mode and
+against our ManiSkill tasks, all at the same physics rate (500 Hz) and control rate, in one
+process; target ``PushCube/vic`` / ``PushCube/pd_ee_delta_pose`` >= 1.0.
+
 Run from the repository root:
 
     .venv/bin/python benchmarks/env_speed.py
     .venv/bin/python benchmarks/env_speed.py --control-freq 20 --seconds 5 --repeats 1 --tasks Push
+    .venv/bin/python benchmarks/env_speed.py --backend maniskill
 """
 from __future__ import annotations
 
@@ -67,14 +74,81 @@ def run(env, seconds: float) -> float:
     return busy
 
 
+MS_REFERENCE = "PushCube/pd_ee_delta_pose"
+MS_VIC = "PushCube/vic"
+MS_SIM_FREQ = 500
+
+
+def make_maniskill(name: str, control_freq: int):
+    import gymnasium as gym
+
+    if name in (MS_REFERENCE, MS_VIC):
+        return gym.make("PushCube-v1", control_mode=name.split("/")[1], obs_mode="state",
+                        sim_config=dict(sim_freq=MS_SIM_FREQ, control_freq=control_freq)).unwrapped
+    from vilc_tasks.maniskill.tasks import TASKS as MS_TASKS
+
+    assert control_freq == 10, "our ManiSkill tasks run at their spec's 10 Hz"
+    return MS_TASKS[name.split("/")[1]](obs_mode="state", sim_freq=MS_SIM_FREQ)
+
+
+def run_maniskill(env, seconds: float) -> float:
+    """As :func:`run` for a ManiSkill env (zero actions, batched torch interface)."""
+    import torch
+
+    action = torch.zeros(env.action_space.shape)
+    env.reset(seed=0)
+    busy, steps = 0.0, 0
+    for _ in range(int(round(seconds * env.control_freq))):
+        t0 = time.perf_counter()
+        env.step(action)
+        busy += time.perf_counter() - t0
+        steps += 1
+        horizon = getattr(env, "horizon", None)
+        if horizon and steps % horizon == 0:
+            env.reset(seed=0)
+    return busy
+
+
+def maniskill_side(args) -> None:
+    from vilc_tasks.maniskill.tasks import TASKS as MS_TASKS
+
+    names = [MS_REFERENCE, MS_VIC] + [f"ManiSkill/{t}" for t in args.tasks if t in MS_TASKS]
+    envs = {name: make_maniskill(name, int(args.control_freq)) for name in names}
+    for env in envs.values():
+        run_maniskill(env, 1.0)  # warm-up
+    best = {name: float("inf") for name in names}
+    for rep in range(args.repeats):
+        for name in names if rep % 2 == 0 else names[::-1]:
+            best[name] = min(best[name], run_maniskill(envs[name], args.seconds))
+    speed = {name: args.seconds / best[name] for name in names}
+    print(f"\nManiSkill (SAPIEN, CPU): physics {MS_SIM_FREQ} Hz, control {args.control_freq:g} Hz, "
+          f"{args.seconds:g} sim s per env, best of {args.repeats}")
+    print(f"{'env':<34}{'sim s/wall s':>14}{'env steps/s':>14}{'ratio vs ' + MS_REFERENCE:>34}")
+    for name in names:
+        print(f"{name:<34}{speed[name]:>14.2f}{speed[name] * args.control_freq:>14.1f}"
+              f"{speed[name] / speed[MS_REFERENCE]:>34.2f}")
+    print(f"{MS_VIC} / {MS_REFERENCE} (sim s per wall s): {speed[MS_VIC] / speed[MS_REFERENCE]:.2f} (target >= 1.0)")
+    for env in envs.values():
+        env.close()
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--control-freq", type=float, default=10.0, help="control frequency in Hz (tasks use 10; 20 also fine)")
     p.add_argument("--seconds", type=float, default=20.0, help="simulated seconds timed per env and repeat")
     p.add_argument("--repeats", type=int, default=3, help="repeats; the best is reported")
     p.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS), help="subset of our tasks")
+    p.add_argument("--backend", nargs="+", choices=("robosuite", "maniskill"), default=None,
+                   help="which sides to measure (default: robosuite, and maniskill when it is installed)")
     args = p.parse_args()
+    backends = args.backend or ["robosuite"] + (["maniskill"] if vilc_tasks.MANISKILL else [])
+    if "robosuite" in backends:
+        robosuite_side(args)
+    if "maniskill" in backends:
+        maniskill_side(args)
 
+
+def robosuite_side(args) -> None:
     names = [REFERENCE, LIFT_VIC, *args.tasks]
     if any(t.startswith("SweepForceTracking") for t in args.tasks):
         names.append(WIPE)

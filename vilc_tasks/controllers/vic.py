@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 Array = Any  # numpy array or torch tensor
 
@@ -93,14 +92,16 @@ def task_wrench(Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray) -> np.
 def task_space_inertia(H: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Task-space inertia Lambda = (J H^-1 J^T)^-1 and the dynamically consistent J-bar.
 
-    Uses Cholesky factorisations only (batched inv/solve are unreliable on some
-    MKL builds). Returns (Lambda (6, 6), Jbar (n, 6)) with Jbar = H^-1 J^T Lambda.
+    One arm's small matrices (n <= 7, 6 rows), unbatched. Returns (Lambda (6, 6), Jbar (n, 6))
+    with Jbar = H^-1 J^T Lambda; near a singular configuration (J H^-1 J^T not positive
+    definite) Lambda is the pseudo-inverse.
     """
-    HinvJT = cho_solve(cho_factor(H), J.T)
+    HinvJT = np.linalg.solve(H, J.T)
     Lam_inv = J @ HinvJT
     Lam_inv = 0.5 * (Lam_inv + Lam_inv.T)
     try:
-        Lam = cho_solve(cho_factor(Lam_inv), np.eye(Lam_inv.shape[0]))
+        np.linalg.cholesky(Lam_inv)  # raises unless positive definite
+        Lam = np.linalg.inv(Lam_inv)
     except np.linalg.LinAlgError:  # near a singular configuration
         Lam = np.linalg.pinv(Lam_inv, rcond=1e-6)
     return Lam, HinvJT @ Lam

@@ -34,7 +34,12 @@ PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 
 
 def _rot(pose: Any) -> np.ndarray:
-    return pose.to_transformation_matrix()[:3, :3]
+    """Rotation matrix of a ``sapien.Pose``."""
+    return pose.to_transformation_matrix()[:3, :3].astype(float)
+
+
+#: links lighter than this (kg; SAPIEN gives empty links 1e-6 kg) are left out of the wrench estimate
+_MIN_LINK_MASS = 1e-4
 
 
 class SapienArmState(ArmStateBase):
@@ -60,9 +65,13 @@ class SapienArmState(ArmStateBase):
         self.ee_index = self.ee.index
         self.sensor = articulation.links_map[sensor_link]._objs[0]
         self.sensor_index = self.sensor.index
-        self.subtree = _subtree(self.px.get_links(), self.sensor)
+        self.subtree = [link for link in _subtree(self.px.get_links(), self.sensor) if link.mass > _MIN_LINK_MASS]
         self.sub_masses = np.array([link.mass for link in self.subtree])
         self.sub_mass = float(self.sub_masses.sum())
+        self._com_local = [np.asarray(link.cmass_local_pose.p, dtype=float) for link in self.subtree]
+        jc = self.sensor.joint.get_pose_in_child()  # the incoming joint's frame on the sensor link
+        self._R_jc, self._p_jc = _rot(jc), np.asarray(jc.p, dtype=float)
+        self._torque = np.zeros(3)
         self.pin = articulation.create_pinocchio_model()
         self._prev_vel: Optional[np.ndarray] = None
         super().__init__(sim_dt, control_rate)
@@ -82,18 +91,15 @@ class SapienArmState(ArmStateBase):
 
     @property
     def rot(self) -> np.ndarray:
-        return _rot(self.ee.entity_pose).astype(float)
+        return _rot(self.ee.entity_pose)
 
     @property
     def bias(self) -> np.ndarray:
-        """Gravity + Coriolis joint torques (N m) of the arm joints."""
-        return self.passive_force()[self.idx]
-
-    def passive_force(self) -> np.ndarray:
-        """Gravity + Coriolis joint forces of every active joint (N m, N)."""
-        return self.px.compute_passive_force(True, True).astype(float)
+        """Gravity + Coriolis joint torques (N m) of the arm joints, at the last model refresh."""
+        return self.passive[self.idx]
 
     def refresh_model(self) -> None:
+        self.passive = self.px.compute_passive_force(True, True).astype(float)  # every active joint
         qpos = self.px.get_qpos().astype(float)
         J_local = self.pin.compute_single_link_local_jacobian(qpos, self.ee_index)[:, self.idx]
         R = self.rot
@@ -109,23 +115,29 @@ class SapienArmState(ArmStateBase):
 
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight and linear
-        inertial force removed (Newton-Euler on the sensor link's subtree)."""
+        inertial force removed (Newton-Euler on the sensor link's subtree). The force is read
+        every substep; the torque (not used by the laws) only at control updates."""
         if self._stale:
             self._stale = False
             return np.zeros(6)
         F = self.px.get_link_incoming_joint_forces()[self.sensor_index].astype(float)
-        joint_pose = self.sensor.entity_pose * self.sensor.joint.get_pose_in_child()
-        R = _rot(joint_pose)
+        hand = self.sensor.entity_pose
+        R_hand = _rot(hand)
+        R = R_hand @ self._R_jc
         vel = np.array([link.linear_velocity for link in self.subtree], dtype=float)
         if self._prev_vel is None:
             a_com = np.zeros(3)
         else:
             a_com = self.sub_masses @ (vel - self._prev_vel) / (self.sim_dt * self.sub_mass)
         self._prev_vel = vel
-        com = self.sub_masses @ np.array([link.entity_pose.p for link in self.subtree]) / self.sub_mass
-        force, torque = external_wrench(F[:3], F[3:], R, np.asarray(joint_pose.p, dtype=float), self.sub_mass,
-                                        com, a_com, self.pos, GRAVITY)
-        return np.concatenate([force, torque])
+        m_acc = self.sub_mass * (a_com - GRAVITY)
+        force = m_acc - R @ F[:3]
+        if self.due:
+            poses = [link.entity_pose for link in self.subtree]
+            com = self.sub_masses @ np.array([p.p + _rot(p) @ c for p, c in zip(poses, self._com_local)]) / self.sub_mass
+            p_joint = np.asarray(hand.p, dtype=float) + R_hand @ self._p_jc
+            _, self._torque = external_wrench(F[:3], F[3:], R, p_joint, self.sub_mass, com, a_com, self.pos, GRAVITY)
+        return np.concatenate([force, self._torque])
 
 
 def _subtree(links: List[Any], root: Any) -> List[Any]:
@@ -199,7 +211,7 @@ class VILCController(LawFacade, BaseController):
         st = self.state
         if st.step() or self.torques is None:
             self.torques = np.clip(self.ctrl.torque(st, self.q0), -self.torque_limits, self.torque_limits)
-        qf = st.passive_force()
+        qf = st.passive.copy()  # gravity + Coriolis of every joint (the fingers'), the arm's from the law
         qf[st.idx] = self.torques
         self.px.set_qf(qf.astype(np.float32))
 
