@@ -1,0 +1,191 @@
+"""FallingObject on ManiSkill: catch balls dropped into a cup held compliantly."""
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.types import SceneConfig
+
+from vilc_tasks.maniskill.agents import PandaCup
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv
+from vilc_tasks.specs.tasks import FALLING_OBJECT
+
+VARIANTS = ("single", "sequence")
+BALL_RADIUS = 0.03  # m, as on robosuite
+BALL_FRICTION = 0.8
+#: half width of the cup's inside footprint (m) and the height above its floor (m) that
+#: :meth:`FallingObjectEnv.balls_in_cup` counts, as on robosuite
+CUP_HALF_WIDTH = 0.065
+CUP_HEIGHT = 0.1
+
+
+def default_masses(variant: str) -> tuple:
+    """The ball masses (kg) of a variant: one 0.5 kg ball, or four of 0.25-1.0 kg."""
+    return (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
+
+
+@register_env("VILC-FallingObject-v1", max_episode_steps=FALLING_OBJECT.horizon)
+class FallingObjectEnv(VilcManiSkillEnv):
+    """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b; ManiSkill / SAPIEN)
+
+    The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.FallingObject`): the Panda
+    carries the cup (agent ``vilc_panda_cup``, control mode ``"vic"``) and is compliant at rest.
+    Balls (radius 3 cm, friction 0.8, no restitution) are dropped into the cup; the arm should
+    hold its pose, stiffening only as much as the impact and the extra weight demand.
+
+    **Adapted stiffness**: K_z in [20, 2000] N/m; K_x = K_y = 1000 N/m, orientation fixed.
+
+    **Variants**:
+      - ``"single"``: one 0.5 kg ball dropped at t = 0.5 s from U(0.5, 1.0) m above the cup,
+        removed 1 s after it lands (30 steps);
+      - ``"sequence"``: four balls of 0.25, 0.5, 0.75, 1.0 kg dropped every 2 s from
+        U(0.5, 1.0) m; they stay in the cup (90 steps: pass ``max_episode_steps=90`` to
+        ``gym.make("VILC-FallingObject-v1", variant="sequence", ...)``, whose registered
+        limit is the single variant's 30).
+
+    **Randomisation**: drop heights and a +-1 cm horizontal offset of each drop (the core's
+    generator). Balls not in play wait on the ground far from the robot.
+
+    **Physics**: the scene's PhysX ``contact_offset`` is ``contact_offset``, 5 mm by default
+    (ManiSkill's default is 2 cm; small objects want less). A ball's impact shows in
+    ``f_ext_peak``, 0.3-0.8 of m v / dt. Resting in the cup, it adds its weight to ``f_ext``
+    (within a few %), and the static sag is about m g / K_z.
+
+    **Unlike robosuite**, the impact moves the cup a lot. robosuite gives every Panda joint an
+    armature of 5 / (i + 1) kg m^2, and ManiSkill's Panda has none, so the cup (0.2 m out on its
+    bracket) weighs about 1 kg at the TCP instead of tens of kg. On impact the wrist torques
+    (12 N m) saturate: even at K_z = 2000 N/m the cup drops 4-8 cm and tilts by up to 0.5 rad,
+    against 2.5 mm on robosuite. Then the ball bounces, or rolls, for a few tenths of a second.
+    In the sequence the stiff arm's rebound throws balls out of the cup; a compliant one (K_z
+    of about 100 N/m) keeps all four.
+
+    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+    """
+
+    SPEC = FALLING_OBJECT
+    AGENT = PandaCup
+    CONTROLLER = "vic"
+
+    def __init__(self, *args: Any, variant: str = "single", masses: Optional[Sequence[float]] = None,
+                 height_range: Sequence[float] = (0.5, 1.0), drop_period: float = 2.0, first_drop: float = 0.5,
+                 hold_time: float = 1.0, contact_offset: float = 0.005, horizon: Optional[int] = None,
+                 **kwargs: Any) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        self.masses = tuple(float(m) for m in (masses if masses is not None else default_masses(variant)))
+        if not self.masses or min(self.masses) <= 0:
+            raise ValueError(f"masses must be positive (kg), got {self.masses}")
+        lo, hi = (float(h) for h in height_range)
+        if not 0 < lo <= hi:
+            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {height_range}")
+        if not contact_offset > 0:
+            raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
+        self.variant, self.height_range = variant, (lo, hi)
+        self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
+        self.contact_offset = float(contact_offset)
+        if horizon is None and variant == "sequence":
+            rate = self.SPEC.control_freq
+            horizon = int(round((self.first_drop + self.drop_period * len(self.masses) + 0.5) * rate))
+        n = len(self.masses)
+        self.drop_times = np.full(n, np.inf)
+        self.drop_heights = np.zeros(n)
+        self.drop_offsets = np.zeros((n, 2))
+        self.remove_times = np.full(n, np.inf)
+        self._dropped = np.zeros(n, bool)
+        self._removed = np.zeros(n, bool)
+        self.balls: List[Any] = []
+        super().__init__(*args, horizon=horizon, **kwargs)
+
+    def _scene_config(self) -> SceneConfig:
+        return SceneConfig(contact_offset=self.contact_offset)
+
+    # --- scene ----------------------------------------------------------------------------------
+    def _load_objects(self, options: dict) -> None:
+        material = sapien.pysapien.physx.PhysxMaterial(BALL_FRICTION, BALL_FRICTION, 0.0)
+        volume = 4.0 / 3.0 * np.pi * BALL_RADIUS**3
+        self.balls = []
+        for i, mass in enumerate(self.masses):
+            b = self.scene.create_actor_builder()
+            b.add_sphere_collision(radius=BALL_RADIUS, material=material, density=mass / volume)
+            color = [0.2 + 0.2 * (i % 4), 0.3, 0.8 - 0.15 * (i % 4), 1.0]
+            b.add_sphere_visual(radius=BALL_RADIUS, material=sapien.render.RenderMaterial(base_color=color))
+            b.initial_pose = sapien.Pose(p=self._park_pos(i))
+            self.balls.append(b.build(name=f"ball{i}"))
+
+    @staticmethod
+    def _park_pos(i: int) -> list:
+        return [2.0 + 0.2 * i, 2.0, BALL_RADIUS]
+
+    def _place(self, i: int, p: Sequence[float]) -> None:
+        ball = self.balls[i]
+        ball.set_pose(sapien.Pose(p=[float(v) for v in p]))
+        ball.set_linear_velocity(torch.zeros(1, 3))
+        ball.set_angular_velocity(torch.zeros(1, 3))
+
+    def _park(self, i: int) -> None:
+        self._place(i, self._park_pos(i))
+
+    def _init_objects(self, options: dict) -> None:
+        for i in range(len(self.balls)):
+            self._park(i)
+
+    def _episode_start(self) -> None:
+        rng = self.core.rng
+        n = len(self.masses)
+        self.drop_times = self.first_drop + self.drop_period * np.arange(n)
+        self.drop_heights = rng.uniform(*self.height_range, n)
+        self.drop_offsets = rng.uniform(-0.01, 0.01, (n, 2))
+        fall = np.sqrt(2 * self.drop_heights / 9.81)
+        self.remove_times = (self.drop_times + fall + self.hold_time if self.variant == "single"
+                             else np.full(n, np.inf))
+        self._dropped = np.zeros(n, bool)
+        self._removed = np.zeros(n, bool)
+
+    def _substep_hook(self) -> None:
+        t = self._t
+        for i in range(len(self.balls)):
+            if not self._dropped[i] and t >= self.drop_times[i]:
+                p = self.core.home_pos + np.array([*self.drop_offsets[i], self.drop_heights[i] + BALL_RADIUS])
+                self._place(i, p)
+                self._dropped[i] = True
+            if self._dropped[i] and not self._removed[i] and t >= self.remove_times[i]:
+                self._park(i)
+                self._removed[i] = True
+
+    # --- readings -------------------------------------------------------------------------------
+    def ball_pos(self, i: int) -> np.ndarray:
+        """Centre of ball ``i`` (m, world)."""
+        return self.balls[i].pose.p[0].cpu().numpy().astype(float)
+
+    def ball_masses(self) -> np.ndarray:
+        """The simulated ball masses (kg)."""
+        return np.array([float(b.get_mass()[0]) for b in self.balls])
+
+    def balls_in_cup(self) -> int:
+        """Number of balls within the cup's footprint, at most 0.1 m above its floor."""
+        pos = self.core.arm.state.pos
+        n = 0
+        for i in range(len(self.balls)):
+            p = self.ball_pos(i)
+            if np.all(np.abs(p[:2] - pos[:2]) < CUP_HALF_WIDTH) and -0.01 < p[2] - pos[2] < CUP_HEIGHT:
+                n += 1
+        return n
+
+    def object_pos(self) -> np.ndarray:
+        """Position of the most recently dropped ball still in play (m), or zeros."""
+        live = [i for i in range(len(self.balls)) if self._dropped[i] and not self._removed[i]]
+        return self.ball_pos(live[-1]) if live else np.zeros(3)
+
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), "balls_in_cup": self.balls_in_cup()}
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation({"object_pos": self.object_pos()})
+
+    def episode_metrics(self) -> Dict[str, float]:
+        out = self.core.episode_metrics()
+        out["balls_in_cup"] = float(self.balls_in_cup())
+        return out

@@ -1,0 +1,164 @@
+"""Push on ManiSkill: push a cube over a table with friction to a target 10 cm away in x and y."""
+from __future__ import annotations
+
+from typing import Any, Dict, Sequence
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.types import SceneConfig
+
+from vilc_tasks.core import TABLE_TOP
+from vilc_tasks.maniskill.agents import Panda
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, build_box
+from vilc_tasks.specs.tasks import PUSH
+
+CUBE_HALF = 0.025  # m, as on robosuite
+SUCCESS_RADIUS = 0.01  # m
+CUBE_START = (0.0, -0.05, TABLE_TOP + CUBE_HALF)  # m, world
+#: Where the closed fingers start, behind the cube face they push (m). ManiSkill's Panda fingers
+#: (``panda_v2.urdf``) are flat in front from 9.5 mm below the TCP to 28.6 mm above it and
+#: 8.8 mm deep along the push, and 11 mm deep from 24 mm above the TCP. With the TCP at
+#: robosuite's 25 mm (the cube's mid-height) that deeper part would catch the cube's top edge
+#: (1 mm of overlap), tip the cube and let it slip off. At 27 mm only the flat front touches,
+#: the whole face from 17.5 mm up; a 9.5 mm standoff leaves 0.7 mm to the face at t = 0.
+TCP_HEIGHT = 0.027  # TCP above the table
+TCP_STANDOFF = 0.0095  # TCP behind the cube face, along the push
+PARK = (0.6, 0.6, CUBE_HALF)  # m: on the ground beside the table while the gripper moves into place
+
+
+@register_env("VILC-Push-v1", max_episode_steps=PUSH.horizon)
+class PushEnv(VilcManiSkillEnv):
+    """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c; ManiSkill / SAPIEN)
+
+    The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.Push`): ManiSkill's Panda
+    with its fingers closed (agent ``panda``, control mode ``"vic"``, action ``[K_x, K_y
+    normalised, gripper]``, the gripper part held closed by the vilc interface) rests against
+    a 5 cm cube turned 45 deg so that one face is normal to the push direction, on a table with
+    friction. At ``t_command`` the end-effector reference moves ``offset`` = (0.10, 0.10) m over
+    ``ramp_time`` s; the cube's target is its start plus the same offset. Stiffness in x and y
+    must rise to overcome the cube's inertia and friction, then fall.
+
+    **Adapted stiffness**: K_x, K_y in [20, 2000] N/m; K_z fixed at 1000 N/m.
+
+    **Randomisation**: cube mass ~ U(``mass_range``) kg (default 0.5-3.0, thesis ch. 11), drawn
+    from the core's generator; the inertia scales with it.
+
+    **Friction**: cube and table both ``table_friction`` (static = dynamic; PhysX averages the
+    two materials, so the cube slides at ``table_friction``, as with MuJoCo's max rule on robosuite).
+
+    **Success**: the cube's centre ends within 1 cm of its target (``info["is_success"]``,
+    ManiSkill's ``evaluate()["is_success"]``; it does not end the episode). **Metrics**: cube
+    distance to target (m), success, cube mass (kg), deviation of the end-effector from its
+    reference.
+    """
+
+    SPEC = PUSH
+    AGENT = Panda
+    CONTROLLER = "vic"
+    GRIPPER_COMMAND = 1.0  # closed
+    TCP_HEIGHT = TCP_HEIGHT
+    TCP_STANDOFF = TCP_STANDOFF
+
+    def __init__(self, *args: Any, mass_range: Sequence[float] = (0.5, 3.0), offset: Sequence[float] = (0.1, 0.1),
+                 t_command: float = 0.5, ramp_time: float = 1.0, table_friction: float = 0.4,
+                 contact_offset: float = 0.005, **kwargs: Any) -> None:
+        lo, hi = (float(m) for m in mass_range)
+        if not 0 < lo <= hi:
+            raise ValueError(f"mass_range must satisfy 0 < low <= high (kg), got {mass_range}")
+        self.mass_range = (lo, hi)
+        off = np.asarray(offset, dtype=float).reshape(-1)
+        if off.shape != (2,) or not np.all(np.isfinite(off)) or not np.linalg.norm(off) > 0:
+            raise ValueError(f"offset must be a non-zero (dx, dy) in m, got {offset}")
+        self.offset = np.array([*off, 0.0])
+        self.t_command, self.ramp_time = float(t_command), max(float(ramp_time), 1e-6)
+        if not table_friction >= 0:
+            raise ValueError(f"table_friction must be >= 0, got {table_friction}")
+        self.table_friction = float(table_friction)
+        if not contact_offset > 0:
+            raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
+        self.contact_offset = float(contact_offset)
+        self.cube_mass = float(lo)
+        self.cube_target = np.array(CUBE_START) + self.offset
+        self.start_pos = np.zeros(3)
+        super().__init__(*args, **kwargs)
+
+    def _scene_config(self) -> SceneConfig:
+        return SceneConfig(contact_offset=self.contact_offset)
+
+    # --- scene ----------------------------------------------------------------------------------
+    def _material(self) -> Any:
+        f = self.table_friction
+        return sapien.pysapien.physx.PhysxMaterial(f, f, 0.0)
+
+    def _load_objects(self, options: dict) -> None:
+        for body in self.table._bodies:
+            for shape in body.get_collision_shapes():
+                shape.set_physical_material(self._material())
+        self.cube = build_box(self.scene, "cube", (CUBE_HALF,) * 3, PARK, (0.8, 0.2, 0.2, 1), kind="dynamic",
+                              density=1000.0, friction=self.table_friction)
+        body = self.cube._bodies[0]
+        self._base_mass = float(body.mass)
+        self._base_inertia = np.asarray(body.inertia, dtype=float).copy()
+
+    def _place_cube(self, p: Sequence[float], yaw: float = 0.0) -> None:
+        self.cube.set_pose(sapien.Pose(p=[float(v) for v in p], q=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]))
+        self.cube.set_linear_velocity(torch.zeros(1, 3))
+        self.cube.set_angular_velocity(torch.zeros(1, 3))
+
+    def _init_objects(self, options: dict) -> None:
+        self._place_cube(PARK)  # out of the way while the gripper moves into place
+
+    def _episode_start(self) -> None:
+        core = self.core
+        mass = float(core.rng.uniform(*self.mass_range))
+        body = self.cube._bodies[0]
+        body.set_mass(mass)
+        body.set_inertia((self._base_inertia * mass / self._base_mass).astype(np.float32))
+        self.cube_mass = mass
+        # fingers closed (the base's reset set the gripper target): move above the contact point,
+        # the hand turned to face the push (45 deg, robosuite's 0.785, for the default offset;
+        # the settle before left it heading along world x), then down to it
+        u = self.offset / np.linalg.norm(self.offset)
+        heading = float(np.arctan2(u[1], u[0]))
+        cube_start = np.array(CUBE_START)
+        contact = cube_start - (CUBE_HALF + self.TCP_STANDOFF) * u
+        contact[2] = TABLE_TOP + self.TCP_HEIGHT
+        above = contact + [0.0, 0.0, 0.1]
+        core.settle(0.8, target=above, yaw=heading)
+        core.settle(0.6, target=contact)
+        self._place_cube(cube_start, yaw=heading)
+        self.cube_target = cube_start + self.offset
+        self.start_pos = core.home_pos.copy()
+
+    def _substep_hook(self) -> None:
+        core = self.core
+        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
+        core.goal_pos = self.start_pos + s * self.offset
+        core.arm.set_reference(core.goal_pos)
+
+    # --- readings -------------------------------------------------------------------------------
+    def cube_pos(self) -> np.ndarray:
+        """Centre of the cube (m, world)."""
+        return self.cube.pose.p[0].cpu().numpy().astype(float)
+
+    def cube_error(self) -> float:
+        """Horizontal distance of the cube's centre from its target (m)."""
+        return float(np.linalg.norm((self.cube_pos() - self.cube_target)[:2]))
+
+    def task_info(self) -> Dict[str, Any]:
+        return {**super().task_info(), "cube_error_m": self.cube_error(), "is_success": self._check_success()}
+
+    def _check_success(self) -> bool:
+        return self.cube_error() < SUCCESS_RADIUS
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation({"cube_pos": self.cube_pos(), "cube_target": self.cube_target})
+
+    def episode_metrics(self) -> Dict[str, float]:
+        out = self.core.episode_metrics()
+        out["cube_error_m"] = self.cube_error()
+        out["success"] = float(self._check_success())
+        out["cube_mass_kg"] = float(self.cube_mass)
+        return out
