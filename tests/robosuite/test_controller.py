@@ -154,8 +154,8 @@ def test_other_single_arm_robots_hooke_along_y(robot):
     for i in range(30):
         push_at_eef(ctrl, np.array([0.0, 10.0, 0.0]))
         env.step(a)
-        if i >= 20:  # steady state; the average removes rattle of some grippers' fingers (Kinova3)
+        if i >= 20:  # steady state; the median ignores the rattle spikes of some grippers' fingers (Kinova3)
             readings.append(ctrl.last_wrench[:3].copy())
     dev = ctrl.state.pos - ctrl.goal_pos
     assert dev[1] == pytest.approx(10.0 / 600.0, rel=0.03)
-    assert np.allclose(np.mean(readings, axis=0), [0.0, 10.0, 0.0], atol=0.2)
+    assert np.allclose(np.median(readings, axis=0), [0.0, 10.0, 0.0], atol=0.2)

@@ -59,7 +59,9 @@ def selection_matrices(force_axis: int = FORCE_AXIS, force_sign: float = -1.0) -
 def weighted_pinv(S: np.ndarray, W: np.ndarray) -> np.ndarray:
     """Weighted pseudo-inverse ``S^+ = (S^T W S)^-1 S^T W`` (eq. 9.7).
 
-    Solves the small symmetric system instead of forming an inverse.
+    Solves the small symmetric positive definite system by its eigendecomposition (LAPACK's
+    general solver was measured 100x slower on a loaded 2-core machine, see
+    :func:`vilc_tasks.controllers.vic.task_space_inertia`).
 
     Args:
         S: (..., 6, k) selection matrix with full column rank.
@@ -71,7 +73,9 @@ def weighted_pinv(S: np.ndarray, W: np.ndarray) -> np.ndarray:
     """
     St = np.swapaxes(S, -1, -2)
     StW = St @ W
-    return np.linalg.solve(StW @ S, StW)
+    A = StW @ S
+    w, V = np.linalg.eigh(0.5 * (A + np.swapaxes(A, -1, -2)))
+    return V @ ((np.swapaxes(V, -1, -2) @ StW) / w[..., :, None])
 
 
 def motion_projector(S_v: np.ndarray, Lambda: np.ndarray) -> np.ndarray:

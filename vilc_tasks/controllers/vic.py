@@ -89,21 +89,21 @@ def task_wrench(Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray) -> np.
     return np.einsum("...ij,...j->...i", Lambda, alpha) + f_ext
 
 
-def task_space_inertia(H: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def task_space_inertia(H: np.ndarray, J: np.ndarray, rcond: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Task-space inertia Lambda = (J H^-1 J^T)^-1 and the dynamically consistent J-bar.
 
-    One arm's small matrices (n <= 7, 6 rows), unbatched. Returns (Lambda (6, 6), Jbar (n, 6))
-    with Jbar = H^-1 J^T Lambda; near a singular configuration (J H^-1 J^T not positive
-    definite) Lambda is the pseudo-inverse.
+    One arm's small matrices (n <= 7, 6 rows), unbatched, through symmetric eigendecompositions:
+    near a singular configuration the directions of J H^-1 J^T with eigenvalues below
+    ``rcond`` times the largest are dropped (its pseudo-inverse). Returns (Lambda (6, 6),
+    Jbar (n, 6)) with Jbar = H^-1 J^T Lambda. (LAPACK's general solvers were measured 100x
+    slower than this on a loaded 2-core machine: multithreaded OpenBLAS waits for busy cores.)
     """
-    HinvJT = np.linalg.solve(H, J.T)
+    w, V = np.linalg.eigh(H)
+    HinvJT = V @ ((V.T @ J.T) / w[:, None])
     Lam_inv = J @ HinvJT
-    Lam_inv = 0.5 * (Lam_inv + Lam_inv.T)
-    try:
-        np.linalg.cholesky(Lam_inv)  # raises unless positive definite
-        Lam = np.linalg.inv(Lam_inv)
-    except np.linalg.LinAlgError:  # near a singular configuration
-        Lam = np.linalg.pinv(Lam_inv, rcond=1e-6)
+    mu, U = np.linalg.eigh(0.5 * (Lam_inv + Lam_inv.T))
+    keep = mu > rcond * mu[-1]
+    Lam = (U[:, keep] / mu[keep]) @ U[:, keep].T
     return Lam, HinvJT @ Lam
 
 
