@@ -1,7 +1,7 @@
 """DrawerOpening on ManiSkill: pull a drawer open 15 cm along -x."""
 from __future__ import annotations
 
-from typing import Any, Dict
+from typing import Any
 
 import numpy as np
 import sapien
@@ -10,9 +10,8 @@ from mani_skill.utils.registration import register_env
 
 from vilc_tasks.core import TABLE_TOP
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
+from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerTaskMixin, drawer_params
 from vilc_tasks.specs.tasks import DRAWER_OPENING
-
-CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 #: the drawer of ``drawer.xml``: slider origin above the cabinet origin (m), travel (m), mass
 #: (kg), principal inertia (kg m^2), slide armature (kg)
 SLIDER_Z = 0.08
@@ -54,7 +53,7 @@ def _color(rgba: Any) -> sapien.render.RenderMaterial:
 
 
 @register_env("VILC-DrawerOpening-v1", max_episode_steps=DRAWER_OPENING.horizon)
-class DrawerOpeningEnv(VilcManiSkillEnv):
+class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
     """**Task card - DrawerOpening** (thesis ch. 11 task e; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.DrawerOpening`): the closed
@@ -91,16 +90,12 @@ class DrawerOpeningEnv(VilcManiSkillEnv):
 
     def __init__(self, *args: Any, distance: float = 0.15, t_command: float = 0.5, ramp_time: float = 1.5,
                  friction_range: tuple = (6.0, 10.0), damping: float = 10.0, **kwargs: Any) -> None:
-        if not 0 < distance <= 0.25:
-            raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {distance}")
-        lo, hi = (float(f) for f in friction_range)
-        if not 0 <= lo <= hi:
-            raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {friction_range}")
+        self.distance, self.t_command, self.ramp_time, self.friction_range = drawer_params(
+            distance, t_command, ramp_time, friction_range)
         if not (np.isfinite(damping) and damping >= 0):
             raise ValueError(f"damping must be >= 0 N s/m, got {damping}")
-        self.distance, self.t_command, self.ramp_time = float(distance), float(t_command), max(float(ramp_time), 1e-6)
-        self.friction_range, self.damping = (lo, hi), float(damping)
-        self.slide_friction = lo
+        self.damping = float(damping)
+        self.slide_friction = self.friction_range[0]
         self.start_pos = np.zeros(3)
         super().__init__(*args, **kwargs)
 
@@ -169,10 +164,10 @@ class DrawerOpeningEnv(VilcManiSkillEnv):
     def _inside(self) -> np.ndarray:
         """Fingertips between the handle bar and the drawer front, at the bar's height (drawer closed)."""
         frame = sapien.Pose(p=[CABINET_X, 0.0, TABLE_TOP + SLIDER_Z])
-        return np.asarray((frame * sapien.Pose(p=list(HANDLE_SITE))).p, dtype=float) + np.array([0.024, 0.0, 0.0])
+        return np.asarray((frame * sapien.Pose(p=list(HANDLE_SITE))).p, dtype=float) + INSIDE_OFFSET
 
     def settle_target(self) -> np.ndarray:
-        return self._inside() + np.array([0.0, 0.0, 0.12])
+        return self._inside() + APPROACH_OFFSET
 
     def _episode_start(self) -> None:
         core = self.core
@@ -185,11 +180,7 @@ class DrawerOpeningEnv(VilcManiSkillEnv):
     def _substep_hook(self) -> None:
         # the controller has acted for time _t: set the reference of the next substep (robosuite
         # sets the reference of time t before the control of that substep)
-        t = self._t + 1.0 / self.sim_freq
-        s = np.clip((t - self.t_command) / self.ramp_time, 0.0, 1.0)
-        core = self.core
-        core.goal_pos = self.start_pos + s * np.array([-self.distance, 0.0, 0.0])
-        core.arm.set_reference(core.goal_pos)
+        self._set_pull_reference(self._t + 1.0 / self.sim_freq)
         # viscous slide damping (the drive is the dry friction); PhysX clears joint forces every step
         v = float(self._drawer_px.get_qvel()[0])
         self._drawer_px.set_qf(np.array([-self.damping * v], dtype=np.float32))
@@ -197,18 +188,3 @@ class DrawerOpeningEnv(VilcManiSkillEnv):
     def opening(self) -> float:
         """How far the drawer is open (m)."""
         return float(self._drawer_px.get_qpos()[0])
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "opening_m": self.opening(), "is_success": self._check_success()}
-
-    def _check_success(self) -> bool:
-        return self.opening() >= self.distance - 0.01
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"drawer_opening": np.array([self.opening()])})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["opening_m"] = self.opening()
-        out["success"] = float(self._check_success())
-        return out

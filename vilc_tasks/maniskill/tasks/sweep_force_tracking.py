@@ -9,16 +9,12 @@ import torch
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig
 
-from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.maniskill.agents import PandaSweepTip
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.base import TaskSpec, force_tracking_cost
-from vilc_tasks.specs.tasks import SPEC_VARIANTS, SWEEP_VIC_FORCE
-
-CONTROLLERS = tuple(SPEC_VARIANTS["SweepForceTracking"])
-PARAM_MODES = ("episode", "step")
-#: hand-set gamma_P of the adaptive law on this task (m^2 s), as on robosuite
-SWEEP_GAMMA_P = 1.5e-4
+from vilc_tasks.specs.base import TaskSpec
+from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
+    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepTaskMixin, new_log, steady_state_time)
+from vilc_tasks.specs.tasks import SWEEP_VIC_FORCE
 #: the spring-mounted plate (``spring_surface.xml``): half sizes (m), mass (kg), principal inertia
 #: (kg m^2), joint range of the vertical slide (m, positive up), stand half sizes (visual only)
 PLATE_HALF = (0.15, 0.15, 0.005)
@@ -40,18 +36,8 @@ _X_TO_Z = sapien.Pose(q=[np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0])
 _NO_TABLE_BIT = 27
 
 
-def steady_state_time(t: np.ndarray, f: np.ndarray, f_d: float, band: float) -> float:
-    """First time after which ``|f - f_d| <= band`` holds to the end of the samples (s); inf if never
-    (the same definition as the robosuite task's)."""
-    outside = np.flatnonzero(np.abs(f - f_d) > band)
-    if outside.size == 0:
-        return float(t[0]) if t.size else float("inf")
-    last = outside[-1]
-    return float(t[last + 1]) if last + 1 < t.size else float("inf")
-
-
 @register_env("VILC-SweepForceTracking-v1", max_episode_steps=SWEEP_VIC_FORCE.horizon)
-class SweepForceTrackingEnv(VilcManiSkillEnv):
+class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.SweepForceTracking`): the
@@ -109,38 +95,13 @@ class SweepForceTrackingEnv(VilcManiSkillEnv):
                  reference_depth: float = 0.02, contact_time: float = 2.0, sweep_length: float = 0.05,
                  sweep_time: float = 2.5, steady_band: float = 0.3,
                  controller_overrides: Optional[Dict[str, Any]] = None, **kwargs: Any) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-        if param_mode not in PARAM_MODES:
-            raise ValueError(f"param_mode must be one of {PARAM_MODES}, got {param_mode!r}")
-        positive = dict(desired_force=desired_force, surface_stiffness=surface_stiffness,
-                        contact_time=contact_time, sweep_time=sweep_time, steady_band=steady_band)
-        non_negative = dict(surface_damping=surface_damping, friction=friction, force_noise_var=force_noise_var,
-                            approach_gap=approach_gap, reference_depth=reference_depth, sweep_length=sweep_length)
-        for name, v in positive.items():
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
-        for name, v in non_negative.items():
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        self.SPEC = SPEC_VARIANTS["SweepForceTracking"][controller]
+        overrides = self._configure_sweep(
+            controller, param_mode, desired_force, surface_stiffness, surface_damping, friction, force_noise_var,
+            approach_gap, reference_depth, contact_time, sweep_length, sweep_time, steady_band, controller_overrides)
         self.CONTROLLER = controller
-        self.controller_name, self.param_mode = controller, param_mode
-        self.desired_force = float(desired_force)
-        self.surface_stiffness, self.surface_damping = float(surface_stiffness), float(surface_damping)
-        self.friction, self.force_noise_std = float(friction), float(np.sqrt(force_noise_var))
-        self.approach_gap, self.reference_depth = float(approach_gap), float(reference_depth)
-        self.contact_time, self.sweep_length, self.sweep_time = float(contact_time), float(sweep_length), float(sweep_time)
-        self.steady_band = float(steady_band)
-        overrides: Dict[str, Any] = dict(desired_force=self.desired_force)
-        if controller == "vic_force":
-            overrides["gamma_p"] = SWEEP_GAMMA_P
-        else:
-            overrides["env_stiffness"] = self.surface_stiffness
-        overrides.update(controller_overrides or {})
         self._params_fixed = False
         self._held = np.zeros(self.SPEC.n_adapted)
-        self._log: Dict[str, list] = {"t": [], "f": [], "phase": [], "err_xy": []}
+        self._log: Dict[str, list] = new_log()
         self.surface_top = 0.0
         self.start_pos = np.zeros(3)
         super().__init__(*args, controller_overrides=overrides, **kwargs)
@@ -231,30 +192,13 @@ class SweepForceTrackingEnv(VilcManiSkillEnv):
         self.core.take_home()
 
     def _episode_start(self) -> None:
-        arm, core = self.core.arm, self.core
-        arm.reset()  # robosuite's reset_goal at the initial joints: hold the pose, initial gains
+        self.core.arm.reset()  # robosuite's reset_goal at the initial joints: hold the pose, initial gains
         self._place_surface()
-        arm.state.set_force_noise(self.force_noise_std, core.rng)
-        self.start_pos = arm.state.pos.copy()
-        core.home_pos = self.start_pos.copy()
-        self._apply_params(self.default_action())
-        self._params_fixed = False
-        self._set_reference(0.0)
-        self._log = {"t": [], "f": [], "phase": [], "err_xy": []}
+        self._begin_episode()
 
     # --- actions --------------------------------------------------------------------------------
-    def default_action(self) -> np.ndarray:
-        """Normalised action of the controller's default gains (the hand-set parameters)."""
-        cfg = self.core.arm.ctrl.config
-        values = (cfg.gamma_p, cfg.gamma_d) if self.controller_name == "vic_force" else (cfg.k_lambda, cfg.d_lambda)
-        return log_range_to_action(np.array(values), self.SPEC.action_low, self.SPEC.action_high).astype(np.float32)
-
-    def gains(self) -> np.ndarray:
-        """Currently applied controller parameters ((gamma_P, gamma_D) or (K_lambda, D_lambda))."""
-        arm = self.core.arm
-        if self.controller_name == "vic_force":
-            return np.array([arm.law.gamma_p, arm.law.gamma_d], dtype=float)
-        return np.array([arm.hfmc.k_lambda, arm.hfmc.d_lambda], dtype=float)
+    def _controller_config(self) -> Any:
+        return self.core.arm.ctrl.config
 
     def _apply_params(self, a: np.ndarray) -> None:
         a = np.asarray(a, dtype=float)
@@ -268,89 +212,22 @@ class SweepForceTrackingEnv(VilcManiSkillEnv):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
         n = self.SPEC.n_adapted
-        if self._params_fixed:
-            a[:n] = self._held  # "episode" mode: the first action's gains stay
-        else:
+        if self._accept_params():
             self._held = a[:n].astype(float)
-            self._params_fixed = self.param_mode == "episode"
+        else:
+            a[:n] = self._held  # "episode" mode: the first action's gains stay
         return super().step(a)
-
-    def phase(self, t: Optional[float] = None) -> int:
-        """1 while establishing contact, 2 from the start of the sweep on."""
-        return 1 if (self._t if t is None else t) < self.contact_time else 2
-
-    def _set_reference(self, t: float) -> None:
-        u = np.clip((t - self.contact_time) / self.sweep_time, 0.0, 1.0)
-        s = u * u * (3.0 - 2.0 * u)  # smooth start and stop: no velocity step at the surface
-        z_ref = self.surface_top + self.tip_radius - self.reference_depth
-        goal = self.start_pos + np.array([s * self.sweep_length, 0.0, 0.0])
-        goal[2] = z_ref
-        self.core.goal_pos = goal
-        self.core.arm.set_reference(goal)
 
     def _substep_hook(self) -> None:
         # the controller has just sensed and acted with the reference of time _t; log as robosuite
         # does (time _t + dt), then set the reference of the next substep
         t = self._t + 1.0 / self.sim_freq
-        st = self.core.arm.state
-        log = self._log
-        log["t"].append(t)
-        log["f"].append(float(st.clean_wrench[2]))
-        log["phase"].append(self.phase(t))
-        log["err_xy"].append(float(np.linalg.norm(self.core.goal_pos[:2] - st.pos[:2])))
+        self._log_sample(t)
         self._set_reference(t)
 
-    # --- reward, observation, metrics -----------------------------------------------------------
-    def contact_force(self) -> float:
-        """Noise-free contact force along z (N, environment on robot: pressing down gives > 0)."""
-        return float(self.core.arm.state.clean_wrench[2])
-
-    def reward(self) -> float:
-        st = self.core.arm.state
-        f_err = float(st.last_wrench[2]) - self.desired_force
-        return -float(force_tracking_cost(f_err, self.core.goal_pos[:2] - st.pos[:2], self.core.weights))
-
+    # --- reward -------------------------------------------------------------------------------
     def compute_dense_reward(self, obs: Any, action: Any, info: dict) -> torch.Tensor:
         return torch.tensor([self.reward()], dtype=torch.float32)
-
-    def task_info(self) -> Dict[str, Any]:
-        # the impedance statistics of the core do not apply: the force metrics come from the log
-        info = self.core.step_info()
-        arm = self.core.arm
-        info.update(
-            phase=self.phase(), f_contact=self.contact_force(), f_desired=self.desired_force,
-            force_error=self.contact_force() - self.desired_force, gains=self.gains(),
-        )
-        if self.controller_name == "vic_force":
-            info.update(stiffness_z=float(arm.law.K), damping_z=float(arm.law.D))
-        return info
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"f_desired": [self.desired_force], "phase": [float(self.phase())]},
-                                     action_values=self.gains())
-
-    def episode_metrics(self) -> Dict[str, float]:
-        t = np.asarray(self._log["t"])
-        f = np.asarray(self._log["f"])
-        ph = np.asarray(self._log["phase"])
-        err = np.asarray(self._log["err_xy"])
-        f_d = self.desired_force
-        out: Dict[str, float] = {}
-        if t.size == 0:
-            return out
-        sq = (f - f_d) ** 2
-        out["force_mse"] = float(sq.mean())
-        p1, p2 = ph == 1, ph == 2
-        out["force_mse_phase1"] = float(sq[p1].mean()) if p1.any() else float("nan")
-        out["force_mse_phase2"] = float(sq[p2].mean()) if p2.any() else float("nan")
-        t_ss = steady_state_time(t, f, f_d, self.steady_band)
-        out["time_to_steady_state_s"] = t_ss
-        out["overshoot_n"] = float(max(0.0, f[p1].max() - f_d)) if p1.any() else 0.0
-        steady = (t >= t_ss) | p2
-        out["steady_state_variance"] = float(f[steady].var()) if steady.any() else float("nan")
-        out["mean_force_n"] = float(f[steady].mean()) if steady.any() else float("nan")
-        out["motion_rmse_m"] = float(np.sqrt((err[p2] ** 2).mean())) if p2.any() else float("nan")
-        return out
 
 
 register_env("VILC-SweepForceTracking-HFMC-v1", max_episode_steps=SWEEP_VIC_FORCE.horizon,

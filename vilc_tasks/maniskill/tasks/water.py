@@ -30,10 +30,14 @@ import sapien
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig
 
-from vilc_tasks.core import TABLE_TOP
+from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.agents import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
 from vilc_tasks.specs.tasks import WATER_FILLING, WATER_POURING
+from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
+    FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
+    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterPouringMixin, WaterTaskMixin, check_spout_height,
+    cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box, tilt_rotation)
 
 #: physics rate of the water tasks (Hz); the cup's sag under the water matches W / K at it
 SIM_FREQ_WATER = 200
@@ -43,34 +47,8 @@ SOLVER_POSITION_ITERATIONS = 4
 ENHANCED_DETERMINISM = False
 #: contact offset (m) of the surfaces water falls onto fast (held cup, target cup)
 WET_CONTACT_OFFSET = 0.01
-#: collision bit of the water: spheres touch each other and the surfaces given this bit, never robot links
-WATER_BIT = 2
-SUCCESS_FRACTION = 0.8  # fraction of the water in the target cup counted as a successful pour
-PARK_ORIGIN = np.array([3.0, 3.0, 1.0])  # m, world: where unreleased particles wait
-WALL = 0.008  # m, wall thickness of the target cup
-MOVE_TIME = 1.0  # s, stiff move to the pouring start pose during reset
-#: the target cup's floor reaches this far into the table, so fast particles cannot pass through it
-FLOOR_DEPTH = 0.03  # m
 WATER_COLOR = (0.2, 0.45, 0.9, 1.0)
 CUP_XML = Path(__file__).resolve().parents[2] / "assets" / "grippers" / "cup_gripper.xml"
-
-
-def tilt_rotation(theta: float) -> np.ndarray:
-    """Rotation by ``theta`` (rad) about the world x axis: turns an upward opening towards -y."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def smooth_ramp(t: float, start: float, duration: float) -> float:
-    """0 before ``start``, 1 after ``start + duration`` (s), a cosine blend in between."""
-    s = min(max((t - start) / duration, 0.0), 1.0)
-    return 0.5 - 0.5 * np.cos(np.pi * s)
-
-
-def in_box(points: np.ndarray, origin: np.ndarray, R: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Mask of ``points`` (n, 3; m, world) inside the box ``lo <= p <= hi`` of the frame (``origin``, ``R``)."""
-    local = (points - origin) @ R
-    return np.all((local >= lo) & (local <= hi), axis=1)
 
 
 def add_water_bit(actor_or_link: Any, contact_offset: Optional[float] = None) -> None:
@@ -84,7 +62,7 @@ def add_water_bit(actor_or_link: Any, contact_offset: Optional[float] = None) ->
                 shape.set_contact_offset(contact_offset)
 
 
-class ParticleWater:
+class ParticleWater(ParticleWaterBase):
     """Water as ``n_particles`` free spheres of radius ``radius`` (m) and density ``density`` (kg/m^3).
 
     :meth:`build` adds the spheres to a ManiSkill scene. Unreleased particles are *parked*:
@@ -99,25 +77,6 @@ class ParticleWater:
         density: water density (kg/m^3).
         friction: static and dynamic friction coefficient of the spheres.
     """
-
-    def __init__(self, n_particles: int, radius: float, density: float = 1000.0, friction: float = 0.3) -> None:
-        if int(n_particles) != n_particles or n_particles < 1:
-            raise ValueError(f"n_particles must be a positive integer, got {n_particles}")
-        if not 0.001 <= radius <= 0.02:
-            raise ValueError(f"particle_radius must be in [0.001, 0.02] m, got {radius}")
-        if not density > 0:
-            raise ValueError(f"density must be > 0 kg/m^3, got {density}")
-        self.n = int(n_particles)
-        self.radius = float(radius)
-        self.density = float(density)
-        self.mass = float(density * 4.0 / 3.0 * np.pi * radius**3)  # kg per particle
-        self.friction = float(friction)
-        self.released = np.zeros(self.n, dtype=bool)
-
-    @property
-    def total_mass(self) -> float:
-        """Mass of all the water (kg)."""
-        return self.n * self.mass
 
     # --- scene building ----------------------------------------------------------------------
     def build(self, scene: Any) -> None:
@@ -139,10 +98,6 @@ class ParticleWater:
                 shape.set_collision_groups([WATER_BIT, WATER_BIT, 0, 0])
                 shape.set_contact_offset(CONTACT_OFFSET)
         self.released = np.zeros(self.n, dtype=bool)
-
-    def _park_pos(self, i: int) -> np.ndarray:
-        side = int(np.ceil(np.sqrt(self.n)))
-        return PARK_ORIGIN + 3 * self.radius * np.array([i % side, i // side, 0.0])
 
     # --- simulation ----------------------------------------------------------------------------
     def park_all(self) -> None:
@@ -175,13 +130,9 @@ class ParticleWater:
         """Particle centres (n, 3; m, world)."""
         return np.array([e.pose.p for e in self.entities], dtype=float)
 
-    def n_lost(self) -> int:
-        """Particles with a non-finite position or below the floor: must always be 0."""
-        p = self.positions()
-        return int(np.sum(~np.all(np.isfinite(p), axis=1) | (p[:, 2] < -self.radius)))
 
 
-class HeldCup:
+class HeldCup(CupGeometry):
     """Inner volume of the ``vilc_cup`` cup, read from the gripper XML the URDF is made from.
 
     The TCP (``panda_hand_tcp``, robosuite's ``grip_site``) is the centre of the floor; the cup
@@ -197,47 +148,10 @@ class HeldCup:
 
         (floor_pos, floor_size), (wall_pos, wall_size) = geom("cup_bottom"), geom("cup_wall_px")
         site_z = float(root.find(".//body[@name='eef']").get("pos").split()[2])
-        floor_top = floor_pos[2] - floor_size[2]  # the cup opens towards -z of the hand frame
-        self.half_width = float(abs(wall_pos[0] - floor_pos[0]) - wall_size[0])  # m
-        self.depth = float(floor_top - (wall_pos[2] - wall_size[2]))  # m, floor to rim
-        self.floor_offset = float(site_z - floor_top)  # m, floor surface above the TCP (cup level)
-
-    def contains(self, points: np.ndarray, pos: np.ndarray, R: np.ndarray, radius: float) -> np.ndarray:
-        """Mask of sphere centres ``points`` inside the cup at ``pos``, ``R`` (TCP pose)."""
-        w, floor = self.half_width, -self.floor_offset  # local z grows downwards, out of the floor
-        return in_box(points, pos, R, np.array([-w, -w, floor - self.depth]), np.array([w, w, floor + radius]))
+        super().__init__(*cup_dimensions(floor_pos, floor_size, wall_pos, wall_size, site_z))
 
 
-class WaterAccounting:
-    """Where the water is: in the held cup, in a target cup, unreleased, spilled or airborne.
-
-    A particle is *spilled* when it is released, in no cup and lies on the table or the
-    floor (centre below ``TABLE_TOP + 3 r``); *airborne* particles are the rest (falling).
-    The five counts always sum to N.
-    """
-
-    def __init__(self, water: ParticleWater, cup: HeldCup,
-                 target: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> None:
-        self.water, self.cup, self.target = water, cup, target  # target: world box (lo, hi), m
-
-    def counts(self, cup_pos: np.ndarray, cup_rot: np.ndarray) -> Dict[str, int]:
-        """Particle counts for the held cup at ``cup_pos``, ``cup_rot`` (TCP pose, world)."""
-        w = self.water
-        p = w.positions()
-        live = w.released
-        held = live & self.cup.contains(p, cup_pos, cup_rot, w.radius)
-        target = np.zeros(w.n, dtype=bool)
-        if self.target is not None:
-            target = live & ~held & in_box(p, np.zeros(3), np.eye(3), *self.target)
-        rest = live & ~held & ~target
-        spilled = rest & (p[:, 2] < TABLE_TOP + 3 * w.radius)
-        return {
-            "n_in_cup": int(held.sum()), "n_in_target": int(target.sum()), "n_spilled": int(spilled.sum()),
-            "n_airborne": int((rest & ~spilled).sum()), "n_unreleased": int((~live).sum()),
-        }
-
-
-class _WaterEnv(VilcManiSkillEnv):
+class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
     """What both water tasks share: the cup agent, the PhysX settings, the water and its metrics."""
 
     AGENT = PandaCup
@@ -269,27 +183,9 @@ class _WaterEnv(VilcManiSkillEnv):
     def _init_objects(self, options: dict) -> None:
         self.water.park_all()
 
-    def water_metrics(self) -> Dict[str, float]:
-        """Particle counts per place (see :class:`WaterAccounting`) and the held water mass (kg)."""
-        st = self.core.arm.state
-        out: Dict[str, float] = dict(self.accounting.counts(st.pos, st.rot))
-        out["water_mass"] = out["n_in_cup"] * self.water.mass
-        return out
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), **self.water_metrics()}
-
-    def episode_metrics(self) -> Dict[str, float]:
-        """Common episode metrics plus the deviation in mm and the final water metrics."""
-        out = self.core.episode_metrics()
-        out["mean_deviation_mm"] = 1000.0 * out["mean_deviation_m"]
-        out["max_deviation_mm"] = 1000.0 * out["max_deviation_m"]
-        out.update({k: float(v) for k, v in self.water_metrics().items()})
-        return out
-
 
 @register_env("VILC-WaterFilling-v1", max_episode_steps=WATER_FILLING.horizon)
-class WaterFillingEnv(_WaterEnv):
+class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c; ManiSkill / SAPIEN)
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterFilling`.
@@ -339,23 +235,9 @@ class WaterFillingEnv(_WaterEnv):
                  spout_speed: float = 1.0, spout_jitter: float = 0.01, sim_freq: int = SIM_FREQ_WATER,
                  **kwargs: Any) -> None:
         self.water = water = ParticleWater(n_particles, particle_radius)
-        if not flow_rate > 0:
-            raise ValueError(f"flow_rate must be > 0 particles/s, got {flow_rate}")
-        if not spout_speed > 0:
-            raise ValueError(f"spout_speed must be > 0 m/s, got {spout_speed}")
-        if spout_speed / flow_rate < 2.5 * water.radius:
-            raise ValueError(f"flow_rate {flow_rate} particles/s is too high for spout_speed {spout_speed} m/s: "
-                             f"consecutive particles would overlap (need spout_speed / flow_rate >= 5 r)")
-        if pour_start < 0:
-            raise ValueError(f"pour_start must be >= 0 s, got {pour_start}")
-        if not 0 <= spout_jitter <= 0.04:
-            raise ValueError(f"spout_jitter must be in [0, 0.04] m, got {spout_jitter}")
+        self._configure_filling(flow_rate, pour_start, spout_height, spout_speed, spout_jitter)
         self.cup = HeldCup()
-        if spout_height < self.cup.depth + 2 * water.radius:
-            raise ValueError(f"spout_height must clear the cup rim ({self.cup.depth:.3f} m above the floor) "
-                             f"by a particle diameter, got {spout_height} m")
-        self.flow_rate, self.pour_start = float(flow_rate), float(pour_start)
-        self.spout_height, self.spout_speed, self.spout_jitter = float(spout_height), float(spout_speed), float(spout_jitter)
+        check_spout_height(spout_height, self.cup.depth, water.radius)
         self.accounting = WaterAccounting(water, self.cup)
         self.release_times = self.pour_start + np.arange(water.n) / self.flow_rate
         self.release_offsets = np.zeros((water.n, 2))
@@ -363,24 +245,10 @@ class WaterFillingEnv(_WaterEnv):
         super().__init__(*args, sim_freq=sim_freq, **kwargs)
 
     def _episode_start(self) -> None:
-        n = self.water.n
-        self.release_times = self.pour_start + np.arange(n) / self.flow_rate
-        self.release_offsets = self.core.rng.uniform(-self.spout_jitter, self.spout_jitter, (n, 2))
-        self._next = 0
+        self._start_flow()
 
     def _substep_hook(self) -> None:
-        first = self._next
-        n = self.water.n
-        while self._next < n and self._t >= self.release_times[self._next]:
-            self._next += 1
-        if self._next > first:
-            idx = np.arange(first, self._next)
-            spout = self.core.home_pos + np.array([0.0, 0.0, self.spout_height - self.cup.floor_offset])
-            pos = spout + np.column_stack([self.release_offsets[idx], np.zeros(len(idx))])
-            self.water.release(idx, pos, np.tile([0.0, 0.0, -self.spout_speed], (len(idx), 1)))
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"water_mass": [self.water_metrics()["water_mass"]]})
+        self._release_due()
 
 
 class TargetCup:
@@ -394,14 +262,7 @@ class TargetCup:
 
     def boxes(self) -> Dict[str, Tuple[Tuple[float, ...], Tuple[float, ...]]]:
         """Part name -> (centre offset, half size), m."""
-        ix, iy, h = self.inner[0] / 2, self.inner[1] / 2, self.inner[2]
-        return {
-            "floor": ((0, 0, -FLOOR_DEPTH / 2), (ix + WALL, iy + WALL, FLOOR_DEPTH / 2)),
-            "wall_px": ((ix + WALL / 2, 0, h / 2), (WALL / 2, iy + WALL, h / 2)),
-            "wall_nx": ((-ix - WALL / 2, 0, h / 2), (WALL / 2, iy + WALL, h / 2)),
-            "wall_py": ((0, iy + WALL / 2, h / 2), (ix, WALL / 2, h / 2)),
-            "wall_ny": ((0, -iy - WALL / 2, h / 2), (ix, WALL / 2, h / 2)),
-        }
+        return target_cup_parts(self.inner)
 
     def build(self, scene: Any, name: str = "target_cup") -> Any:
         b = scene.create_actor_builder()
@@ -417,12 +278,11 @@ class TargetCup:
 
     def inner_box(self) -> Tuple[np.ndarray, np.ndarray]:
         """The inner volume (lo, hi; m, world) counted as in the target."""
-        sx, sy, h = self.inner
-        return self.center - [sx / 2, sy / 2, 0.0], self.center + [sx / 2, sy / 2, h]
+        return target_inner_box(self.center, self.inner)
 
 
 @register_env("VILC-WaterPouring-v1", max_episode_steps=WATER_POURING.horizon)
-class WaterPouringEnv(_WaterEnv):
+class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d; ManiSkill / SAPIEN)
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterPouring`.
@@ -466,7 +326,6 @@ class WaterPouringEnv(_WaterEnv):
     """
 
     SPEC = WATER_POURING
-    POUR_XY = (0.09, 0.0)  # m, world: held cup floor centre during the pour (in front of the Panda)
 
     def __init__(self, *args: Any, n_particles: int = 100, particle_radius: float = 0.005,
                  tilt_angle: float = np.radians(120.0), tilt_start: float = 0.5, tilt_duration: float = 3.5,
@@ -475,89 +334,21 @@ class WaterPouringEnv(_WaterEnv):
                  controller_overrides: Optional[Dict[str, Any]] = None, sim_freq: int = SIM_FREQ_WATER,
                  **kwargs: Any) -> None:
         self.water = ParticleWater(n_particles, particle_radius)
-        if not 0 < tilt_angle <= np.pi:
-            raise ValueError(f"tilt_angle must be in (0, pi] rad, got {tilt_angle}")
-        if tilt_start < 0 or not tilt_duration > 0:
-            raise ValueError(f"need tilt_start >= 0 s and tilt_duration > 0 s, got {tilt_start}, {tilt_duration}")
-        size = tuple(float(v) for v in target_size)
-        if len(size) != 3 or min(size) <= 0:
-            raise ValueError(f"target_size must be 3 positive lengths (m), got {target_size}")
-        if not size[2] + 0.02 < pour_height < 0.5:
-            raise ValueError(f"pour_height must be in (target height + 0.02, 0.5) m, got {pour_height}")
-        if settle_time < 0:
-            raise ValueError(f"settle_time must be >= 0 s, got {settle_time}")
-        self.tilt_angle, self.tilt_start, self.tilt_duration = float(tilt_angle), float(tilt_start), float(tilt_duration)
-        self.pour_height, self.target_offset, self.target_size = float(pour_height), float(target_offset), size
-        self.settle_time = float(settle_time)
+        self._configure_pouring(tilt_angle, tilt_start, tilt_duration, pour_height, target_offset, target_size,
+                                settle_time)
         self.cup = HeldCup()
         self.lattice = self._lattice()
-        x, y = self.POUR_XY
-        self.target = TargetCup(np.array([x, y - self.target_offset, TABLE_TOP + WALL]), size)
+        self.target = TargetCup(self._target_center(), self.target_size)
         self.accounting = WaterAccounting(self.water, self.cup, self.target.inner_box())
         self.start_ori = np.eye(3)
-        super().__init__(*args, controller_overrides={"ori_stiffness": 100.0, **(controller_overrides or {})},
-                         sim_freq=sim_freq, **kwargs)
+        overrides = {"ori_stiffness": POUR_ORI_STIFFNESS, **(controller_overrides or {})}
+        super().__init__(*args, controller_overrides=overrides, sim_freq=sim_freq, **kwargs)
 
     def _load_task_objects(self) -> None:
         self.target_cup = self.target.build(self.scene)
 
-    def _lattice(self) -> np.ndarray:
-        """Start positions of the particles in the TCP frame (n, 3; m): square layers on the floor."""
-        r = self.water.radius
-        gap = 0.001
-        pitch = 2 * r + gap
-        per_row = int((2 * (self.cup.half_width - r - gap)) // pitch) + 1
-        idx = np.arange(self.water.n)
-        layer, row, col = idx // per_row**2, (idx % per_row**2) // per_row, idx % per_row
-        height = r + gap + layer * pitch  # above the floor
-        if height.max() > self.cup.depth - r:
-            raise ValueError(f"{self.water.n} particles of radius {r} m do not fit in the cup "
-                             f"({per_row**2} per layer, {self.cup.depth:.3f} m deep)")
-        offset = (per_row - 1) * pitch / 2
-        return np.column_stack([col * pitch - offset, row * pitch - offset, -self.cup.floor_offset - height])
-
     def _episode_start(self) -> None:
-        core = self.core
-        arm = core.arm
-        start = np.array([*self.POUR_XY, TABLE_TOP + self.pour_height - self.cup.floor_offset])
-        core.settle(MOVE_TIME, target=start)
-        jitter = core.rng.uniform(-0.0004, 0.0004, self.lattice.shape) * [1.0, 1.0, 0.0]
-        st = arm.state
-        self.water.release(np.arange(self.water.n), st.pos + (self.lattice + jitter) @ st.rot.T)
-        core.settle(self.settle_time)
-        self.start_ori = arm.goal_ori.copy()
-
-    def reference_tilt(self, t: float) -> float:
-        """Commanded tilt (rad) at episode time ``t`` (s)."""
-        return self.tilt_angle * smooth_ramp(t, self.tilt_start, self.tilt_duration)
+        self._fill_cup()
 
     def _substep_hook(self) -> None:
-        self.core.arm.set_reference(self.core.home_pos, tilt_rotation(self.reference_tilt(self._t)) @ self.start_ori)
-
-    def tilt(self) -> float:
-        """Measured tilt of the cup (rad): angle between its opening and the vertical."""
-        return float(np.arccos(np.clip(-self.core.arm.state.rot[2, 2], -1.0, 1.0)))
-
-    def water_metrics(self) -> Dict[str, float]:
-        """Counts, held water mass (kg), fraction of the water in the target cup and tilt (rad)."""
-        out = super().water_metrics()
-        out["fraction_in_target"] = out["n_in_target"] / self.water.n
-        out["tilt"] = self.tilt()
-        return out
-
-    def task_info(self) -> Dict[str, Any]:
-        info = super().task_info()
-        info["is_success"] = info["fraction_in_target"] >= SUCCESS_FRACTION
-        return info
-
-    def _check_success(self) -> bool:
-        return self.water_metrics()["fraction_in_target"] >= SUCCESS_FRACTION
-
-    def vilc_observation(self) -> np.ndarray:
-        m = self.water_metrics()
-        return self.core.observation({"water_mass": [m["water_mass"]], "tilt": [m["tilt"]]})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = super().episode_metrics()
-        out["success"] = float(self._check_success())
-        return out
+        self._set_tilt_reference()

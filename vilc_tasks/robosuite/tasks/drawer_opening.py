@@ -8,12 +8,11 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from vilc_tasks.robosuite.models import DrawerObject
 from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
+from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerTaskMixin, drawer_params
 from vilc_tasks.specs.tasks import DRAWER_OPENING
 
-CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 
-
-class DrawerOpening(VilcTask, ManipulationEnv):
+class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
     """**Task card - DrawerOpening** (thesis ch. 11 task e, real robot only in the thesis)
 
     **Overview**: the closed Panda fingers hang inside a U-shaped drawer handle. At
@@ -48,13 +47,9 @@ class DrawerOpening(VilcTask, ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        if not 0 < distance <= 0.25:
-            raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {distance}")
-        lo, hi = (float(f) for f in friction_range)
-        if not 0 <= lo <= hi:
-            raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {friction_range}")
-        self.distance, self.t_command, self.ramp_time = float(distance), float(t_command), max(float(ramp_time), 1e-6)
-        self.friction_range, self.damping = (lo, hi), float(damping)
+        self.distance, self.t_command, self.ramp_time, self.friction_range = drawer_params(
+            distance, t_command, ramp_time, friction_range)
+        self.damping = float(damping)
         self._t = 0.0
         super().__init__(**setup_task(
             self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
@@ -88,8 +83,8 @@ class DrawerOpening(VilcTask, ManipulationEnv):
         self.sim.forward()
         handle = d.site_xpos[self.handle_site].copy()
         # fingertips between the handle bar and the drawer front, at the bar's height
-        inside = handle + np.array([0.024, 0.0, 0.0])
-        core.settle(0.8, target=inside + [0, 0, 0.12])
+        inside = handle + INSIDE_OFFSET
+        core.settle(0.8, target=inside + APPROACH_OFFSET)
         core.settle(0.6, target=inside)
         d.qpos[self.slide_qpos] = 0.0
         d.qvel[self.slide_qvel] = 0.0
@@ -101,27 +96,10 @@ class DrawerOpening(VilcTask, ManipulationEnv):
         core = self.core
         if policy_step:
             core.set_action(action[: self.SPEC.n_adapted])
-        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
-        core.goal_pos = self.start_pos + s * np.array([-self.distance, 0.0, 0.0])
-        core.arm.set_reference(core.goal_pos)
+        self._set_pull_reference(self._t)
         super()._pre_action(action, policy_step)
         self._t += self.model_timestep
 
     def opening(self) -> float:
         """How far the drawer is open (m)."""
         return float(self.sim.data.qpos[self.slide_qpos])
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "opening_m": self.opening(), "is_success": self._check_success()}
-
-    def _check_success(self) -> bool:
-        return self.opening() >= self.distance - 0.01
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"drawer_opening": np.array([self.opening()])})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["opening_m"] = self.opening()
-        out["success"] = float(self._check_success())
-        return out

@@ -7,32 +7,16 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
-from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.robosuite.models import SpringSurfaceObject
 from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
-from vilc_tasks.specs.base import force_tracking_cost
-from vilc_tasks.specs.tasks import SPEC_VARIANTS
-
-CONTROLLERS = tuple(SPEC_VARIANTS["SweepForceTracking"])
-PARAM_MODES = ("episode", "step")
-#: hand-set gamma_P of the adaptive law on this task (m^2 s): reaches 3 N in about 1.1 s on the
-#: default surface (the controller's generic default, 3e-4, needs about 2.5 s)
-SWEEP_GAMMA_P = 1.5e-4
+from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
+    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepTaskMixin, steady_state_time)
 #: contact of the tip with the plate: MuJoCo's default critically damped soft contact (time constant
 #: 0.02 s), much stiffer than the spring; stiffer settings made the light plate chatter while sliding
 TIP_SOLREF = (0.02, 1.0)
 
 
-def steady_state_time(t: np.ndarray, f: np.ndarray, f_d: float, band: float) -> float:
-    """First time after which ``|f - f_d| <= band`` holds to the end of the samples (s); inf if never."""
-    outside = np.flatnonzero(np.abs(f - f_d) > band)
-    if outside.size == 0:
-        return float(t[0]) if t.size else float("inf")
-    last = outside[-1]
-    return float(t[last + 1]) if last + 1 < t.size else float("inf")
-
-
-class SweepForceTracking(VilcTask, ManipulationEnv):
+class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9)
 
     **Overview**: the Panda carries a rod with a 15 mm spherical tip (``SweepTipGripper``)
@@ -96,34 +80,9 @@ class SweepForceTracking(VilcTask, ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-        if param_mode not in PARAM_MODES:
-            raise ValueError(f"param_mode must be one of {PARAM_MODES}, got {param_mode!r}")
-        positive = dict(desired_force=desired_force, surface_stiffness=surface_stiffness,
-                        contact_time=contact_time, sweep_time=sweep_time, steady_band=steady_band)
-        non_negative = dict(surface_damping=surface_damping, friction=friction, force_noise_var=force_noise_var,
-                            approach_gap=approach_gap, reference_depth=reference_depth, sweep_length=sweep_length)
-        for name, v in positive.items():
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
-        for name, v in non_negative.items():
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        self.SPEC = SPEC_VARIANTS["SweepForceTracking"][controller]
-        self.controller_name, self.param_mode = controller, param_mode
-        self.desired_force = float(desired_force)
-        self.surface_stiffness, self.surface_damping = float(surface_stiffness), float(surface_damping)
-        self.friction, self.force_noise_std = float(friction), float(np.sqrt(force_noise_var))
-        self.approach_gap, self.reference_depth = float(approach_gap), float(reference_depth)
-        self.contact_time, self.sweep_length, self.sweep_time = float(contact_time), float(sweep_length), float(sweep_time)
-        self.steady_band = float(steady_band)
-        overrides: Dict[str, Any] = dict(desired_force=self.desired_force)
-        if controller == "vic_force":
-            overrides["gamma_p"] = SWEEP_GAMMA_P
-        else:
-            overrides["env_stiffness"] = self.surface_stiffness
-        overrides.update(controller_overrides or {})
+        overrides = self._configure_sweep(
+            controller, param_mode, desired_force, surface_stiffness, surface_damping, friction, force_noise_var,
+            approach_gap, reference_depth, contact_time, sweep_length, sweep_time, steady_band, controller_overrides)
         self._t = 0.0
         super().__init__(**setup_task(
             self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
@@ -169,109 +128,24 @@ class SweepForceTracking(VilcTask, ManipulationEnv):
     def _reset_internal(self) -> None:
         super()._reset_internal()
         self._place_surface()
-        arm, core = self.core.arm, self.core
-        arm.reset_goal()
-        arm.state.set_force_noise(self.force_noise_std, core.rng)
-        self.start_pos = arm.state.pos.copy()
-        core.home_pos = self.start_pos.copy()
-        self._apply_params(self.default_action())
-        self._params_fixed = False
-        self._t = 0.0
-        self._set_reference()
-        self._log = {"t": [], "f": [], "phase": [], "err_xy": []}
+        self.core.arm.reset_goal()
+        self._begin_episode()
 
     # --- actions ------------------------------------------------------------------------------
-    def default_action(self) -> np.ndarray:
-        """Normalised action of the controller's default gains (the hand-set parameters)."""
-        cfg = self.core.arm.config
-        values = (cfg.gamma_p, cfg.gamma_d) if self.controller_name == "vic_force" else (cfg.k_lambda, cfg.d_lambda)
-        return log_range_to_action(np.array(values), self.SPEC.action_low, self.SPEC.action_high).astype(np.float32)
-
-    def gains(self) -> np.ndarray:
-        """Currently applied controller parameters ((gamma_P, gamma_D) or (K_lambda, D_lambda))."""
-        arm = self.core.arm
-        if self.controller_name == "vic_force":
-            return np.array([arm.law.gamma_p, arm.law.gamma_d], dtype=float)
-        return np.array([arm.hfmc.k_lambda, arm.hfmc.d_lambda], dtype=float)
+    def _controller_config(self) -> Any:
+        return self.core.arm.config
 
     def _apply_params(self, a: np.ndarray) -> None:
         self.core.arm.set_goal(np.asarray(a, dtype=float))
         self.core.set_action(a)
 
-    def phase(self, t: Optional[float] = None) -> int:
-        """1 while establishing contact, 2 from the start of the sweep on."""
-        return 1 if (self._t if t is None else t) < self.contact_time else 2
-
-    def _set_reference(self) -> None:
-        u = np.clip((self._t - self.contact_time) / self.sweep_time, 0.0, 1.0)
-        s = u * u * (3.0 - 2.0 * u)  # smooth start and stop: no velocity step at the surface
-        z_ref = self.surface_top + self.tip_radius - self.reference_depth
-        goal = self.start_pos + np.array([s * self.sweep_length, 0.0, 0.0])
-        goal[2] = z_ref
-        self.core.goal_pos = goal
-        self.core.arm.set_reference(goal)
-
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
         if policy_step:
             self.core.arm.state.peak_wrench = np.zeros(6)
-            if not self._params_fixed:
+            if self._accept_params():
                 self._apply_params(action[: self.SPEC.n_adapted])
-                self._params_fixed = self.param_mode == "episode"
         self._set_reference()
         # the gains are set above and the pose reference here, so the robot's own goal update is skipped
         super()._pre_action(action, policy_step=False)
         self._t += self.model_timestep
-        st = self.core.arm.state
-        self._log["t"].append(self._t)
-        self._log["f"].append(float(st.clean_wrench[2]))
-        self._log["phase"].append(self.phase())
-        self._log["err_xy"].append(float(np.linalg.norm(self.core.goal_pos[:2] - st.pos[:2])))
-
-    # --- reward, observation, metrics ---------------------------------------------------------
-    def contact_force(self) -> float:
-        """Noise-free contact force along z (N, environment on robot: pressing down gives > 0)."""
-        return float(self.core.arm.state.clean_wrench[2])
-
-    def reward(self, action: Optional[np.ndarray] = None) -> float:
-        st = self.core.arm.state
-        f_err = float(st.last_wrench[2]) - self.desired_force
-        return -float(force_tracking_cost(f_err, self.core.goal_pos[:2] - st.pos[:2], self.core.weights))
-
-    def task_info(self) -> Dict[str, Any]:
-        # the impedance statistics of the core do not apply: the force metrics come from the log
-        info = self.core.step_info()
-        arm = self.core.arm
-        info.update(
-            phase=self.phase(), f_contact=self.contact_force(), f_desired=self.desired_force,
-            force_error=self.contact_force() - self.desired_force, gains=self.gains(),
-        )
-        if self.controller_name == "vic_force":
-            info.update(stiffness_z=float(arm.law.K), damping_z=float(arm.law.D))
-        return info
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"f_desired": [self.desired_force], "phase": [float(self.phase())]},
-                                     action_values=self.gains())
-
-    def episode_metrics(self) -> Dict[str, float]:
-        t = np.asarray(self._log["t"])
-        f = np.asarray(self._log["f"])
-        ph = np.asarray(self._log["phase"])
-        err = np.asarray(self._log["err_xy"])
-        f_d = self.desired_force
-        out: Dict[str, float] = {}
-        if t.size == 0:
-            return out
-        sq = (f - f_d) ** 2
-        out["force_mse"] = float(sq.mean())
-        p1, p2 = ph == 1, ph == 2
-        out["force_mse_phase1"] = float(sq[p1].mean()) if p1.any() else float("nan")
-        out["force_mse_phase2"] = float(sq[p2].mean()) if p2.any() else float("nan")
-        t_ss = steady_state_time(t, f, f_d, self.steady_band)
-        out["time_to_steady_state_s"] = t_ss
-        out["overshoot_n"] = float(max(0.0, f[p1].max() - f_d)) if p1.any() else 0.0
-        steady = (t >= t_ss) | p2
-        out["steady_state_variance"] = float(f[steady].var()) if steady.any() else float("nan")
-        out["mean_force_n"] = float(f[steady].mean()) if steady.any() else float("nan")
-        out["motion_rmse_m"] = float(np.sqrt((err[p2] ** 2).mean())) if p2.any() else float("nan")
-        return out
+        self._log_sample(self._t)
