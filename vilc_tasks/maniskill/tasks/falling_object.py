@@ -11,15 +11,12 @@ from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.maniskill.agents import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
+from vilc_tasks.specs.falling_object import FallingObjectMixin
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
 VARIANTS = ("single", "sequence")
 BALL_RADIUS = 0.03  # m, as on robosuite
 BALL_FRICTION = 0.8
-#: half width of the cup's inside footprint (m) and the height above its floor (m) that
-#: :meth:`FallingObjectEnv.balls_in_cup` counts, as on robosuite
-CUP_HALF_WIDTH = 0.065
-CUP_HEIGHT = 0.1
 
 
 def default_masses(variant: str) -> tuple:
@@ -28,7 +25,7 @@ def default_masses(variant: str) -> tuple:
 
 
 @register_env("VILC-FallingObject-v1", max_episode_steps=FALLING_OBJECT.horizon)
-class FallingObjectEnv(VilcManiSkillEnv):
+class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.FallingObject`): the Panda
@@ -164,28 +161,4 @@ class FallingObjectEnv(VilcManiSkillEnv):
         """The simulated ball masses (kg)."""
         return np.array([float(b.get_mass()[0]) for b in self.balls])
 
-    def balls_in_cup(self) -> int:
-        """Number of balls within the cup's footprint, at most 0.1 m above its floor."""
-        pos = self.core.arm.state.pos
-        n = 0
-        for i in range(len(self.balls)):
-            p = self.ball_pos(i)
-            if np.all(np.abs(p[:2] - pos[:2]) < CUP_HALF_WIDTH) and -0.01 < p[2] - pos[2] < CUP_HEIGHT:
-                n += 1
-        return n
 
-    def object_pos(self) -> np.ndarray:
-        """Position of the most recently dropped ball still in play (m), or zeros."""
-        live = [i for i in range(len(self.balls)) if self._dropped[i] and not self._removed[i]]
-        return self.ball_pos(live[-1]) if live else np.zeros(3)
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "balls_in_cup": self.balls_in_cup()}
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"object_pos": self.object_pos()})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["balls_in_cup"] = float(self.balls_in_cup())
-        return out

@@ -12,10 +12,10 @@ from mani_skill.utils.structs.types import SceneConfig
 from vilc_tasks.core import TABLE_TOP
 from vilc_tasks.maniskill.agents import Panda
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv, build_box
+from vilc_tasks.specs.push import SUCCESS_RADIUS, PushTaskMixin  # noqa: F401 (SUCCESS_RADIUS re-exported)
 from vilc_tasks.specs.tasks import PUSH
 
 CUBE_HALF = 0.025  # m, as on robosuite
-SUCCESS_RADIUS = 0.01  # m
 CUBE_START = (0.0, -0.05, TABLE_TOP + CUBE_HALF)  # m, world
 #: Where the closed fingers start, behind the cube face they push (m). ManiSkill's Panda fingers
 #: (``panda_v2.urdf``) are flat in front from 9.5 mm below the TCP to 28.6 mm above it and
@@ -29,7 +29,7 @@ PARK = (0.6, 0.6, CUBE_HALF)  # m: on the ground beside the table while the grip
 
 
 @register_env("VILC-Push-v1", max_episode_steps=PUSH.horizon)
-class PushEnv(VilcManiSkillEnv):
+class PushEnv(PushTaskMixin, VilcManiSkillEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.Push`): ManiSkill's Panda
@@ -143,22 +143,3 @@ class PushEnv(VilcManiSkillEnv):
         """Centre of the cube (m, world)."""
         return self.cube.pose.p[0].cpu().numpy().astype(float)
 
-    def cube_error(self) -> float:
-        """Horizontal distance of the cube's centre from its target (m)."""
-        return float(np.linalg.norm((self.cube_pos() - self.cube_target)[:2]))
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "cube_error_m": self.cube_error(), "is_success": self._check_success()}
-
-    def _check_success(self) -> bool:
-        return self.cube_error() < SUCCESS_RADIUS
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"cube_pos": self.cube_pos(), "cube_target": self.cube_target})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["cube_error_m"] = self.cube_error()
-        out["success"] = float(self._check_success())
-        out["cube_mass_kg"] = float(self.cube_mass)
-        return out

@@ -8,13 +8,14 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
 from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
+from vilc_tasks.specs.falling_object import FallingObjectMixin
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
 VARIANTS = ("single", "sequence")
 BALL_RADIUS = 0.03  # m
 
 
-class FallingObject(VilcTask, ManipulationEnv):
+class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b)
 
     **Overview**: the arm carries a cup (``CupGripper``) and is compliant at rest
@@ -132,28 +133,6 @@ class FallingObject(VilcTask, ManipulationEnv):
         super()._pre_action(action, policy_step)
         self._t += self.model_timestep
 
-    def balls_in_cup(self) -> int:
-        """Number of balls within the cup's footprint, at most 0.1 m above its floor."""
-        pos = self.core.arm.state.pos
-        n = 0
-        for b in self.ball_body:
-            p = self.sim.data.xpos[b]
-            if np.all(np.abs(p[:2] - pos[:2]) < 0.065) and -0.01 < p[2] - pos[2] < 0.1:
-                n += 1
-        return n
-
-    def object_pos(self) -> np.ndarray:
-        """Position of the most recently dropped ball still in play (m), or zeros."""
-        live = [i for i in range(len(self.balls)) if self._dropped[i] and not self._removed[i]]
-        return self.sim.data.xpos[self.ball_body[live[-1]]].copy() if live else np.zeros(3)
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "balls_in_cup": self.balls_in_cup()}
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"object_pos": self.object_pos()})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["balls_in_cup"] = float(self.balls_in_cup())
-        return out
+    def ball_pos(self, i: int) -> np.ndarray:
+        """Centre of ball ``i`` (m, world)."""
+        return self.sim.data.xpos[self.ball_body[i]].copy()

@@ -8,13 +8,13 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BoxObject
 
 from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
+from vilc_tasks.specs.push import SUCCESS_RADIUS, PushTaskMixin  # noqa: F401 (SUCCESS_RADIUS re-exported)
 from vilc_tasks.specs.tasks import PUSH
 
 CUBE_HALF = 0.025  # m
-SUCCESS_RADIUS = 0.01  # m
 
 
-class Push(VilcTask, ManipulationEnv):
+class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c)
 
     **Overview**: the closed Panda gripper rests against a 5 cm cube (turned 45 deg so
@@ -125,22 +125,3 @@ class Push(VilcTask, ManipulationEnv):
     def cube_pos(self) -> np.ndarray:
         return self.sim.data.xpos[self.cube_body].copy()
 
-    def cube_error(self) -> float:
-        """Horizontal distance of the cube's centre from its target (m)."""
-        return float(np.linalg.norm((self.cube_pos() - self.cube_target)[:2]))
-
-    def task_info(self) -> Dict[str, Any]:
-        return {**super().task_info(), "cube_error_m": self.cube_error(), "is_success": self._check_success()}
-
-    def _check_success(self) -> bool:
-        return self.cube_error() < SUCCESS_RADIUS
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation({"cube_pos": self.cube_pos(), "cube_target": self.cube_target})
-
-    def episode_metrics(self) -> Dict[str, float]:
-        out = self.core.episode_metrics()
-        out["cube_error_m"] = self.cube_error()
-        out["success"] = float(self._check_success())
-        out["cube_mass_kg"] = float(self.cube_mass)
-        return out
