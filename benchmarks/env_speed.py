@@ -88,7 +88,9 @@ def make_maniskill(name: str, control_freq: int):
     from vilc_tasks.maniskill.tasks import TASKS as MS_TASKS
 
     assert control_freq == 10, "our ManiSkill tasks run at their spec's 10 Hz"
-    return MS_TASKS[name.split("/")[1]](obs_mode="state", sim_freq=MS_SIM_FREQ)
+    _, task, controller = (name.split("/") + [""])[:3]
+    return MS_TASKS[task](obs_mode="state", sim_freq=MS_SIM_FREQ,
+                          **({"controller": controller.lower()} if controller else {}))
 
 
 def run_maniskill(env, seconds: float) -> float:
@@ -112,7 +114,7 @@ def run_maniskill(env, seconds: float) -> float:
 def maniskill_side(args) -> None:
     from vilc_tasks.maniskill.tasks import TASKS as MS_TASKS
 
-    names = [MS_REFERENCE, MS_VIC] + [f"ManiSkill/{t}" for t in args.tasks if t in MS_TASKS]
+    names = [MS_REFERENCE, MS_VIC] + [f"ManiSkill/{t}" for t in args.tasks if t.split("/")[0] in MS_TASKS]
     envs = {name: make_maniskill(name, int(args.control_freq)) for name in names}
     for env in envs.values():
         run_maniskill(env, 1.0)  # warm-up
