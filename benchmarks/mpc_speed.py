@@ -14,7 +14,10 @@ large square matmul on the same threads. Three planners are timed:
 Each is timed at every thread count given: on a machine whose cores are shared
 with other processes, one thread can beat two (the threads wait for each other).
 
-    python benchmarks/mpc_speed.py [--threads 1 2] [--steps 3]
+    python benchmarks/mpc_speed.py [--threads 1 2] [--steps 3] [--activation silu relu hardswish]
+
+``--activation`` times the planners once per hidden activation of the model (the default,
+SiLU, is the thesis's; the exponential makes it the costliest on CPU).
 """
 from __future__ import annotations
 
@@ -69,13 +72,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=3)
+    parser.add_argument("--activation", nargs="+", default=["silu"], help="hidden activations to time")
     args = parser.parse_args()
     env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=50)
-    rows = (("thesis, sampled", "thesis", True), ("thesis", "thesis", False), ("fast", "fast", False))
+    rows = []
     agents = {}
-    for label, preset, sampled in rows:
-        agents[label] = MPVICAgent(preset=preset, sample_noise=sampled)
-        agents[label].train(env, budget=30, seed=0)  # one random episode: a fitted model of the preset's size
+    for act in args.activation:
+        for label, preset, sampled in (("thesis, sampled", "thesis", True), ("thesis", "thesis", False),
+                                       ("fast", "fast", False)):
+            label = label if act == "silu" else f"{label}, {act}"
+            rows.append((label, preset, sampled))
+            agents[label] = MPVICAgent(preset=preset, sample_noise=sampled, activation=act)
+            agents[label].train(env, budget=30, seed=0)  # one random episode: a fitted model of the preset's size
     for threads in args.threads:
         torch.set_num_threads(threads)
         rate = matmul_rate()
@@ -91,7 +99,7 @@ def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: Imped
     bound = flops / rate
     target = "target <= 1.3x" if sampled else ("target >= 10 Hz" if preset == "fast" else "")
     print(
-        f"{label:16s} {PRESETS[preset]}, hidden {agent.config.hidden}: {flops / 1e9:5.1f} GFLOP/step, "
+        f"{label:27s} {PRESETS[preset]}, hidden {agent.config.hidden}: {flops / 1e9:5.1f} GFLOP/step, "
         f"{seconds * 1e3:6.0f} ms/step ({1.0 / seconds:5.1f} Hz), bound {bound * 1e3:5.0f} ms, "
         f"ratio {seconds / bound:5.2f}x  {target}"
     )

@@ -90,3 +90,18 @@ def test_bad_fit_data_raise():
         model.fit(np.full((10, 2), np.nan), np.zeros((10, 1)))
     with pytest.raises(ValueError, match="activation"):
         PENNConfig(2, 1, activation="tanh")
+
+
+@pytest.mark.parametrize("activation", ["silu", "hardswish", "relu"])
+def test_every_activation_fits_the_mean_and_plans_in_place(activation):
+    """Each hidden activation learns sin(3x) to within the noise, and the in-place forward used
+    while planning (no gradient) gives the same predictions as the recorded one."""
+    x, y, _ = _data(1500, seed=0)
+    model = PENN(PENNConfig(1, 1, ensemble_size=2, hidden=(48, 48), activation=activation), seed=0)
+    model.fit(x, y, FitConfig(max_epochs=40, batch_size=100, lr=5e-3, patience=8), seed=0)
+    xt = np.linspace(-0.9, 0.9, 50)[:, None]
+    mean, _ = _predict(model, xt)
+    assert np.sqrt(np.mean((mean.mean(0) - np.sin(3.0 * xt)) ** 2)) < 0.08
+    with torch.enable_grad():
+        grad_mean, _ = model.predict(torch.as_tensor(xt, dtype=torch.float32))
+    assert np.allclose(grad_mean.detach().numpy(), mean, atol=1e-6)

@@ -27,7 +27,9 @@ import torch.nn.functional as F
 from torch import nn
 
 PathLike = Union[str, Path]
-ACTIVATIONS = {"relu": F.relu, "silu": F.silu}
+#: hidden-layer activations; "hardswish" (x relu6(x + 3) / 6) is a piecewise-polynomial SiLU
+#: look-alike without the exponential (cheaper on CPU, see benchmarks/mpc_speed.py)
+ACTIVATIONS = {"relu": F.relu, "silu": F.silu, "hardswish": F.hardswish}
 _META_KEY = "__penn__"
 
 
@@ -40,7 +42,7 @@ class PENNConfig:
         out_dim: target size.
         ensemble_size: number E of members.
         hidden: hidden layer widths.
-        activation: "relu" or "silu".
+        activation: "relu", "silu" or "hardswish".
     """
 
     in_dim: int
