@@ -14,10 +14,10 @@ large square matmul on the same threads. Three planners are timed:
 Each is timed at every thread count given: on a machine whose cores are shared
 with other processes, one thread can beat two (the threads wait for each other).
 
-    python benchmarks/mpc_speed.py [--threads 1 2] [--steps 3] [--activation silu relu hardswish]
+    python benchmarks/mpc_speed.py [--threads 1 2] [--steps 3] [--activation silu relu]
 
 ``--activation`` times the planners once per hidden activation of the model (the default,
-SiLU, is the thesis's; the exponential makes it the costliest on CPU).
+SiLU, is the thesis's).
 """
 from __future__ import annotations
 

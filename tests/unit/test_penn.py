@@ -92,7 +92,7 @@ def test_bad_fit_data_raise():
         PENNConfig(2, 1, activation="tanh")
 
 
-@pytest.mark.parametrize("activation", ["silu", "hardswish", "relu"])
+@pytest.mark.parametrize("activation", ["silu", "relu"])
 def test_every_activation_fits_the_mean_and_plans_in_place(activation):
     """Each hidden activation learns sin(3x) to within the noise, and the in-place forward used
     while planning (no gradient) gives the same predictions as the recorded one."""

@@ -27,9 +27,7 @@ import torch.nn.functional as F
 from torch import nn
 
 PathLike = Union[str, Path]
-#: hidden-layer activations; "hardswish" (x relu6(x + 3) / 6) is a piecewise-polynomial SiLU
-#: look-alike without the exponential (cheaper on CPU, see benchmarks/mpc_speed.py)
-ACTIVATIONS = {"relu": F.relu, "silu": F.silu, "hardswish": F.hardswish}
+ACTIVATIONS = {"relu": F.relu, "silu": F.silu}
 _META_KEY = "__penn__"
 
 
@@ -42,7 +40,7 @@ class PENNConfig:
         out_dim: target size.
         ensemble_size: number E of members.
         hidden: hidden layer widths.
-        activation: "relu", "silu" or "hardswish".
+        activation: "relu" or "silu".
     """
 
     in_dim: int
