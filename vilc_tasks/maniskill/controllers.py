@@ -215,9 +215,6 @@ class VILCController(LawFacade, BaseController):
         qf[st.idx] = self.torques
         self.px.set_qf(qf.astype(np.float32))
 
-    def get_state(self) -> dict:
-        return {}
-
 
 @dataclass
 class VILCControllerConfig(ControllerConfig):

@@ -9,7 +9,7 @@ and writes torques.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict
 
 import mujoco
 import numpy as np

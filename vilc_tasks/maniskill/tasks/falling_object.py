@@ -1,7 +1,7 @@
 """FallingObject on ManiSkill: catch balls dropped into a cup held compliantly."""
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, List, Optional, Sequence
 
 import numpy as np
 import sapien

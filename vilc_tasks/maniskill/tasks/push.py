@@ -1,7 +1,7 @@
 """Push on ManiSkill: push a cube over a table with friction to a target 10 cm away in x and y."""
 from __future__ import annotations
 
-from typing import Any, Dict, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import sapien
