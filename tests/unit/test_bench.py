@@ -344,3 +344,38 @@ def test_parity_table_puts_the_backends_side_by_side() -> None:
     row = next(line for line in md.splitlines() if "| Push | stiff | mean_deviation_m |" in line)
     assert "| 0.02" in row and "| 0.03" in row and "1.50" in row
     assert "Push (maniskill)" in md
+
+
+def test_checkpointing_profile_resumes_an_interrupted_entry_and_cleans_up(tmp_path, monkeypatch) -> None:
+    """With ``checkpoints``, PETS trains with a checkpoint under <out>/checkpoints/: a run killed
+    mid-training resumes from it, and the file is gone once the entry is recorded."""
+    import gymnasium as gym
+
+    from vilc_tasks.agents.pets import PETSAgent
+
+    toy = "vilc_test/ImpedanceToy-v0"
+    if toy not in gym.registry:
+        gym.register(toy, entry_point="vilc_tasks.toys.impedance:ImpedanceToy",
+                     kwargs={"dofs": ("z",), "push": "step", "horizon": 20})
+    small = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
+    profile = toy_profile(tasks=(toy,), env_kwargs={}, agents=("pets",), seeds=(0,), eval_episodes=1,
+                          train_budget=50, checkpoints=True, agent_kwargs={"pets": small})
+    real_fit, fits = PETSAgent._fit, [0]
+
+    def crash_on_second_fit(self, data, seed):
+        fits[0] += 1
+        if fits[0] == 2:
+            raise KeyboardInterrupt
+        return real_fit(self, data, seed)
+
+    monkeypatch.setattr(PETSAgent, "_fit", crash_on_second_fit)
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    ckpts = list((tmp_path / "checkpoints").iterdir())
+    assert len(ckpts) == 1 and ckpts[0].name.startswith("pets-")
+    monkeypatch.setattr(PETSAgent, "_fit", real_fit)
+    summary = run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    assert summary.ran == 1 and not summary.failed
+    assert not list((tmp_path / "checkpoints").iterdir())
+    (record,) = [r for r in read_records(tmp_path / RESULTS_FILE) if r["status"] == "ok"]
+    assert record["samples"] == 50 and "checkpoint" not in record["agent_kwargs"]

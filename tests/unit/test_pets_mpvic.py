@@ -182,3 +182,36 @@ def test_bad_options_raise():
         PETSAgent(particles=7)
     with pytest.raises(ValueError, match="valid ones"):
         MPVICAgent(exploration="greedy")
+
+
+def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp_path):
+    """A run killed mid-episode resumes from the last episode's checkpoint: same returns, same plan;
+    a checkpoint of another run (other budget) is refused."""
+    opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2}
+    full = PETSAgent(**opts).train(ImpedanceToy(dofs=("z",), push="step", horizon=20), budget=70, seed=1)
+
+    env = ImpedanceToy(dofs=("z",), push="step", horizon=20)
+    calls = [0]
+    step = env.step
+
+    def crashing_step(action):
+        calls[0] += 1
+        if calls[0] == 50:  # mid third episode
+            raise KeyboardInterrupt
+        return step(action)
+
+    env.step = crashing_step
+    ckpt = tmp_path / "pets-run.npz"
+    with pytest.raises(KeyboardInterrupt):
+        PETSAgent(**opts, checkpoint=str(ckpt)).train(env, budget=70, seed=1)
+    assert ckpt.exists()
+    env.step = step
+    resumed_agent = PETSAgent(**opts, checkpoint=str(ckpt))
+    resumed = resumed_agent.train(env, budget=70, seed=1)
+    assert resumed["samples"] == full["samples"] == 70
+    assert resumed["episode_returns"] == pytest.approx(full["episode_returns"], rel=1e-9)
+    with pytest.raises(ValueError, match="another run"):
+        PETSAgent(**opts, checkpoint=str(ckpt)).train(env, budget=80, seed=1)
+    (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable PETS training checkpoint"):
+        PETSAgent(**opts, checkpoint=str(tmp_path / "bad.npz")).train(env, budget=70, seed=1)

@@ -209,3 +209,32 @@ def test_tensorboard_option(tmp_path: Path) -> None:
 def test_progress_bar_counts_the_budget(capsys: pytest.CaptureFixture) -> None:
     SACAgent(**{**SMALL, "progress_bar": True}).train(gym.make(TOY_ID), budget=30, seed=0)
     assert "30/30" in capsys.readouterr().err
+
+
+def test_interrupted_training_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+    """Killed after its first checkpoint, a run resumes there: the evaluations made before the
+    crash are kept, the budget is met exactly, and another run's checkpoint is refused."""
+    opts = dict(learning_starts=20, eval_freq=40, n_eval_episodes=1, batch_size=32, net_arch=(16,),
+                checkpoint=str(tmp_path / "ckpt"), checkpoint_freq=40)
+    env = gym.make(TOY_ID)
+    step = env.unwrapped.step
+    calls = [0]
+
+    def crashing_step(action):
+        calls[0] += 1
+        if calls[0] == 70:
+            raise KeyboardInterrupt
+        return step(action)
+
+    env.unwrapped.step = crashing_step
+    with pytest.raises(KeyboardInterrupt):
+        SACAgent(**opts).train(env, budget=120, seed=0)
+    meta = json.loads((tmp_path / "ckpt" / "meta.json").read_text())
+    assert meta["samples"] == 40 and len(meta["eval"]) == 1
+    env.unwrapped.step = step
+    stats = SACAgent(**opts).train(env, budget=120, seed=0)
+    assert stats["samples"] == 120
+    assert [r["samples"] for r in stats["eval"]] == [40, 80, 120]
+    assert stats["eval"][0] == meta["eval"][0]
+    with pytest.raises(ValueError, match="another run"):
+        SACAgent(**opts).train(env, budget=200, seed=0)

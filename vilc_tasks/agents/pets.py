@@ -16,11 +16,19 @@ units and cannot be saved (the file format needs the vilc binding).
 
 Act is deterministic: the planner's random stream restarts from the training
 seed at every :meth:`reset`.
+
+Long runs: with ``checkpoint="run.npz"`` the training state (every transition so far, the
+model, the episode returns and the random state) is written after each episode, atomically,
+and a later ``train`` with the same budget, seed and task resumes from it with the same
+result as an uninterrupted run.
 """
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, ClassVar, Dict, List, Mapping, Optional, Tuple
 
 import gymnasium as gym
@@ -260,11 +268,58 @@ class ModelBasedAgent(Agent):
         self._start_planner(int(arrays["seed"]))
 
 
+@dataclass
+class PETSConfig(MPCConfig):
+    """Options of :class:`PETSAgent` (planner and PENN options: see :class:`MPCConfig`).
+
+    Attributes:
+        checkpoint: path of a training checkpoint (``.npz``), written after every episode and
+            resumed from by a ``train`` with the same budget, seed and task; None: no checkpoint.
+    """
+
+    checkpoint: Optional[str] = None
+
+
+_CHECKPOINT_KEY = "__pets_checkpoint__"
+
+
+_MODEL_PREFIX = "model/"
+
+
+def _write_checkpoint(path: Path, meta: Dict[str, Any], data: List[Tuple[np.ndarray, ...]],
+                      model: Optional[PENN]) -> None:
+    arrays = {f"{k}{i}": part for i, episode in enumerate(data) for k, part in zip("oan", episode)}
+    if model is not None:  # each fit continues from the last one: the weights are part of the state
+        arrays.update(model.to_arrays(_MODEL_PREFIX))
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays, **{_CHECKPOINT_KEY: np.array(json.dumps(meta))})
+    os.replace(tmp, path)
+
+
+def _read_checkpoint(path: Path, expected: Dict[str, Any]
+                     ) -> Tuple[Dict[str, Any], List[Tuple[np.ndarray, ...]], Optional[PENN]]:
+    """The checkpoint's state, data and model; refuses a file of another run with a clear error."""
+    try:
+        with np.load(path) as f:
+            meta = json.loads(str(f[_CHECKPOINT_KEY]))
+            data = [tuple(f[f"{k}{i}"] for k in "oan") for i in range(int(meta["episode"]))]
+            model_arrays = {k: f[k] for k in f.files if k.startswith(_MODEL_PREFIX)}
+            model = PENN.from_arrays(model_arrays, _MODEL_PREFIX) if model_arrays else None
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"{path} is not a readable PETS training checkpoint ({e}); delete it to start over") from None
+    wrong = {k: (meta.get(k), v) for k, v in expected.items() if meta.get(k) != v}
+    if wrong:
+        raise ValueError(f"checkpoint {path} belongs to another run: {wrong} (found, expected); "
+                         "delete it or pass another checkpoint path")
+    return meta, data, model
+
+
 @register_agent
 class PETSAgent(ModelBasedAgent):
     """PETS on the task's own reward; see the module docstring."""
 
     name: ClassVar[str] = "pets"
+    Config: ClassVar[type] = PETSConfig
 
     def __init__(self, config: Any = None, reward_fn: Optional[RewardFn] = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -334,6 +389,15 @@ class PETSAgent(ModelBasedAgent):
         self._start_planner(seed)
         rng = np.random.default_rng(seed)
         data, returns, ends, samples, episode = [], [], [], 0, 0
+        ckpt = Path(self.config.checkpoint) if self.config.checkpoint else None
+        run = {"budget": int(budget), "seed": int(seed), "task": getattr(env.spec, "id", None),
+               "obs_dim": int(env.observation_space.shape[0]), "action_dim": int(self._action_dim())}
+        if ckpt is not None and ckpt.exists():
+            meta, data, model = _read_checkpoint(ckpt, run)
+            returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
+            rng.bit_generator.state = meta["rng"]
+            if model is not None:
+                self.set_model(model)
         n = self._action_dim()
         while samples < budget:
             if episode < self.config.random_episodes:
@@ -350,6 +414,9 @@ class PETSAgent(ModelBasedAgent):
             samples += len(o)
             ends.append(samples)
             episode += 1
+            if ckpt is not None:
+                _write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
+                                         "episode": episode, "rng": rng.bit_generator.state}, data, self.model)
         fit = self._fit(data, seed + episode)
         self.reset()
         return {"samples": samples, "episodes": episode, "episode_returns": returns, "episode_end_samples": ends,

@@ -22,10 +22,13 @@ units, bounds saved with the agent.
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
+import os
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Type
 
 import gymnasium as gym
@@ -74,6 +77,11 @@ class SACConfig:
         torch_threads: torch intra-op threads while training, fixed so that a seed
             reproduces its training result. One is the fastest setting whenever other
             processes share the cores (on 2 loaded cores, 2 threads were about 3x slower).
+        checkpoint: folder of a training checkpoint (model, replay buffer, evaluations so far),
+            written every ``checkpoint_freq`` env steps; a ``train`` with the same budget, seed
+            and task resumes from it (the interrupted episode restarts, so the result is not
+            bit-identical to an uninterrupted run). None: no checkpoint.
+        checkpoint_freq: env steps between checkpoints.
     """
 
     learning_rate: float = 3e-4
@@ -91,11 +99,13 @@ class SACConfig:
     progress_bar: bool = False
     device: str = "cpu"
     torch_threads: int = 1
+    checkpoint: Optional[str] = None
+    checkpoint_freq: int = 10_000
 
     def __post_init__(self) -> None:
         for name, minimum in (("buffer_size", 1), ("batch_size", 1), ("learning_starts", 0), ("train_freq", 1),
                               ("gradient_steps", 1), ("eval_freq", 0), ("n_eval_episodes", 1),
-                              ("torch_threads", 1)):
+                              ("torch_threads", 1), ("checkpoint_freq", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
                 raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
@@ -192,6 +202,50 @@ class _Evaluator(BaseCallback):
         return True
 
 
+_CKPT_META, _CKPT_MODEL, _CKPT_BUFFER = "meta.json", "model.zip", "replay_buffer.pkl"
+
+
+class _Checkpointer(BaseCallback):
+    """Every ``every`` env steps: the model, the replay buffer, then the run's metadata (last, so a
+    folder with metadata is complete) into ``folder``."""
+
+    def __init__(self, folder: Path, every: int, run: Dict[str, Any], evaluator: Optional[_Evaluator]) -> None:
+        super().__init__()
+        self._folder, self._every, self._run, self._evaluator = folder, every, run, evaluator
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self._every == 0:
+            self._folder.mkdir(parents=True, exist_ok=True)
+            self.model.save(self._folder / _CKPT_MODEL)
+            self.model.save_replay_buffer(self._folder / _CKPT_BUFFER)
+            meta = {**self._run, "samples": int(self.num_timesteps),
+                    "eval": [] if self._evaluator is None else self._evaluator.records}
+            tmp = self._folder / (_CKPT_META + ".tmp")
+            tmp.write_text(json.dumps(meta))
+            os.replace(tmp, self._folder / _CKPT_META)
+        return True
+
+
+def _read_sac_checkpoint(folder: Path, run: Dict[str, Any]) -> Optional[Dict[str, Any]]:
+    """The metadata of a complete checkpoint in ``folder`` (None if there is none); refuses one of
+    another run or a damaged one with a clear error."""
+    meta_path = folder / _CKPT_META
+    if not meta_path.exists():
+        return None
+    try:
+        meta = json.loads(meta_path.read_text())
+    except ValueError as e:
+        raise ValueError(f"{meta_path} is not a readable SAC checkpoint ({e}); delete the folder to start over") from None
+    wrong = {k: (meta.get(k), v) for k, v in run.items() if meta.get(k) != v}
+    if wrong:
+        raise ValueError(f"checkpoint {folder} belongs to another run: {wrong} (found, expected); "
+                         "delete it or pass another checkpoint folder")
+    for name in (_CKPT_MODEL, _CKPT_BUFFER):
+        if not (folder / name).exists():
+            raise ValueError(f"checkpoint {folder} lacks {name}; delete the folder to start over")
+    return meta
+
+
 class _ProgressBar(BaseCallback):
     """tqdm bar over the env steps of one ``learn`` call (SB3's own bar also needs ``rich``)."""
 
@@ -270,9 +324,12 @@ class SACAgent(Agent):
         budget, seed = int(budget), int(seed)
 
         eval_env = self._make_eval_env(env, budget, seed)
+        ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
+        run = {"budget": budget, "seed": seed, "task": getattr(getattr(env, "spec", None), "id", None)}
+        resume = _read_sac_checkpoint(ckpt, run) if ckpt is not None else None
         try:
             with _torch_threads(cfg.torch_threads):
-                model = SAC(
+                model = SAC.load(ckpt / _CKPT_MODEL, env=env, device=cfg.device) if resume else SAC(
                     "MlpPolicy",
                     env,
                     learning_rate=cfg.learning_rate,
@@ -290,10 +347,20 @@ class SACAgent(Agent):
                     verbose=0,
                 )
                 evaluator = None if eval_env is None else _Evaluator(eval_env, cfg.eval_freq, cfg.n_eval_episodes)
+                done = 0
+                if resume:
+                    model.load_replay_buffer(ckpt / _CKPT_BUFFER)
+                    done = int(resume["samples"])
+                    if evaluator is not None:
+                        evaluator.records = list(resume["eval"])
                 callbacks: List[BaseCallback] = [] if evaluator is None else [evaluator]
+                if ckpt is not None:
+                    callbacks.append(_Checkpointer(ckpt, cfg.checkpoint_freq, run, evaluator))
                 if cfg.progress_bar:
-                    callbacks.append(_ProgressBar(budget))
-                model.learn(total_timesteps=budget, callback=CallbackList(callbacks), tb_log_name="sac")
+                    callbacks.append(_ProgressBar(budget - done))
+                if budget > done:
+                    model.learn(total_timesteps=budget - done, callback=CallbackList(callbacks), tb_log_name="sac",
+                                reset_num_timesteps=not resume)
         finally:
             if eval_env is not None:
                 eval_env.close()

@@ -80,6 +80,9 @@ class Profile:
             learner); agents not listed run on every task.
         backends: simulator backends every entry runs on ("robosuite", "maniskill"); with
             several, the report adds a parity table of each metric side by side.
+        checkpoints: learning agents that can (their config has a ``checkpoint`` field: SAC,
+            PETS) write training checkpoints under ``<out>/checkpoints/`` and an interrupted
+            entry resumes from its checkpoint; it is deleted once the entry is recorded.
     """
 
     name: str
@@ -99,6 +102,7 @@ class Profile:
     transfer_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     agent_tasks: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
     backends: Tuple[str, ...] = ("robosuite",)
+    checkpoints: bool = False
 
     def __post_init__(self) -> None:
         problems = []
@@ -206,7 +210,7 @@ PROFILES: Dict[str, Profile] = {
     "thesis": Profile(
         name="thesis",
         description="the thesis's budgets: SAC 500k, PETS and MPVIC 100k steps, PILCO 15 episodes; 5 seeds x 20 "
-                    "episodes (days on 2 cores; resumable)",
+                    "episodes (days on 2 cores; resumable, with training checkpoints)",
         tasks=BASELINE_TASKS,
         agents=BASELINE_AGENTS + QUICK_LEARNERS + ("pets",),
         seeds=(0, 1, 2, 3, 4),
@@ -214,6 +218,7 @@ PROFILES: Dict[str, Profile] = {
         train_budget=100_000,
         agent_budgets=THESIS_BUDGETS,
         agent_tasks=DEVILC_TASKS,
+        checkpoints=True,
         **TRANSFER,
     ),
     "parity": Profile(

@@ -17,6 +17,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -34,6 +35,7 @@ from vilc_tasks.bench.profiles import Profile
 
 RESULTS_FILE = "results.jsonl"
 MODEL_DIR = "models"  # learnt files of the transfer agents, one per (agent, seed)
+CHECKPOINT_DIR = "checkpoints"  # training checkpoints of unfinished entries (profiles with checkpoints)
 RECORD_SCHEMA = 1
 DONE_STATUSES = ("ok", "not_applicable")
 # Per-step info entries kept in the recorded trace (the thesis's fig. 10.3 / 11.3 rows).
@@ -292,16 +294,19 @@ def run_entry(
     record_trace: bool = False,
     on_episode: Optional[Callable[[], None]] = None,
     model_dir: Optional[Path] = None,
+    checkpoint_dir: Optional[Path] = None,
 ) -> Dict[str, Any]:
     """Train and evaluate one (agent, task, seed) on ``env``; returns its "ok" record.
 
     A transfer agent of the profile is learnt on the transfer source (see
-    :func:`pretrained_agent`, files under ``model_dir``) and only bound to ``env``.
+    :func:`pretrained_agent`, files under ``model_dir``) and only bound to ``env``. With the
+    profile's ``checkpoints`` and a ``checkpoint_dir``, an agent whose config takes a
+    ``checkpoint`` trains with one there (resuming an interrupted entry), deleted at the end.
     """
     started = time.perf_counter()
     agent_kwargs = dict(profile.agent_kwargs.get(agent_name, {}))
     base_id, backend = split_entry_task(task_id)
-    trained_on, source_samples = task_id, 0
+    trained_on, source_samples, checkpoint = task_id, 0, None
     if agent_name in profile.transfer_agents:
         if model_dir is None:
             raise ValueError(f"transfer agent {agent_name!r} needs a model_dir for its learnt files")
@@ -309,9 +314,12 @@ def run_entry(
         trained_on = entry_task(profile.transfer_source, backend)
         budget = 0
     else:
-        agent = make_agent(agent_name, **agent_kwargs)
+        checkpoint = _checkpoint_path(agent_name, task_id, seed, profile, checkpoint_dir)
+        agent = make_agent(agent_name, **agent_kwargs, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
         budget = profile.budget(agent_name)
     train_stats = agent.train(env, budget, seed)
+    if checkpoint is not None and checkpoint.exists():  # the entry is done: its record replaces it
+        shutil.rmtree(checkpoint) if checkpoint.is_dir() else checkpoint.unlink()
     if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
         raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
     samples = int(train_stats["samples"])
@@ -355,6 +363,19 @@ def run_entry(
         "trace": trace,
         "finished_at": _now(),
     }
+
+
+def _checkpoint_path(agent_name: str, task: str, seed: int, profile: Profile,
+                     checkpoint_dir: Optional[Path]) -> Optional[Path]:
+    """Where the entry's training checkpoint goes, or None (no checkpoints, or the agent takes none)."""
+    if not profile.checkpoints or checkpoint_dir is None:
+        return None
+    fields = {f.name for f in dataclasses.fields(agent_class(agent_name).Config)}
+    if "checkpoint" not in fields:
+        return None
+    slug = "".join(c if c.isalnum() or c in "-_." else "_" for c in task)
+    Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
+    return Path(checkpoint_dir) / f"{agent_name}-{slug}-seed{seed}"
 
 
 def _now() -> str:
@@ -477,7 +498,8 @@ def run_benchmark(
                         try:
                             record = run_entry(agent_name, task, seed, profile, env,
                                                record_trace=seed == trace_seed, on_episode=tick,
-                                               model_dir=out_dir / MODEL_DIR)
+                                               model_dir=out_dir / MODEL_DIR,
+                                               checkpoint_dir=out_dir / CHECKPOINT_DIR)
                             summary.ran += 1
                         except Exception as exc:
                             if fail_fast:
