@@ -213,5 +213,35 @@ def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp
     with pytest.raises(ValueError, match="another run"):
         PETSAgent(**opts, checkpoint=str(ckpt)).train(env, budget=80, seed=1)
     (tmp_path / "bad.npz").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable PETS training checkpoint"):
+    with pytest.raises(ValueError, match="not a readable training checkpoint"):
         PETSAgent(**opts, checkpoint=str(tmp_path / "bad.npz")).train(env, budget=70, seed=1)
+
+
+def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path):
+    """MPVIC's Algorithm 6 killed mid-training resumes from its checkpoint to the same model."""
+    opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2}
+
+    def make_env():
+        return ImpedanceToy(dofs=("z",), push="train", horizon=20)
+
+    full = MPVICAgent(**opts)
+    full_stats = full.train(make_env(), budget=70, seed=2)
+    env = make_env()
+    step, calls = env.step, [0]
+
+    def crashing_step(action):
+        calls[0] += 1
+        if calls[0] == 55:
+            raise KeyboardInterrupt
+        return step(action)
+
+    env.step = crashing_step
+    ckpt = tmp_path / "mpvic.npz"
+    with pytest.raises(KeyboardInterrupt):
+        MPVICAgent(**opts, checkpoint=str(ckpt)).train(env, budget=70, seed=2)
+    env.step = step
+    resumed = MPVICAgent(**opts, checkpoint=str(ckpt))
+    stats = resumed.train(env, budget=70, seed=2)
+    assert stats["samples"] == full_stats["samples"] and stats["eps"] == full_stats["eps"]
+    for a, b in zip(full.model.state_dict().values(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b)

@@ -39,6 +39,7 @@ only - no samples, no learning - whatever its adapted DoFs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, Dict, Mapping, Optional, Tuple
 
 import gymnasium as gym
@@ -47,7 +48,9 @@ import torch
 
 from vilc_tasks.agents.base import EnvBinding, register_agent
 from vilc_tasks.agents.models import PENN
-from vilc_tasks.agents.pets import MPCConfig, ModelBasedAgent, collect_episode, task_reward_fn
+from vilc_tasks.agents.pets import (
+    MPCConfig, ModelBasedAgent, collect_episode, read_checkpoint, run_identity, task_reward_fn, write_checkpoint,
+)
 from vilc_tasks.agents.rollout import AnalyticDynamics, ensemble_disagreement
 from vilc_tasks.controllers.vic import action_to_stiffness
 from vilc_tasks.toys.impedance import impedance_step
@@ -79,6 +82,9 @@ class MPVICConfig(MPCConfig):
         explore_particles: particles per sequence while exploring (every member
             evaluates every particle there, so fewer are needed).
         model_path: an MPVIC agent file whose model to reuse; ``train`` then only binds.
+        checkpoint: path of a training checkpoint (``.npz``: data, model, exploration state),
+            written after every episode; a ``train`` with the same budget, seed and task
+            resumes from it with the same result. None: no checkpoint.
     """
 
     preset: Optional[str] = None
@@ -87,6 +93,7 @@ class MPVICConfig(MPCConfig):
     exploration: str = "disagreement"
     explore_particles: int = 5
     model_path: Optional[str] = None
+    checkpoint: Optional[str] = None
 
     def __post_init__(self) -> None:
         if self.preset is not None:
@@ -258,13 +265,22 @@ class MPVICAgent(ModelBasedAgent):
         n = self._require_binding().action_dim
         data, roi, eps_history = [], None, []
         samples, episode, rho_max = 0, 0, 0.0
+        ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
+        run = run_identity(env, budget, seed, n)
+        if ckpt is not None and ckpt.exists():
+            meta, data, model = read_checkpoint(ckpt, run)
+            samples, episode, eps_history, rho_max = meta["samples"], meta["episode"], meta["eps"], meta["rho_max"]
+            rng.bit_generator.state = meta["rng"]
+            if model is not None:
+                self.set_model(model)
         while samples < budget:
             if episode < cfg.random_episodes:
                 policy = lambda obs: rng.uniform(-1, 1, n).astype(np.float32)  # noqa: E731
             else:
                 self._fit(data, seed + episode)
-                if roi is None:
-                    roi = torch.as_tensor(self._inputs(*[np.concatenate(c) for c in list(zip(*data))[:2]]))
+                if roi is None:  # the region of interest: the inputs of the random episodes
+                    first = data[: cfg.random_episodes]
+                    roi = torch.as_tensor(self._inputs(*[np.concatenate(c) for c in list(zip(*first))[:2]]))
                 eps = 1.0
                 if cfg.exploration == "adaptive":
                     with torch.no_grad():
@@ -280,6 +296,9 @@ class MPVICAgent(ModelBasedAgent):
             data.append((o, a, nx))
             samples += len(o)
             episode += 1
+            if ckpt is not None:
+                write_checkpoint(ckpt, {**run, "samples": samples, "episode": episode, "eps": eps_history,
+                                        "rho_max": rho_max, "rng": rng.bit_generator.state}, data, self.model)
         fit = self._fit(data, seed + episode)
         self._disagreement_weight = 0.0
         self.reset()

@@ -286,8 +286,16 @@ _CHECKPOINT_KEY = "__pets_checkpoint__"
 _MODEL_PREFIX = "model/"
 
 
-def _write_checkpoint(path: Path, meta: Dict[str, Any], data: List[Tuple[np.ndarray, ...]],
+def run_identity(env: gym.Env, budget: int, seed: int, action_dim: int) -> Dict[str, Any]:
+    """What a training checkpoint must match to be resumed: budget, seed, task id and dimensions."""
+    return {"budget": int(budget), "seed": int(seed), "task": getattr(getattr(env, "spec", None), "id", None),
+            "obs_dim": int(env.observation_space.shape[0]), "action_dim": int(action_dim)}
+
+
+def write_checkpoint(path: Path, meta: Dict[str, Any], data: List[Tuple[np.ndarray, ...]],
                       model: Optional[PENN]) -> None:
+    """Write a model-based agent's training state to ``path`` atomically: ``meta`` (JSON: the run's
+    identity, counters, random state), every episode's (obs, action, next_obs) and the model."""
     arrays = {f"{k}{i}": part for i, episode in enumerate(data) for k, part in zip("oan", episode)}
     if model is not None:  # each fit continues from the last one: the weights are part of the state
         arrays.update(model.to_arrays(_MODEL_PREFIX))
@@ -296,7 +304,7 @@ def _write_checkpoint(path: Path, meta: Dict[str, Any], data: List[Tuple[np.ndar
     os.replace(tmp, path)
 
 
-def _read_checkpoint(path: Path, expected: Dict[str, Any]
+def read_checkpoint(path: Path, expected: Dict[str, Any]
                      ) -> Tuple[Dict[str, Any], List[Tuple[np.ndarray, ...]], Optional[PENN]]:
     """The checkpoint's state, data and model; refuses a file of another run with a clear error."""
     try:
@@ -306,7 +314,7 @@ def _read_checkpoint(path: Path, expected: Dict[str, Any]
             model_arrays = {k: f[k] for k in f.files if k.startswith(_MODEL_PREFIX)}
             model = PENN.from_arrays(model_arrays, _MODEL_PREFIX) if model_arrays else None
     except (OSError, KeyError, ValueError) as e:
-        raise ValueError(f"{path} is not a readable PETS training checkpoint ({e}); delete it to start over") from None
+        raise ValueError(f"{path} is not a readable training checkpoint ({e}); delete it to start over") from None
     wrong = {k: (meta.get(k), v) for k, v in expected.items() if meta.get(k) != v}
     if wrong:
         raise ValueError(f"checkpoint {path} belongs to another run: {wrong} (found, expected); "
@@ -390,10 +398,9 @@ class PETSAgent(ModelBasedAgent):
         rng = np.random.default_rng(seed)
         data, returns, ends, samples, episode = [], [], [], 0, 0
         ckpt = Path(self.config.checkpoint) if self.config.checkpoint else None
-        run = {"budget": int(budget), "seed": int(seed), "task": getattr(env.spec, "id", None),
-               "obs_dim": int(env.observation_space.shape[0]), "action_dim": int(self._action_dim())}
+        run = run_identity(env, budget, seed, self._action_dim())
         if ckpt is not None and ckpt.exists():
-            meta, data, model = _read_checkpoint(ckpt, run)
+            meta, data, model = read_checkpoint(ckpt, run)
             returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
             rng.bit_generator.state = meta["rng"]
             if model is not None:
@@ -415,7 +422,7 @@ class PETSAgent(ModelBasedAgent):
             ends.append(samples)
             episode += 1
             if ckpt is not None:
-                _write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
+                write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
                                          "episode": episode, "rng": rng.bit_generator.state}, data, self.model)
         fit = self._fit(data, seed + episode)
         self.reset()

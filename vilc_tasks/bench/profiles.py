@@ -81,8 +81,9 @@ class Profile:
         backends: simulator backends every entry runs on ("robosuite", "maniskill"); with
             several, the report adds a parity table of each metric side by side.
         checkpoints: learning agents that can (their config has a ``checkpoint`` field: SAC,
-            PETS) write training checkpoints under ``<out>/checkpoints/`` and an interrupted
-            entry resumes from its checkpoint; it is deleted once the entry is recorded.
+            PETS, MPVIC) write training checkpoints under ``<out>/checkpoints/`` and an
+            interrupted entry (or transfer model) resumes from its checkpoint; it is deleted
+            once the entry is recorded (the transfer model written).
     """
 
     name: str

@@ -150,14 +150,17 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
     if not path.exists():
         env = gym.make(profile.transfer_source, **profile.transfer_env_kwargs,
                        **({} if backend == DEFAULT_BACKEND else {"backend": backend}))
+        checkpoint = _checkpoint_path(agent_name, entry_task(profile.transfer_source, backend), seed, profile,
+                                      Path(model_dir).parent / CHECKPOINT_DIR)
         try:
-            learner = make_agent(agent_name, **options)
+            learner = make_agent(agent_name, **options, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
             stats = learner.train(env, profile.budget(agent_name), seed)
         finally:
             env.close()
         path.parent.mkdir(parents=True, exist_ok=True)
         learner.save(path)
         stats_path.write_text(json.dumps({"samples": int(stats["samples"])}))
+        _remove(checkpoint)
     source_samples = int(json.loads(stats_path.read_text())["samples"]) if stats_path.exists() else 0
     return agent_class(agent_name).from_model(str(path), **options), source_samples
 
@@ -318,8 +321,7 @@ def run_entry(
         agent = make_agent(agent_name, **agent_kwargs, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
         budget = profile.budget(agent_name)
     train_stats = agent.train(env, budget, seed)
-    if checkpoint is not None and checkpoint.exists():  # the entry is done: its record replaces it
-        shutil.rmtree(checkpoint) if checkpoint.is_dir() else checkpoint.unlink()
+    _remove(checkpoint)  # the entry is done: its record replaces the checkpoint
     if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
         raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
     samples = int(train_stats["samples"])
@@ -376,6 +378,11 @@ def _checkpoint_path(agent_name: str, task: str, seed: int, profile: Profile,
     slug = "".join(c if c.isalnum() or c in "-_." else "_" for c in task)
     Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
     return Path(checkpoint_dir) / f"{agent_name}-{slug}-seed{seed}"
+
+
+def _remove(checkpoint: Optional[Path]) -> None:
+    if checkpoint is not None and checkpoint.exists():
+        shutil.rmtree(checkpoint) if checkpoint.is_dir() else checkpoint.unlink()
 
 
 def _now() -> str:
