@@ -211,9 +211,9 @@ class VILCController(LawFacade, BaseController):
         st = self.state
         if st.step() or self.torques is None:
             self.torques = np.clip(self.ctrl.torque(st, self.q0), -self.torque_limits, self.torque_limits)
-        qf = st.passive.copy()  # gravity + Coriolis of every joint (the fingers'), the arm's from the law
-        qf[st.idx] = self.torques
-        self.px.set_qf(qf.astype(np.float32))
+            qf = st.passive.copy()  # gravity + Coriolis of every joint (the fingers'), the arm's from the law
+            qf[st.idx] = self.torques
+            self.px.set_qf(qf.astype(np.float32))  # PhysX keeps applying it until the next update
 
 
 @dataclass
