@@ -1,4 +1,9 @@
-"""ManiSkill tests need mani-skill (the ``maniskill`` extra) and a Vulkan driver (``make vulkan``)."""
-import pytest
+"""The ManiSkill tests need the ``maniskill`` extra (mani-skill) and a Vulkan driver (``make vulkan``).
 
-pytest.importorskip("mani_skill")
+Without mani-skill installed nothing here can run, so the folder is not collected (a module-level
+``pytest.importorskip`` in a conftest is an error, not a skip).
+"""
+import importlib.util
+
+if importlib.util.find_spec("mani_skill") is None:
+    collect_ignore_glob = ["test_*.py"]

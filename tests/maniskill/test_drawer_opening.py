@@ -91,7 +91,7 @@ def test_slide_friction_and_inertia(env):
 
 
 def test_interface_matches_robosuite(env):
-    rs = pytest.importorskip("vilc_tasks.robosuite.tasks.drawer_opening")
+    from vilc_tasks.robosuite.tasks import drawer_opening as rs
     twin = rs.DrawerOpening()
     twin.vilc_reset(0)
     _, rs_info = twin.vilc_step(np.array([0.0]))

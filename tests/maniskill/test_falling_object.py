@@ -13,11 +13,9 @@ import numpy as np
 import pytest
 import torch
 
-pytest.importorskip("mani_skill")
-
-import vilc_tasks  # noqa: E402,F401
-from vilc_tasks.controllers.vic import stiffness_to_action  # noqa: E402
-from vilc_tasks.maniskill.tasks.falling_object import FallingObjectEnv  # noqa: E402
+import vilc_tasks  # noqa: F401
+from vilc_tasks.controllers.vic import stiffness_to_action
+from vilc_tasks.maniskill.tasks.falling_object import FallingObjectEnv
 
 G = 9.81
 DT = 1.0 / 500  # physics step (s)
@@ -132,10 +130,6 @@ def test_native_maniskill_env():
 
 
 def test_vilc_env_interface():
-    from vilc_tasks.maniskill.tasks import TASKS
-
-    if "FallingObject" not in TASKS:
-        pytest.skip("FallingObject is not in vilc_tasks.maniskill.tasks.TASKS yet")
     env = gym.make("vilc/FallingObject-v0", backend="maniskill")
     try:
         obs, _ = env.reset(seed=0)

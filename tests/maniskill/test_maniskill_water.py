@@ -5,10 +5,8 @@ import inspect
 import numpy as np
 import pytest
 
-pytest.importorskip("mani_skill")
-
-from vilc_tasks.controllers.vic import stiffness_to_action  # noqa: E402
-from vilc_tasks.maniskill.tasks.water import (  # noqa: E402
+from vilc_tasks.controllers.vic import stiffness_to_action
+from vilc_tasks.maniskill.tasks.water import (
     CONTACT_OFFSET, SIM_FREQ_WATER, SOLVER_POSITION_ITERATIONS, WATER_BIT, WaterFillingEnv, WaterPouringEnv)
 
 G = 9.81
@@ -178,7 +176,7 @@ ROBOSUITE_ONLY = {"robots", "alpha_Q", "alpha_R", "controller_overrides", "contr
 
 @pytest.mark.parametrize("name", ["WaterFilling", "WaterPouring"])
 def test_parameters_metrics_and_info_match_robosuite_twin(name, filling, pouring):
-    water = pytest.importorskip("vilc_tasks.robosuite.tasks.water")
+    from vilc_tasks.robosuite.tasks import water
     twin_cls = getattr(water, name)
     env, infos = (filling[0], filling[1][1]) if name == "WaterFilling" else (pouring[0], pouring[2])
     ours = inspect.signature(type(env).__init__).parameters

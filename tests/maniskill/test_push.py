@@ -12,11 +12,9 @@ import numpy as np
 import pytest
 import torch
 
-pytest.importorskip("mani_skill")
-
-import vilc_tasks  # noqa: E402,F401
-from vilc_tasks.controllers.vic import stiffness_to_action  # noqa: E402
-from vilc_tasks.maniskill.tasks.push import CUBE_START, PushEnv  # noqa: E402
+import vilc_tasks  # noqa: F401
+from vilc_tasks.controllers.vic import stiffness_to_action
+from vilc_tasks.maniskill.tasks.push import CUBE_START, PushEnv
 
 OFFSET = np.array([0.1, 0.1])
 START_ERROR = float(np.linalg.norm(OFFSET))  # m: the cube starts a full offset from its target
@@ -129,10 +127,6 @@ def test_native_maniskill_env():
 
 
 def test_vilc_env_interface():
-    from vilc_tasks.maniskill.tasks import TASKS
-
-    if "Push" not in TASKS:
-        pytest.skip("Push is not in vilc_tasks.maniskill.tasks.TASKS yet")
     env = gym.make("vilc/Push-v0", backend="maniskill")
     try:
         obs, _ = env.reset(seed=0)

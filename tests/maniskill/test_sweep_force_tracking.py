@@ -113,7 +113,7 @@ def test_hfmc_registered():
 
 
 def test_interface_matches_robosuite():
-    rs = pytest.importorskip("vilc_tasks.robosuite.tasks.sweep_force_tracking")
+    from vilc_tasks.robosuite.tasks import sweep_force_tracking as rs
     for controller in ("vic_force", "hfmc"):
         twin = rs.SweepForceTracking(controller=controller)
         twin.vilc_reset(0)

@@ -5,11 +5,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sapien
 
-sapien = pytest.importorskip("sapien")
-pytest.importorskip("mani_skill")
-
-from vilc_tasks.maniskill.urdf import TOOL_LINK, TOOLS, panda_urdf  # noqa: E402
+from vilc_tasks.maniskill.urdf import TOOL_LINK, TOOLS, panda_urdf
 
 GRIPPERS = Path(__file__).resolve().parents[2] / "vilc_tasks" / "assets" / "grippers"
 REST = np.array([0.0, np.pi / 8, 0.0, -5 * np.pi / 8, 0.0, 3 * np.pi / 4, np.pi / 4])

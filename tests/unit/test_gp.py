@@ -99,7 +99,8 @@ def test_exposed_factors_are_raw_units(fitted):
 
 
 def test_gpytorch_agrees(fitted):
-    gpytorch = pytest.importorskip("gpytorch")
+    import gpytorch
+
     gp, X, Y, *_ = fitted
     Xs = torch.tensor(np.random.default_rng(8).uniform(-2, 2, (20, 3)))
     mean, var = gp.predict(Xs)
