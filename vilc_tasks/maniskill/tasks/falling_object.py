@@ -11,17 +11,10 @@ from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.maniskill.agents import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.falling_object import FallingObjectMixin
+from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
-VARIANTS = ("single", "sequence")
-BALL_RADIUS = 0.03  # m, as on robosuite
 BALL_FRICTION = 0.8
-
-
-def default_masses(variant: str) -> tuple:
-    """The ball masses (kg) of a variant: one 0.5 kg ball, or four of 0.25-1.0 kg."""
-    return (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
 
 
 @register_env("VILC-FallingObject-v1", max_episode_steps=FALLING_OBJECT.horizon)
@@ -70,29 +63,11 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
                  height_range: Sequence[float] = (0.5, 1.0), drop_period: float = 2.0, first_drop: float = 0.5,
                  hold_time: float = 1.0, contact_offset: float = 0.005, horizon: Optional[int] = None,
                  **kwargs: Any) -> None:
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        self.masses = tuple(float(m) for m in (masses if masses is not None else default_masses(variant)))
-        if not self.masses or min(self.masses) <= 0:
-            raise ValueError(f"masses must be positive (kg), got {self.masses}")
-        lo, hi = (float(h) for h in height_range)
-        if not 0 < lo <= hi:
-            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {height_range}")
+        self._set_drop_params(variant, masses, height_range, drop_period, first_drop, hold_time)
         if not contact_offset > 0:
             raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
-        self.variant, self.height_range = variant, (lo, hi)
-        self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
         self.contact_offset = float(contact_offset)
-        if horizon is None and variant == "sequence":
-            rate = self.SPEC.control_freq
-            horizon = int(round((self.first_drop + self.drop_period * len(self.masses) + 0.5) * rate))
-        n = len(self.masses)
-        self.drop_times = np.full(n, np.inf)
-        self.drop_heights = np.zeros(n)
-        self.drop_offsets = np.zeros((n, 2))
-        self.remove_times = np.full(n, np.inf)
-        self._dropped = np.zeros(n, bool)
-        self._removed = np.zeros(n, bool)
+        horizon = horizon or self.default_horizon(self.SPEC.control_freq)
         self.balls: List[Any] = []
         super().__init__(*args, horizon=horizon, **kwargs)
 
@@ -130,27 +105,10 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
             self._park(i)
 
     def _episode_start(self) -> None:
-        rng = self.core.rng
-        n = len(self.masses)
-        self.drop_times = self.first_drop + self.drop_period * np.arange(n)
-        self.drop_heights = rng.uniform(*self.height_range, n)
-        self.drop_offsets = rng.uniform(-0.01, 0.01, (n, 2))
-        fall = np.sqrt(2 * self.drop_heights / 9.81)
-        self.remove_times = (self.drop_times + fall + self.hold_time if self.variant == "single"
-                             else np.full(n, np.inf))
-        self._dropped = np.zeros(n, bool)
-        self._removed = np.zeros(n, bool)
+        self._draw_drops()
 
     def _substep_hook(self) -> None:
-        t = self._t
-        for i in range(len(self.balls)):
-            if not self._dropped[i] and t >= self.drop_times[i]:
-                p = self.core.home_pos + np.array([*self.drop_offsets[i], self.drop_heights[i] + BALL_RADIUS])
-                self._place(i, p)
-                self._dropped[i] = True
-            if self._dropped[i] and not self._removed[i] and t >= self.remove_times[i]:
-                self._park(i)
-                self._removed[i] = True
+        self._update_drops(self._t)
 
     # --- readings -------------------------------------------------------------------------------
     def ball_pos(self, i: int) -> np.ndarray:

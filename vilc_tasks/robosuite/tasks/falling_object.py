@@ -8,11 +8,9 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
 from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
-from vilc_tasks.specs.falling_object import FallingObjectMixin
+from vilc_tasks.specs.falling_object import BALL_RADIUS, VARIANTS, FallingObjectMixin  # noqa: F401 (re-exported)
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
-VARIANTS = ("single", "sequence")
-BALL_RADIUS = 0.03  # m
 
 
 class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
@@ -54,19 +52,8 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
         horizon: Optional[int] = None,
         **kwargs: Any,
     ) -> None:
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        default_masses = (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
-        self.masses = tuple(float(m) for m in (masses if masses is not None else default_masses))
-        if not self.masses or min(self.masses) <= 0:
-            raise ValueError(f"masses must be positive (kg), got {self.masses}")
-        lo, hi = (float(h) for h in height_range)
-        if not 0 < lo <= hi:
-            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {height_range}")
-        self.variant, self.height_range = variant, (lo, hi)
-        self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
-        if horizon is None:
-            horizon = self.SPEC.horizon if variant == "single" else int(round((first_drop + drop_period * len(self.masses) + 0.5) * control_freq))
+        self._set_drop_params(variant, masses, height_range, drop_period, first_drop, hold_time)
+        horizon = horizon or self.default_horizon(control_freq)
         self._t = 0.0
         super().__init__(**setup_task(
             self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
@@ -94,6 +81,12 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
             m.body_mass[body] = mass
             m.body_inertia[body] *= scale
 
+    def _place(self, i: int, p: np.ndarray) -> None:
+        d = self.sim.data
+        a, v = self.ball_qpos[i], self.ball_qvel[i]
+        d.qpos[a : a + 7] = [*p, 1, 0, 0, 0]
+        d.qvel[v : v + 6] = 0.0
+
     def _park(self, i: int) -> None:
         d = self.sim.data
         a, v = self.ball_qpos[i], self.ball_qvel[i]
@@ -105,31 +98,13 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
         for i in range(len(self.balls)):
             self._park(i)
         self.core.settle()
-        rng = self.core.rng
-        n = len(self.masses)
-        self.drop_times = self.first_drop + self.drop_period * np.arange(n)
-        self.drop_heights = rng.uniform(*self.height_range, n)
-        self.drop_offsets = rng.uniform(-0.01, 0.01, (n, 2))
-        fall = np.sqrt(2 * self.drop_heights / 9.81)
-        self.remove_times = self.drop_times + fall + self.hold_time if self.variant == "single" else np.full(n, np.inf)
-        self._dropped = np.zeros(n, bool)
-        self._removed = np.zeros(n, bool)
+        self._draw_drops()
         self._t = 0.0
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
         if policy_step:
             self.core.set_action(action[: self.SPEC.n_adapted])
-        d = self.sim.data
-        for i in range(len(self.balls)):
-            if not self._dropped[i] and self._t >= self.drop_times[i]:
-                p = self.core.home_pos + np.array([*self.drop_offsets[i], self.drop_heights[i] + BALL_RADIUS])
-                a, v = self.ball_qpos[i], self.ball_qvel[i]
-                d.qpos[a : a + 7] = [*p, 1, 0, 0, 0]
-                d.qvel[v : v + 6] = 0.0
-                self._dropped[i] = True
-            if self._dropped[i] and not self._removed[i] and self._t >= self.remove_times[i]:
-                self._park(i)
-                self._removed[i] = True
+        self._update_drops(self._t)
         super()._pre_action(action, policy_step)
         self._t += self.model_timestep
 
