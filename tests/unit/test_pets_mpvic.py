@@ -2,6 +2,8 @@
 persistence is exact, foreign model files are refused, budgets are respected."""
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 import torch
@@ -184,6 +186,26 @@ def test_bad_options_raise():
         MPVICAgent(exploration="greedy")
 
 
+@contextmanager
+def _killed_at_step(env, n):
+    """Inside the block ``env.step`` raises KeyboardInterrupt at its n-th call, as a run killed
+    mid-training; the block must end with that interrupt. ``env.step`` is restored after."""
+    step, calls = env.step, [0]
+
+    def crashing_step(action):
+        calls[0] += 1
+        if calls[0] == n:
+            raise KeyboardInterrupt
+        return step(action)
+
+    env.step = crashing_step
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            yield
+    finally:
+        env.step = step
+
+
 def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp_path):
     """A run killed mid-episode resumes from the last episode's checkpoint: same returns, same plan;
     a checkpoint of another run (other budget) is refused."""
@@ -191,21 +213,10 @@ def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp
     full = PETSAgent(**opts).train(ImpedanceToy(dofs=("z",), push="step", horizon=20), budget=70, seed=1)
 
     env = ImpedanceToy(dofs=("z",), push="step", horizon=20)
-    calls = [0]
-    step = env.step
-
-    def crashing_step(action):
-        calls[0] += 1
-        if calls[0] == 50:  # mid third episode
-            raise KeyboardInterrupt
-        return step(action)
-
-    env.step = crashing_step
     ckpt = tmp_path / "pets-run.npz"
-    with pytest.raises(KeyboardInterrupt):
+    with _killed_at_step(env, 50):  # mid third episode
         PETSAgent(**opts, checkpoint=str(ckpt)).train(env, budget=70, seed=1)
     assert ckpt.exists()
-    env.step = step
     resumed_agent = PETSAgent(**opts, checkpoint=str(ckpt))
     resumed = resumed_agent.train(env, budget=70, seed=1)
     assert resumed["samples"] == full["samples"] == 70
@@ -227,19 +238,9 @@ def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path):
     full = MPVICAgent(**opts)
     full_stats = full.train(make_env(), budget=70, seed=2)
     env = make_env()
-    step, calls = env.step, [0]
-
-    def crashing_step(action):
-        calls[0] += 1
-        if calls[0] == 55:
-            raise KeyboardInterrupt
-        return step(action)
-
-    env.step = crashing_step
     ckpt = tmp_path / "mpvic.npz"
-    with pytest.raises(KeyboardInterrupt):
+    with _killed_at_step(env, 55):
         MPVICAgent(**opts, checkpoint=str(ckpt)).train(env, budget=70, seed=2)
-    env.step = step
     resumed = MPVICAgent(**opts, checkpoint=str(ckpt))
     stats = resumed.train(env, budget=70, seed=2)
     assert stats["samples"] == full_stats["samples"] and stats["eps"] == full_stats["eps"]
