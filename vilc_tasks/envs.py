@@ -111,7 +111,8 @@ def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict
             raise ImportError(f"backend='maniskill' needs mani-skill: pip install 'vilc-tasks[maniskill]' ({e})") from e
         if task not in TASKS:
             raise ValueError(f"{task} has no ManiSkill version yet; ManiSkill tasks are {sorted(TASKS)}")
-        kwargs.setdefault("obs_mode", "none")
+        kwargs.setdefault("obs_mode", "none")  # this wrapper builds the observation and reward itself
+        kwargs.setdefault("reward_mode", "none")
         if render_mode == "rgb_array":
             kwargs.setdefault("render_mode", "rgb_array")
         return TASKS[task](**kwargs)
