@@ -11,6 +11,10 @@ large square matmul on the same threads. Three planners are timed:
   (the other 15 would repeat trajectories): ratio against its own FLOPs.
 - "fast": the fast preset; target >= 10 Hz.
 
+Each row also splits the ratio: the layers' matmuls alone at the rollout's shapes (the
+GEMM floor: small-K input and small-N output layers run below the 2048^2 rate), the
+model's forward passes (activations and variance bounds added), and the rest of the step.
+
 Each is timed at every thread count given: on a machine whose cores are shared
 with other processes, one thread can beat two (the threads wait for each other).
 
@@ -26,6 +30,7 @@ import time
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
 from vilc_tasks.toys.impedance import ImpedanceToy
@@ -52,6 +57,42 @@ def step_flops(agent: MPVICAgent) -> float:
     per_row = sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))  # one member, one row
     particles = cfg.particles if sampled else model.ensemble_size  # each particle runs one member
     return float(per_row * cfg.population * particles * cfg.horizon * cfg.iterations)
+
+
+def time_forward(agent: MPVICAgent, repeats: int = 3, matmul_only: bool = False) -> float:
+    """Wall time (s) of the ensemble forward passes of one MPC step alone, at the rollout's shapes
+    (E members x pop * particles / E rows, ``horizon * iterations`` calls; best of ``repeats``).
+    With ``matmul_only`` just the layers' ``F.linear`` chain, no activation or variance bounds:
+    the GEMM floor at these shapes."""
+    cfg, model = agent.config, agent.model
+    sampled = agent.dynamics.stochastic
+    E = model.ensemble_size
+    rows = cfg.population * (cfg.particles // E if sampled else 1)
+    x = torch.randn(E, rows, model.config.in_dim)
+    out = model.config.out_dim
+    weights = [(W, b) for W, b in zip(model.weights, model.biases)]
+    if not sampled:  # the mean rows of the head only, as the rollout runs it
+        weights[-1] = (weights[-1][0][:, :out], weights[-1][1][:, :out])
+
+    def chain() -> None:
+        for e in range(E):
+            h = x[e]
+            for W, b in weights:
+                h = F.linear(h, W[e], b[e])
+
+    def forward() -> None:
+        model._forward_normalised(x, with_logvar=sampled)
+
+    run = chain if matmul_only else forward
+    best = np.inf
+    with torch.no_grad():
+        run()
+        for _ in range(repeats):
+            t = time.perf_counter()
+            for _ in range(cfg.horizon * cfg.iterations):
+                run()
+            best = min(best, time.perf_counter() - t)
+    return float(best)
 
 
 def time_steps(agent: MPVICAgent, env: ImpedanceToy, steps: int) -> float:
@@ -97,11 +138,15 @@ def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: Imped
     flops = step_flops(agent)
     seconds = time_steps(agent, env, steps)
     bound = flops / rate
+    gemm, forward = time_forward(agent, matmul_only=True), time_forward(agent)
     target = "target <= 1.3x" if sampled else ("target >= 10 Hz" if preset == "fast" else "")
     print(
         f"{label:27s} {PRESETS[preset]}, hidden {agent.config.hidden}: {flops / 1e9:5.1f} GFLOP/step, "
         f"{seconds * 1e3:6.0f} ms/step ({1.0 / seconds:5.1f} Hz), bound {bound * 1e3:5.0f} ms, "
-        f"ratio {seconds / bound:5.2f}x  {target}"
+        f"ratio {seconds / bound:5.2f}x  {target}\n"
+        f"{'':27s} of the bound: the layers' matmuls alone at these shapes {gemm / bound:4.2f}x, "
+        f"the model's forward passes {forward / bound:4.2f}x, the rest of the step (rollout, reward, CEM) "
+        f"{(seconds - forward) / bound:4.2f}x"
     )
 
 

@@ -91,3 +91,28 @@ def test_unknown_law_setting_is_refused():
         task_agent(Panda, {"vic": {"stifness": 100}})
     with pytest.raises(ValueError, match="our modes are"):
         task_agent(Panda, {"vicc": {}})
+
+
+def test_sapien_glue_kernels_match_sapien(cc):
+    """The compiled SAPIEN reads: quaternion -> rotation as SAPIEN's own, the world-frame Jacobian
+    and the arm's mass matrix as pinocchio's (rows rotated, arm joints picked)."""
+    import sapien
+
+    from vilc_tasks.maniskill.controllers import _arm_model, quat_matrix
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        qw = rng.normal(size=4)
+        qw /= np.linalg.norm(qw)
+        assert np.allclose(quat_matrix(qw), sapien.Pose(q=qw).to_transformation_matrix()[:3, :3], atol=1e-6)
+    cc.vilc_reset(seed=0)
+    st = cc.core.arm.state
+    qpos = st.px.get_qpos().astype(float)
+    J_local = st.pin.compute_single_link_local_jacobian(qpos, st.ee_index)[:, st.idx]
+    R = st.ee.entity_pose.to_transformation_matrix()[:3, :3]
+    H_full = st.pin.compute_generalized_mass_matrix(qpos)
+    J, H, Lam, Jbar = _arm_model(st.pin.compute_single_link_local_jacobian(qpos, st.ee_index), H_full, st.idx,
+                                 st.ee.entity_pose.q)
+    assert np.allclose(J, np.vstack([R @ J_local[:3], R @ J_local[3:]]), atol=1e-6)
+    assert np.array_equal(H, H_full[np.ix_(st.idx, st.idx)])
+    assert np.allclose(Lam, np.linalg.inv(J @ np.linalg.solve(H, J.T)), rtol=1e-6)

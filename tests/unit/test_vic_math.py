@@ -78,3 +78,34 @@ def test_task_space_inertia_matches_definition():
     # the nullspace torque produces no task-space acceleration
     tau = vic.nullspace_torque(H, J, Jbar, np.zeros(7), rng.normal(size=7), rng.normal(size=7), 10.0)
     assert np.allclose(J @ np.linalg.solve(H, tau), 0.0, atol=1e-9)
+
+
+def test_compiled_law_kernels_match_the_equations():
+    """The compiled update (pose error, twist, eq. 6.6 acceleration, eq. 6.4 wrench, J^T, nullspace)
+    equals the same equations written out in numpy."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(7, 7))
+    H = A @ A.T + 7 * np.eye(7)
+    J = rng.normal(size=(6, 7))
+    Lam, Jbar = vic.task_space_inertia(H, J)
+    q0, q, qd, bias = (rng.normal(size=7) for _ in range(4))
+    R_des, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    p_des, p = rng.normal(size=3), rng.normal(size=3)
+    K = np.array([300.0, 800.0, 1500.0, 50.0, 50.0, 50.0])
+    M = np.array([1.0, 2.0, 3.0, 0.1, 0.1, 0.1])
+    D = 2.0 * np.sqrt(K * M)
+    f = rng.normal(size=6)
+
+    twist, err = vic.twist_and_error(J, qd, p_des, R_des, p, R)
+    ori = 0.5 * sum(np.cross(R[:, i], R_des[:, i]) for i in range(3))
+    assert np.allclose(twist, J @ qd, atol=1e-12)
+    assert np.allclose(err, np.concatenate([p_des - p, ori]), atol=1e-12)
+
+    alpha = (D * -twist + K * err - f) / M
+    tau0 = H @ (10.0 * (q0 - q) - 2.0 * np.sqrt(10.0) * qd)
+    expected = J.T @ (Lam @ alpha + f) + bias + tau0 - J.T @ (Jbar.T @ tau0)
+    tau = vic.impedance_torque(err, twist, K, D, M, f, J, Lam, bias, H, Jbar, q0, q, qd, 10.0)
+    assert np.allclose(tau, expected, rtol=1e-10, atol=1e-9)
+    no_posture = vic.impedance_torque(err, twist, K, D, M, f, J, Lam, bias, H, Jbar, q0, q, qd, 0.0)
+    assert np.allclose(no_posture, J.T @ (Lam @ alpha + f) + bias, rtol=1e-10, atol=1e-9)

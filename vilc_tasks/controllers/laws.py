@@ -162,9 +162,10 @@ def increment_pose(
     return pos + lin * a[:3], rotvec_to_mat(ang * a[3:6]) @ ori
 
 
-def posture_torque(st: ArmReads, q0: np.ndarray, kp: float) -> np.ndarray | float:
-    """Nullspace posture torque towards ``q0`` (N m); 0 when ``kp`` is 0."""
-    return vic.nullspace_torque(st.H, st.J, st.Jbar, q0, st.q, st.qd, kp) if kp > 0 else 0.0
+def joint_torque(st: ArmReads, alpha: np.ndarray, f_robot: np.ndarray, q0: np.ndarray, kp: float) -> np.ndarray:
+    """Joint torques (N m) of a commanded task acceleration, bias and nullspace posture torque
+    towards ``q0`` included (:func:`vic.joint_torque`)."""
+    return vic.joint_torque(st.J, st.Lambda, alpha, f_robot, st.bias, st.H, st.Jbar, q0, st.q, st.qd, float(kp))
 
 
 class _Law:
@@ -200,7 +201,7 @@ class _Law:
 
     def pose_error(self, st: ArmReads) -> np.ndarray:
         """[x_r - x (m), orientation error (rad)], world frame."""
-        return np.concatenate([self.goal_pos - st.pos, vic.orientation_error(self.goal_ori, st.rot)])
+        return vic.pose_error(self.goal_pos, self.goal_ori, st.pos, st.rot)
 
 
 class VICLaw(_Law):
@@ -251,8 +252,7 @@ class VICLaw(_Law):
     def torque(self, st: ArmReads, q0: np.ndarray) -> np.ndarray:
         """Joint torques (N m) of one control update, bias included, before any clipping."""
         cfg = self.config
-        twist = st.twist()
-        pose_err = self.pose_error(st)
+        twist, pose_err = vic.twist_and_error(st.J, st.qd, self.goal_pos, self.goal_ori, st.pos, st.rot)
         wrench = st.last_wrench
         K_cmd = self.stiffness
         if self.tank is not None:
@@ -264,18 +264,18 @@ class VICLaw(_Law):
         f_robot = np.zeros(6)
         if cfg.fext_feedback:
             f_robot[:3] = -wrench[:3]
+        K6 = np.full(6, float(cfg.ori_stiffness))
+        K6[:3] = K_cmd
         if self.force_mode:
             # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
             # the law always uses the sensed force, with or without force feedback in the impedance
             K_z, D_z = self.law.step(-pose_err[2], twist[2], cfg.desired_force - wrench[2], st.period)
-            self.stiffness[2] = K_cmd[2] = float(K_z)
-        K6 = np.array([*K_cmd, cfg.ori_stiffness, cfg.ori_stiffness, cfg.ori_stiffness])
+            self.stiffness[2] = K_cmd[2] = K6[2] = float(K_z)
         D6 = vic.critical_damping(K6, self.mass6)
         if self.force_mode:
             D6[2] = float(D_z)
-        alpha = vic.impedance_acceleration(pose_err, -twist, K6, D6, self.mass6, f_robot)
-        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        return st.J.T @ f_c + st.bias + posture_torque(st, q0, cfg.nullspace_kp)
+        return vic.impedance_torque(pose_err, twist, K6, D6, self.mass6, f_robot, st.J, st.Lambda, st.bias, st.H,
+                                    st.Jbar, q0, st.q, st.qd, float(cfg.nullspace_kp))
 
 
 class HFMCLaw(_Law):
@@ -314,8 +314,7 @@ class HFMCLaw(_Law):
         dlam = self.hfmc.force_rate(st.J, st.qd)
         m = HFMC_MOTION
         alpha = self.hfmc.step(st.Lambda, err6[m], -twist[m], lam, dlam, st.period)
-        f_c = vic.task_wrench(st.Lambda, alpha, f_robot)
-        return st.J.T @ f_c + st.bias + posture_torque(st, q0, self.config.nullspace_kp)
+        return joint_torque(st, alpha, f_robot, q0, self.config.nullspace_kp)
 
 
 class LawFacade:

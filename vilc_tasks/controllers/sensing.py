@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from vilc_tasks.controllers.vic import cross3
+from vilc_tasks.controllers.vic import cross3, kernel
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
+@kernel
 def external_wrench(
     sensor_force: np.ndarray,
     sensor_torque: np.ndarray,

@@ -14,9 +14,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 
 Array = Any  # numpy array or torch tensor
+
+#: compiles an unbatched numpy kernel of one arm's control update (small matrices, called
+#: every control update or physics step: Python's per-call overhead of numpy dominates there)
+kernel = numba.njit(cache=True)
 
 
 def critical_damping(K: Array, M: Array) -> Array:
@@ -55,6 +60,7 @@ def stiffness_to_action(K: Array, k_min: Array, k_max: Array) -> Array:
     return np.clip(2.0 * (np.asarray(K) - k_min) / span - 1.0, -1.0, 1.0)
 
 
+@kernel
 def impedance_acceleration(
     pose_err: Array,
     vel_err: Array,
@@ -78,17 +84,39 @@ def impedance_acceleration(
     return acc_ref + (D * vel_err + K * pose_err - f_ext) / M
 
 
+@kernel
 def task_wrench(Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray) -> np.ndarray:
     """Task-space control wrench without bias terms: Lambda alpha + f_ext (eq. 6.4).
 
     Args:
-        Lambda: task-space inertia (..., 6, 6).
-        alpha: commanded acceleration (..., 6).
-        f_ext: wrench the robot exerts on the environment (..., 6) (zero disables inertia shaping).
+        Lambda: task-space inertia (6, 6).
+        alpha: commanded acceleration (6,).
+        f_ext: wrench the robot exerts on the environment (6,) (zero disables inertia shaping).
     """
-    return np.einsum("...ij,...j->...i", Lambda, alpha) + f_ext
+    return Lambda @ alpha + f_ext
 
 
+@kernel
+def joint_torque(
+    J: np.ndarray, Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray, bias: np.ndarray,
+    H: np.ndarray, Jbar: np.ndarray, q0: np.ndarray, q: np.ndarray, qd: np.ndarray, kp: float,
+) -> np.ndarray:
+    """Joint torques (N m) of a commanded task acceleration: J^T (Lambda alpha + f_ext) + bias, plus
+    the nullspace posture torque towards ``q0`` (:func:`nullspace_torque`) when ``kp`` > 0.
+
+    Args:
+        J: Jacobian (6, n); Lambda: task inertia (6, 6); H: joint inertia (n, n); Jbar: (n, 6).
+        alpha: commanded task acceleration (6,); f_ext: robot-on-environment wrench (6,).
+        bias: gravity + Coriolis torques (n,); q0, q, qd: posture target, joint state (n,).
+        kp: posture stiffness (1/s^2).
+    """
+    tau = J.T @ task_wrench(Lambda, alpha, f_ext) + bias
+    if kp > 0:
+        tau = tau + nullspace_torque(H, J, Jbar, q0, q, qd, kp)
+    return tau
+
+
+@kernel
 def task_space_inertia(H: np.ndarray, J: np.ndarray, rcond: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Task-space inertia Lambda = (J H^-1 J^T)^-1 and the dynamically consistent J-bar.
 
@@ -99,7 +127,7 @@ def task_space_inertia(H: np.ndarray, J: np.ndarray, rcond: float = 1e-6) -> tup
     slower than this on a loaded 2-core machine: multithreaded OpenBLAS waits for busy cores.)
     """
     w, V = np.linalg.eigh(H)
-    HinvJT = V @ ((V.T @ J.T) / w[:, None])
+    HinvJT = V @ ((V.T @ J.T) / w.reshape(-1, 1))
     Lam_inv = J @ HinvJT
     mu, U = np.linalg.eigh(0.5 * (Lam_inv + Lam_inv.T))
     keep = mu > rcond * mu[-1]
@@ -107,11 +135,13 @@ def task_space_inertia(H: np.ndarray, J: np.ndarray, rcond: float = 1e-6) -> tup
     return Lam, HinvJT @ Lam
 
 
+@kernel
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (np.cross is slow for single small vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+@kernel
 def nullspace_torque(
     H: np.ndarray, J: np.ndarray, Jbar: np.ndarray, q0: np.ndarray, q: np.ndarray, qd: np.ndarray, kp: float
 ) -> np.ndarray:
@@ -123,6 +153,36 @@ def nullspace_torque(
     return tau0 - J.T @ (Jbar.T @ tau0)
 
 
+@kernel
 def orientation_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Axis-angle-like orientation error (rad, world frame) driving R towards R_des."""
     return 0.5 * (cross3(R[:, 0], R_des[:, 0]) + cross3(R[:, 1], R_des[:, 1]) + cross3(R[:, 2], R_des[:, 2]))
+
+
+@kernel
+def pose_error(pos_des: np.ndarray, R_des: np.ndarray, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """[x_r - x (m), orientation error (rad, :func:`orientation_error`)], world frame, (6,)."""
+    err = np.empty(6)
+    err[:3] = pos_des - pos
+    err[3:] = orientation_error(R_des, R)
+    return err
+
+
+@kernel
+def twist_and_error(
+    J: np.ndarray, qd: np.ndarray, pos_des: np.ndarray, R_des: np.ndarray, pos: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector twist J qd [v (m/s), w (rad/s)] and :func:`pose_error`, world frame, (6,) each."""
+    return J @ qd, pose_error(pos_des, R_des, pos, R)
+
+
+@kernel
+def impedance_torque(
+    pose_err: np.ndarray, twist: np.ndarray, K: np.ndarray, D: np.ndarray, M: np.ndarray, f_ext: np.ndarray,
+    J: np.ndarray, Lambda: np.ndarray, bias: np.ndarray, H: np.ndarray, Jbar: np.ndarray,
+    q0: np.ndarray, q: np.ndarray, qd: np.ndarray, kp: float,
+) -> np.ndarray:
+    """Joint torques (N m) of the impedance law: :func:`impedance_acceleration` towards a fixed
+    reference (zero reference twist) through :func:`joint_torque`; arguments as there, (6,) task vectors."""
+    alpha = impedance_acceleration(pose_err, -twist, K, D, M, f_ext)
+    return joint_torque(J, Lambda, alpha, f_ext, bias, H, Jbar, q0, q, qd, kp)

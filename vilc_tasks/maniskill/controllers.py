@@ -25,9 +25,9 @@ import torch
 from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
-from vilc_tasks.controllers import vic
 from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
+from vilc_tasks.controllers.vic import kernel, task_space_inertia
 
 #: Franka Emika Panda joint torque limits (N m), joints 1-7
 PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
@@ -68,7 +68,7 @@ class SapienArmState(ArmStateBase):
         self.subtree = [link for link in _subtree(self.px.get_links(), self.sensor) if link.mass > _MIN_LINK_MASS]
         self.sub_masses = np.array([link.mass for link in self.subtree])
         self.sub_mass = float(self.sub_masses.sum())
-        self._com_local = [np.asarray(link.cmass_local_pose.p, dtype=float) for link in self.subtree]
+        self._com_local = np.array([link.cmass_local_pose.p for link in self.subtree], dtype=float)
         jc = self.sensor.joint.get_pose_in_child()  # the incoming joint's frame on the sensor link
         self._R_jc, self._p_jc = _rot(jc), np.asarray(jc.p, dtype=float)
         self._torque = np.zeros(3)
@@ -101,12 +101,9 @@ class SapienArmState(ArmStateBase):
     def refresh_model(self) -> None:
         self.passive = self.px.compute_passive_force(True, True).astype(float)  # every active joint
         qpos = self.px.get_qpos().astype(float)
-        J_local = self.pin.compute_single_link_local_jacobian(qpos, self.ee_index)[:, self.idx]
-        R = self.rot
-        self.J = np.vstack([R @ J_local[:3], R @ J_local[3:]])
-        H = self.pin.compute_generalized_mass_matrix(qpos)
-        self.H = H[np.ix_(self.idx, self.idx)]
-        self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
+        self.J, self.H, self.Lambda, self.Jbar = _arm_model(
+            self.pin.compute_single_link_local_jacobian(qpos, self.ee_index),
+            self.pin.compute_generalized_mass_matrix(qpos), self.idx, self.ee.entity_pose.q)
 
     def reset_readings(self) -> None:
         super().reset_readings()
@@ -120,24 +117,74 @@ class SapienArmState(ArmStateBase):
         if self._stale:
             self._stale = False
             return np.zeros(6)
-        F = self.px.get_link_incoming_joint_forces()[self.sensor_index].astype(float)
+        F = self.px.get_link_incoming_joint_forces()[self.sensor_index]
         hand = self.sensor.entity_pose
-        R_hand = _rot(hand)
-        R = R_hand @ self._R_jc
         vel = np.array([link.linear_velocity for link in self.subtree], dtype=float)
-        if self._prev_vel is None:
-            a_com = np.zeros(3)
-        else:
-            a_com = self.sub_masses @ (vel - self._prev_vel) / (self.sim_dt * self.sub_mass)
+        prev = vel if self._prev_vel is None else self._prev_vel  # first reading: no acceleration
         self._prev_vel = vel
-        m_acc = self.sub_mass * (a_com - GRAVITY)
-        force = m_acc - R @ F[:3]
+        force, a_com = _subtree_force(F, hand.q, self._R_jc, vel, prev, self.sub_masses, self.sim_dt)
         if self.due:
             poses = [link.entity_pose for link in self.subtree]
-            com = self.sub_masses @ np.array([p.p + _rot(p) @ c for p, c in zip(poses, self._com_local)]) / self.sub_mass
-            p_joint = np.asarray(hand.p, dtype=float) + R_hand @ self._p_jc
-            _, self._torque = external_wrench(F[:3], F[3:], R, p_joint, self.sub_mass, com, a_com, self.pos, GRAVITY)
+            self._torque = _subtree_torque(F, force, a_com, hand.p, hand.q, self._R_jc, self._p_jc, self.sub_masses,
+                                           np.array([p.p for p in poses]), np.array([p.q for p in poses]),
+                                           self._com_local, self.ee.entity_pose.p)
         return np.concatenate([force, self._torque])
+
+
+@kernel
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z), SAPIEN's order."""
+    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+@kernel
+def _arm_model(J_local: np.ndarray, H_full: np.ndarray, idx: np.ndarray, ee_quat: np.ndarray):
+    """World-frame Jacobian (6, n) of the arm joints ``idx`` from pinocchio's local one (rows
+    [v; w] in the link frame), their mass matrix (n, n), and the task inertia and J-bar."""
+    R = quat_matrix(ee_quat)
+    n = idx.shape[0]
+    J = np.empty((6, n))
+    H = np.empty((n, n))
+    for j in range(n):
+        col = J_local[:, idx[j]].astype(np.float64)
+        J[:3, j] = R @ col[:3]
+        J[3:, j] = R @ col[3:]
+        for i in range(n):
+            H[i, j] = H_full[idx[i], idx[j]]
+    Lam, Jbar = task_space_inertia(H, J)
+    return J, H, Lam, Jbar
+
+
+@kernel
+def _subtree_force(F, q_hand, R_jc, vel, prev_vel, masses, dt):
+    """Env-on-robot force (N, world) on the sensor link's subtree and the subtree's centre-of-mass
+    acceleration (m/s^2), from the link's incoming joint force F ([force; torque] in the joint
+    frame, ``R_jc`` on the link; hand orientation ``q_hand``) and the links' centre-of-mass
+    velocities now and one step ``dt`` earlier (see :meth:`SapienArmState.external_wrench`)."""
+    m = masses.sum()
+    a_com = (masses @ (vel - prev_vel)) / (dt * m)
+    R = quat_matrix(q_hand) @ R_jc
+    return m * (a_com - GRAVITY) - R @ F[:3].astype(np.float64), a_com
+
+
+@kernel
+def _subtree_torque(F, force, a_com, p_hand, q_hand, R_jc, p_jc, masses, link_pos, link_quat, com_local, p_ref):
+    """Torque (N m, world, about ``p_ref``) of the wrench of :func:`_subtree_force`; link_pos,
+    link_quat, com_local: the subtree links' poses and local centres of mass."""
+    m = masses.sum()
+    com = np.zeros(3)
+    for i in range(masses.shape[0]):
+        com += masses[i] * (link_pos[i] + quat_matrix(link_quat[i]) @ com_local[i])
+    R_hand = quat_matrix(q_hand)
+    p_joint = p_hand + R_hand @ p_jc
+    _, torque = external_wrench(F[:3].astype(np.float64), F[3:].astype(np.float64), R_hand @ R_jc, p_joint, m,
+                                com / m, a_com, p_ref.astype(np.float64), GRAVITY)
+    return torque
 
 
 def _subtree(links: List[Any], root: Any) -> List[Any]:
