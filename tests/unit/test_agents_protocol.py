@@ -29,6 +29,7 @@ from vilc_tasks.agents.baselines import (
     ForceScheduledAgent,
     StiffAgent,
     applicable,
+    why_not_applicable,
 )
 
 TOY_ID = "vilc_test/ToySpring-v0"
@@ -393,6 +394,19 @@ def test_foreign_class_version_or_options_are_refused(tmp_path) -> None:
     _rewrite(path, lambda m: m.update(config={}, agent="sac9000"))
     with pytest.raises(ValueError, match="unknown agent 'sac9000'"):
         Agent.load(path)
+
+
+def test_translational_agents_refuse_other_dofs_and_name_them() -> None:
+    env = make_toy(adapted_dofs=("x", "z"))
+    env.unwrapped.adapted_dofs = ("x", "rz")
+    binding = EnvBinding.from_env(env)
+    assert binding.non_translational_dofs() == ("rz",)
+    with pytest.raises(ValueError, match=r"\['rz'\] are not translational"):
+        binding.axis_indices()
+    assert why_not_applicable("force_scheduled", env) == (
+        "it schedules translational stiffness only, but the task adapts ['rz']"
+    )
+    assert applicable("compliant", env)
 
 
 def test_binding_reads_the_contract_and_refuses_a_nonlinear_map() -> None:

@@ -243,8 +243,19 @@ class EnvBinding:
         start, stop = self.obs_layout[key]
         return obs[start:stop]
 
+    def non_translational_dofs(self) -> Tuple[str, ...]:
+        """The adapted DoFs that are not world axes (e.g. rotations or force gains), in order."""
+        return tuple(d for d in self.adapted_dofs if d not in TRANSLATIONAL_AXES)
+
     def axis_indices(self) -> Tuple[int, ...]:
-        """World-axis index (x=0, y=1, z=2) of each adapted DoF; all must be translational."""
+        """World-axis index (x=0, y=1, z=2) of each adapted DoF.
+
+        Raises:
+            ValueError: if an adapted DoF is not translational (see :meth:`non_translational_dofs`).
+        """
+        other = self.non_translational_dofs()
+        if other:
+            raise ValueError(f"adapted DoFs {list(other)} are not translational")
         return tuple(TRANSLATIONAL_AXES.index(d) for d in self.adapted_dofs)
 
     def stiffness_to_action(self, stiffness: np.ndarray) -> np.ndarray:
@@ -283,11 +294,24 @@ class Agent(ABC):
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        """Why this agent cannot run on ``env``, or ``None`` if it can."""
+        """Why this agent cannot run on ``env``, or ``None`` if it can.
+
+        The env must follow the vilc env contract (its :class:`EnvBinding` must read);
+        the agent's own conditions on that binding are :meth:`_why_not`.
+        """
         try:
-            EnvBinding.from_env(env)
+            binding = EnvBinding.from_env(env)
         except ValueError as exc:
             return str(exc)
+        return cls._why_not(binding, env)
+
+    @classmethod
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
+        """Why this agent cannot run on ``env``, whose contract reads as ``binding``, or ``None``.
+
+        Subclasses with conditions of their own override this (not :meth:`why_not_applicable`)
+        and chain to the parent's where it has conditions too. The base class has none.
+        """
         return None
 
     @abstractmethod

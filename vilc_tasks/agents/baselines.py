@@ -20,7 +20,6 @@ import gymnasium as gym
 import numpy as np
 
 from vilc_tasks.agents.base import (
-    TRANSLATIONAL_AXES,
     Agent,
     EnvBinding,
     NoConfig,
@@ -49,11 +48,8 @@ class _UntrainedAgent(Agent):
     action_kinds: ClassVar[Tuple[str, ...]] = ("stiffness",)
 
     @classmethod
-    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        reason = super().why_not_applicable(env)
-        if reason is not None:
-            return reason
-        kind = EnvBinding.from_env(env).action_kind
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
+        kind = binding.action_kind
         if kind not in cls.action_kinds:
             return f"it sets {' or '.join(cls.action_kinds)}, but the task's action sets {kind}"
         return None
@@ -200,14 +196,13 @@ class ForceScheduledAgent(_UntrainedAgent):
     Config: ClassVar[type] = ForceScheduledConfig
 
     @classmethod
-    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        reason = super().why_not_applicable(env)
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
+        reason = super()._why_not(binding, env)
         if reason is not None:
             return reason
-        binding = EnvBinding.from_env(env)
-        rotational = [d for d in binding.adapted_dofs if d not in TRANSLATIONAL_AXES]
-        if rotational:
-            return f"it schedules translational stiffness only, but the task adapts {rotational}"
+        other = binding.non_translational_dofs()
+        if other:
+            return f"it schedules translational stiffness only, but the task adapts {list(other)}"
         f_range = binding.obs_layout.get("f_ext")
         if f_range is None or f_range[1] - f_range[0] != 3:
             return "the observation has no 3-vector 'f_ext'"

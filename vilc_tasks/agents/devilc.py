@@ -49,7 +49,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vilc_tasks.agents.base import TRANSLATIONAL_AXES, Agent, EnvBinding, register_agent
+from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
 from vilc_tasks.agents.cmaes import CMAES, CMAConfig
 from vilc_tasks.agents.gp import ExactGP, GPConfig
 
@@ -216,14 +216,10 @@ class DevilcAgent(Agent):
         self.gp: Optional[ExactGP] = None
 
     @classmethod
-    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        reason = super().why_not_applicable(env)
-        if reason is not None:
-            return reason
-        binding = EnvBinding.from_env(env)
-        other = [d for d in binding.adapted_dofs if d not in TRANSLATIONAL_AXES]
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
+        other = binding.non_translational_dofs()
         if other:
-            return f"it learns translational stiffness only, but the task adapts {other}"
+            return f"it learns translational stiffness only, but the task adapts {list(other)}"
         sizes = {k: stop - start for k, (start, stop) in binding.obs_layout.items()}
         missing = [k for k in _OBS_PARTS if sizes.get(k) != 3]
         if missing:

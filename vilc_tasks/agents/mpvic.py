@@ -207,17 +207,11 @@ class MPVICAgent(ModelBasedAgent):
         return PENN.load(path, in_dim=MODEL_IN, out_dim=MODEL_OUT)
 
     @classmethod
-    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        reason = super().why_not_applicable(env)
-        if reason is not None:
-            return reason
-        binding = EnvBinding.from_env(env)
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
         missing = [k for k in ("eef_pos", "eef_vel", "f_ext", "goal_pos") if k not in binding.obs_layout]
         if missing:
             return f"the observation lacks {missing}"
-        try:
-            binding.axis_indices()
-        except ValueError:
+        if binding.non_translational_dofs():
             return f"it adapts translational stiffness only, but the task adapts {binding.adapted_dofs}"
         fixed = np.asarray(getattr(env.unwrapped, "fixed_stiffness", np.zeros(0)), dtype=float)
         if fixed.shape != (3,):

@@ -242,11 +242,7 @@ class PILCOAgent(Agent):
         self.hold_action = False
 
     @classmethod
-    def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
-        reason = super().why_not_applicable(env)
-        if reason is not None:
-            return reason
-        binding = EnvBinding.from_env(env)
+    def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
         if binding.action_kind != "force_gains":
             return f"it learns force-controller gains, but the task's action sets {binding.action_kind}"
         layout = binding.obs_layout
