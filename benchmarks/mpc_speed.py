@@ -96,7 +96,7 @@ def time_forward(agent: MPVICAgent, repeats: int = 3, matmul_only: bool = False)
 
 
 def time_steps(agent: MPVICAgent, env: ImpedanceToy, steps: int) -> float:
-    """Median wall time of one ``act`` (s)."""
+    """Wall time of one ``act`` (s), best of ``steps`` (as the forward passes: machine noise only adds)."""
     obs, _ = env.reset(seed=0)
     agent.reset()
     agent.act(obs)  # warm-up
@@ -106,13 +106,13 @@ def time_steps(agent: MPVICAgent, env: ImpedanceToy, steps: int) -> float:
         action = agent.act(obs)
         times.append(time.perf_counter() - t)
         obs, *_ = env.step(action)
-    return float(np.median(times))
+    return float(np.min(times))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--steps", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--activation", nargs="+", default=["silu"], help="hidden activations to time")
     args = parser.parse_args()
     env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=50)

@@ -104,7 +104,12 @@ class ArmStateBase:
         self._calls = 0
         self.last_wrench = np.zeros(6)
         self.clean_wrench = np.zeros(6)
-        self.peak_wrench = np.zeros(6)  # largest-force wrench since the last action (impact spikes)
+        self.reset_peak()
+
+    def reset_peak(self) -> None:
+        """Start a new peak: ``peak_wrench``, the largest-force wrench sensed since (impact spikes)."""
+        self.peak_wrench = np.zeros(6)
+        self._peak_sq = 0.0
 
     def step(self) -> bool:
         """Call once per simulation step: reads the wrench and, when a control update is due,
@@ -128,8 +133,9 @@ class ArmStateBase:
             w = w.copy()
             w[:3] += self.noise_rng.normal(0.0, self.force_noise_std, 3)
         self.last_wrench = w
-        if w[:3] @ w[:3] > self.peak_wrench[:3] @ self.peak_wrench[:3]:
-            self.peak_wrench = w
+        f_sq = float(w[:3] @ w[:3])
+        if f_sq > self._peak_sq:
+            self.peak_wrench, self._peak_sq = w, f_sq
         return w
 
 
@@ -252,7 +258,8 @@ class VICLaw(_Law):
     def torque(self, st: ArmReads, q0: np.ndarray) -> np.ndarray:
         """Joint torques (N m) of one control update, bias included, before any clipping."""
         cfg = self.config
-        twist, pose_err = vic.twist_and_error(st.J, st.qd, self.goal_pos, self.goal_ori, st.pos, st.rot)
+        qd = st.qd
+        twist, pose_err = vic.twist_and_error(st.J, qd, self.goal_pos, self.goal_ori, st.pos, st.rot)
         wrench = st.last_wrench
         K_cmd = self.stiffness
         if self.tank is not None:
@@ -275,7 +282,7 @@ class VICLaw(_Law):
         if self.force_mode:
             D6[2] = float(D_z)
         return vic.impedance_torque(pose_err, twist, K6, D6, self.mass6, f_robot, st.J, st.Lambda, st.bias, st.H,
-                                    st.Jbar, q0, st.q, st.qd, float(cfg.nullspace_kp))
+                                    st.Jbar, q0, st.q, qd, float(cfg.nullspace_kp))
 
 
 class HFMCLaw(_Law):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vilc_tasks.controllers.vic import cross3, kernel
+from vilc_tasks.controllers.vic import cross3, kernel, mv
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -47,8 +47,8 @@ def external_wrench(
     Returns:
         (force (3,), torque (3,)) in N and N m, world frame.
     """
-    f_parent = R_site @ sensor_force
-    t_parent = R_site @ sensor_torque
+    f_parent = mv(R_site, sensor_force)
+    t_parent = mv(R_site, sensor_torque)
     force = mass * (com_acc - gravity) - f_parent
     torque_site = -t_parent + cross3(com - p_site, mass * (com_acc - gravity))
     torque = torque_site + cross3(p_site - p_ref, force)

@@ -93,7 +93,7 @@ def task_wrench(Lambda: np.ndarray, alpha: np.ndarray, f_ext: np.ndarray) -> np.
         alpha: commanded acceleration (6,).
         f_ext: wrench the robot exerts on the environment (6,) (zero disables inertia shaping).
     """
-    return Lambda @ alpha + f_ext
+    return mv(Lambda, alpha) + f_ext
 
 
 @kernel
@@ -110,22 +110,110 @@ def joint_torque(
         bias: gravity + Coriolis torques (n,); q0, q, qd: posture target, joint state (n,).
         kp: posture stiffness (1/s^2).
     """
-    tau = J.T @ task_wrench(Lambda, alpha, f_ext) + bias
+    tau = mtv(J, task_wrench(Lambda, alpha, f_ext)) + bias
     if kp > 0:
         tau = tau + nullspace_torque(H, J, Jbar, q0, q, qd, kp)
     return tau
 
 
 @kernel
+def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for a small matrix (plain loops: faster than a BLAS call at these sizes)."""
+    n, m = A.shape
+    out = np.zeros(n)
+    for i in range(n):
+        for k in range(m):
+            out[i] += A[i, k] * x[k]
+    return out
+
+
+@kernel
+def mtv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A^T x for a small matrix."""
+    n, m = A.shape
+    out = np.zeros(m)
+    for k in range(n):
+        for i in range(m):
+            out[i] += A[k, i] * x[k]
+    return out
+
+
+@kernel
+def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B for small matrices."""
+    n, m = A.shape
+    p = B.shape[1]
+    out = np.zeros((n, p))
+    for i in range(n):
+        for k in range(m):
+            a = A[i, k]
+            for j in range(p):
+                out[i, j] += a * B[k, j]
+    return out
+
+
+@kernel
+def cholesky(A: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Lower Cholesky factor L of a symmetric matrix (A = L L^T), and whether A is positive definite."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return L, False
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    return L, True
+
+
+@kernel
+def cholesky_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with L L^T X = B, for the lower Cholesky factor L (n, n) and B (n, m)."""
+    n, m = B.shape
+    X = B.astype(np.float64).copy()
+    for c in range(m):
+        for i in range(n):  # L y = b
+            s = X[i, c]
+            for k in range(i):
+                s -= L[i, k] * X[k, c]
+            X[i, c] = s / L[i, i]
+        for i in range(n - 1, -1, -1):  # L^T x = y
+            s = X[i, c]
+            for k in range(i + 1, n):
+                s -= L[k, i] * X[k, c]
+            X[i, c] = s / L[i, i]
+    return X
+
+
+@kernel
 def task_space_inertia(H: np.ndarray, J: np.ndarray, rcond: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Task-space inertia Lambda = (J H^-1 J^T)^-1 and the dynamically consistent J-bar.
 
-    One arm's small matrices (n <= 7, 6 rows), unbatched, through symmetric eigendecompositions:
-    near a singular configuration the directions of J H^-1 J^T with eigenvalues below
-    ``rcond`` times the largest are dropped (its pseudo-inverse). Returns (Lambda (6, 6),
-    Jbar (n, 6)) with Jbar = H^-1 J^T Lambda. (LAPACK's general solvers were measured 100x
-    slower than this on a loaded 2-core machine: multithreaded OpenBLAS waits for busy cores.)
+    One arm's small matrices (n <= 7, 6 rows), unbatched. Near a singular configuration
+    the directions of J H^-1 J^T with eigenvalues below ``rcond`` times the largest are
+    dropped (its pseudo-inverse, through symmetric eigendecompositions). Elsewhere, which a
+    Cholesky factorisation certifies (smallest eigenvalue >= 1 / ||inverse||_F > rcond x
+    trace >= rcond x largest), the same result comes from Cholesky solves, 5x faster.
+    Returns (Lambda (6, 6), Jbar (n, 6)) with Jbar = H^-1 J^T Lambda. (LAPACK's general
+    solvers were measured 100x slower on a loaded 2-core machine: multithreaded OpenBLAS
+    waits for busy cores.)
     """
+    L, ok = cholesky(H)
+    if ok:
+        HinvJT = cholesky_solve(L, np.ascontiguousarray(J.T))
+        Lam_inv = mm(J, HinvJT)
+        Lam_inv = 0.5 * (Lam_inv + Lam_inv.T)
+        La, ok = cholesky(Lam_inv)
+        if ok:
+            Lam = cholesky_solve(La, np.eye(Lam_inv.shape[0]))
+            if 1.0 / np.sqrt(np.sum(Lam * Lam)) > rcond * np.trace(Lam_inv):
+                return Lam, mm(HinvJT, Lam)
     w, V = np.linalg.eigh(H)
     HinvJT = V @ ((V.T @ J.T) / w.reshape(-1, 1))
     Lam_inv = J @ HinvJT
@@ -149,8 +237,8 @@ def nullspace_torque(
 
     tau = (I - J^T Jbar^T) H (kp (q0 - q) - 2 sqrt(kp) qd).
     """
-    tau0 = H @ (kp * (q0 - q) - 2.0 * np.sqrt(kp) * qd)
-    return tau0 - J.T @ (Jbar.T @ tau0)
+    tau0 = mv(H, kp * (q0 - q) - 2.0 * np.sqrt(kp) * qd)
+    return tau0 - mtv(J, mtv(Jbar, tau0))
 
 
 @kernel
@@ -173,7 +261,7 @@ def twist_and_error(
     J: np.ndarray, qd: np.ndarray, pos_des: np.ndarray, R_des: np.ndarray, pos: np.ndarray, R: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """End-effector twist J qd [v (m/s), w (rad/s)] and :func:`pose_error`, world frame, (6,) each."""
-    return J @ qd, pose_error(pos_des, R_des, pos, R)
+    return mv(J, qd), pose_error(pos_des, R_des, pos, R)
 
 
 @kernel

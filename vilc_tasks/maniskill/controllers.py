@@ -27,15 +27,10 @@ from mani_skill.agents.controllers.base_controller import BaseController, Contro
 
 from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
-from vilc_tasks.controllers.vic import kernel, task_space_inertia
+from vilc_tasks.controllers.vic import kernel, mm, mv, task_space_inertia
 
 #: Franka Emika Panda joint torque limits (N m), joints 1-7
 PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
-
-
-def _rot(pose: Any) -> np.ndarray:
-    """Rotation matrix of a ``sapien.Pose``."""
-    return pose.to_transformation_matrix()[:3, :3].astype(float)
 
 
 #: links lighter than this (kg; SAPIEN gives empty links 1e-6 kg) are left out of the wrench estimate
@@ -70,7 +65,7 @@ class SapienArmState(ArmStateBase):
         self.sub_mass = float(self.sub_masses.sum())
         self._com_local = np.array([link.cmass_local_pose.p for link in self.subtree], dtype=float)
         jc = self.sensor.joint.get_pose_in_child()  # the incoming joint's frame on the sensor link
-        self._R_jc, self._p_jc = _rot(jc), np.asarray(jc.p, dtype=float)
+        self._R_jc, self._p_jc = quat_matrix(jc.q), np.asarray(jc.p, dtype=float)
         self._torque = np.zeros(3)
         self.pin = articulation.create_pinocchio_model()
         self._prev_vel: Optional[np.ndarray] = None
@@ -91,7 +86,7 @@ class SapienArmState(ArmStateBase):
 
     @property
     def rot(self) -> np.ndarray:
-        return _rot(self.ee.entity_pose)
+        return quat_matrix(self.ee.entity_pose.q)
 
     @property
     def bias(self) -> np.ndarray:
@@ -122,13 +117,13 @@ class SapienArmState(ArmStateBase):
         vel = np.array([link.linear_velocity for link in self.subtree], dtype=float)
         prev = vel if self._prev_vel is None else self._prev_vel  # first reading: no acceleration
         self._prev_vel = vel
-        force, a_com = _subtree_force(F, hand.q, self._R_jc, vel, prev, self.sub_masses, self.sim_dt)
+        wrench, a_com = _subtree_force(F, hand.q, self._R_jc, vel, prev, self.sub_masses, self.sim_dt, self._torque)
         if self.due:
             poses = [link.entity_pose for link in self.subtree]
-            self._torque = _subtree_torque(F, force, a_com, hand.p, hand.q, self._R_jc, self._p_jc, self.sub_masses,
-                                           np.array([p.p for p in poses]), np.array([p.q for p in poses]),
-                                           self._com_local, self.ee.entity_pose.p)
-        return np.concatenate([force, self._torque])
+            self._torque = wrench[3:] = _subtree_torque(
+                F, wrench[:3], a_com, hand.p, hand.q, self._R_jc, self._p_jc, self.sub_masses,
+                np.array([p.p for p in poses]), np.array([p.q for p in poses]), self._com_local, self.ee.entity_pose.p)
+        return wrench
 
 
 @kernel
@@ -148,28 +143,36 @@ def _arm_model(J_local: np.ndarray, H_full: np.ndarray, idx: np.ndarray, ee_quat
     [v; w] in the link frame), their mass matrix (n, n), and the task inertia and J-bar."""
     R = quat_matrix(ee_quat)
     n = idx.shape[0]
-    J = np.empty((6, n))
+    J = np.zeros((6, n))
     H = np.empty((n, n))
     for j in range(n):
-        col = J_local[:, idx[j]].astype(np.float64)
-        J[:3, j] = R @ col[:3]
-        J[3:, j] = R @ col[3:]
+        c = idx[j]
+        for r in range(3):
+            for k in range(3):
+                J[r, j] += R[r, k] * J_local[k, c]
+                J[3 + r, j] += R[r, k] * J_local[3 + k, c]
         for i in range(n):
-            H[i, j] = H_full[idx[i], idx[j]]
+            H[i, j] = H_full[idx[i], c]
     Lam, Jbar = task_space_inertia(H, J)
     return J, H, Lam, Jbar
 
 
 @kernel
-def _subtree_force(F, q_hand, R_jc, vel, prev_vel, masses, dt):
-    """Env-on-robot force (N, world) on the sensor link's subtree and the subtree's centre-of-mass
-    acceleration (m/s^2), from the link's incoming joint force F ([force; torque] in the joint
-    frame, ``R_jc`` on the link; hand orientation ``q_hand``) and the links' centre-of-mass
-    velocities now and one step ``dt`` earlier (see :meth:`SapienArmState.external_wrench`)."""
+def _subtree_force(F, q_hand, R_jc, vel, prev_vel, masses, dt, torque):
+    """Env-on-robot wrench [force (N), ``torque``] (world) on the sensor link's subtree and the
+    subtree's centre-of-mass acceleration (m/s^2), from the link's incoming joint force F
+    ([force; torque] in the joint frame, ``R_jc`` on the link; hand orientation ``q_hand``) and
+    the links' centre-of-mass velocities now and one step ``dt`` earlier (see
+    :meth:`SapienArmState.external_wrench`)."""
     m = masses.sum()
-    a_com = (masses @ (vel - prev_vel)) / (dt * m)
-    R = quat_matrix(q_hand) @ R_jc
-    return m * (a_com - GRAVITY) - R @ F[:3].astype(np.float64), a_com
+    a_com = np.zeros(3)
+    for i in range(masses.shape[0]):
+        a_com += masses[i] * (vel[i] - prev_vel[i])
+    a_com /= dt * m
+    wrench = np.empty(6)
+    wrench[:3] = m * (a_com - GRAVITY) - mv(mm(quat_matrix(q_hand), R_jc), F[:3])
+    wrench[3:] = torque
+    return wrench, a_com
 
 
 @kernel
@@ -179,10 +182,10 @@ def _subtree_torque(F, force, a_com, p_hand, q_hand, R_jc, p_jc, masses, link_po
     m = masses.sum()
     com = np.zeros(3)
     for i in range(masses.shape[0]):
-        com += masses[i] * (link_pos[i] + quat_matrix(link_quat[i]) @ com_local[i])
+        com += masses[i] * (link_pos[i] + mv(quat_matrix(link_quat[i]), com_local[i]))
     R_hand = quat_matrix(q_hand)
-    p_joint = p_hand + R_hand @ p_jc
-    _, torque = external_wrench(F[:3].astype(np.float64), F[3:].astype(np.float64), R_hand @ R_jc, p_joint, m,
+    p_joint = p_hand + mv(R_hand, p_jc)
+    _, torque = external_wrench(F[:3].astype(np.float64), F[3:].astype(np.float64), mm(R_hand, R_jc), p_joint, m,
                                 com / m, a_com, p_ref.astype(np.float64), GRAVITY)
     return torque
 
@@ -251,7 +254,7 @@ class VILCController(LawFacade, BaseController):
     def set_action(self, action: Any) -> None:
         a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)
         a = a.reshape(-1) if a.ndim == 2 and a.shape[0] == 1 else a
-        self.state.peak_wrench = np.zeros(6)
+        self.state.reset_peak()
         self.ctrl.command(self.ctrl.begin_action(a))
 
     def before_simulation_step(self) -> None:

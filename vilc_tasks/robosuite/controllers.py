@@ -153,7 +153,7 @@ class _ArmPart(LawFacade, Controller):
         self.torques = None
 
     def set_goal(self, action: np.ndarray) -> None:
-        self.state.peak_wrench = np.zeros(6)
+        self.state.reset_peak()
         self.ctrl.command(self.ctrl.begin_action(action))
 
     def run_controller(self) -> np.ndarray:

@@ -23,6 +23,9 @@ WALL = 0.008  # m, wall thickness of the target cup
 MOVE_TIME = 1.0  # s, stiff move to the pouring start pose during reset
 #: the target cup's floor reaches this far into the table, so fast particles cannot pass through it
 FLOOR_DEPTH = 0.03  # m
+#: a spilled sphere that hits the ground from table height (4 m/s) can sink 2 cm into it for one
+#: physics step before the contact pushes it back; deeper than this it has fallen through (lost)
+FLOOR_MARGIN = 0.05  # m
 POUR_XY = (0.09, 0.0)  # m, world: held cup floor centre during the pour (in front of the default Panda)
 POUR_ORI_STIFFNESS = 100.0  # N m/rad, WaterPouring's orientation stiffness unless overridden
 LATTICE_GAP = 0.001  # m, gap between the particles of the pouring start lattice and to the cup
@@ -102,9 +105,10 @@ class ParticleWaterBase:
         raise NotImplementedError
 
     def n_lost(self) -> int:
-        """Particles with a non-finite position or below the floor: must always be 0."""
+        """Particles with a non-finite position or fallen through the floor (more than
+        ``FLOOR_MARGIN`` below it): must always be 0."""
         p = self.positions()
-        return int(np.sum(~np.all(np.isfinite(p), axis=1) | (p[:, 2] < -self.radius)))
+        return int(np.sum(~np.all(np.isfinite(p), axis=1) | (p[:, 2] < -FLOOR_MARGIN)))
 
 
 def cup_dimensions(floor_pos: np.ndarray, floor_size: np.ndarray, wall_pos: np.ndarray, wall_size: np.ndarray,

@@ -141,7 +141,7 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
         if policy_step:
-            self.core.arm.state.peak_wrench = np.zeros(6)
+            self.core.arm.state.reset_peak()
             if self._accept_params():
                 self._apply_params(action[: self.SPEC.n_adapted])
         self._set_reference()
