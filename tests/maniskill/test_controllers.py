@@ -116,3 +116,25 @@ def test_sapien_glue_kernels_match_sapien(cc):
     assert np.allclose(J, np.vstack([R @ J_local[:3], R @ J_local[3:]]), atol=1e-6)
     assert np.array_equal(H, H_full[np.ix_(st.idx, st.idx)])
     assert np.allclose(Lam, np.linalg.inv(J @ np.linalg.solve(H, J.T)), rtol=1e-6)
+
+
+def test_torque_estimated_once_per_control_step_reads_as_every_update(monkeypatch):
+    """The wrench torque, estimated only at each control step's last update, is what an
+    observation would read with one estimate per update (the laws never use it)."""
+    from vilc_tasks.maniskill.controllers import SapienArmState
+
+    def run():
+        env = TASKS["CartesianCompliance"](obs_mode="none")
+        env.vilc_reset(seed=1)
+        wrenches = []
+        for k in range(6):
+            env.vilc_step(np.full(3, np.sin(k)))
+            wrenches.append(env.core.arm.last_wrench.copy())
+        env.close()
+        return np.array(wrenches)
+
+    once = run()
+    monkeypatch.setattr(SapienArmState, "torque_due", property(lambda self: True, lambda self, value: None),
+                        raising=False)
+    every = run()
+    assert np.array_equal(once, every) and np.abs(once[:, 3:]).max() > 1e-6

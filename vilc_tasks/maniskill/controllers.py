@@ -67,6 +67,8 @@ class SapienArmState(ArmStateBase):
         jc = self.sensor.joint.get_pose_in_child()  # the incoming joint's frame on the sensor link
         self._R_jc, self._p_jc = quat_matrix(jc.q), np.asarray(jc.p, dtype=float)
         self._torque = np.zeros(3)
+        #: whether the next control update also estimates the torque (:meth:`external_wrench`)
+        self.torque_due = True
         self.pin = articulation.create_pinocchio_model()
         self._prev_vel: Optional[np.ndarray] = None
         super().__init__(sim_dt, control_rate)
@@ -108,7 +110,9 @@ class SapienArmState(ArmStateBase):
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight and linear
         inertial force removed (Newton-Euler on the sensor link's subtree). The force is read
-        every substep; the torque (not used by the laws) only at control updates."""
+        every substep. The torque (not used by the laws) is estimated at control updates while
+        ``torque_due``: :class:`VILCController` asks for it at the last update of each control
+        step, so an observation reads the same torque as with one estimate per update."""
         if self._stale:
             self._stale = False
             return np.zeros(6)
@@ -118,7 +122,7 @@ class SapienArmState(ArmStateBase):
         prev = vel if self._prev_vel is None else self._prev_vel  # first reading: no acceleration
         self._prev_vel = vel
         wrench, a_com = _subtree_force(F, hand.q, self._R_jc, vel, prev, self.sub_masses, self.sim_dt, self._torque)
-        if self.due:
+        if self.due and self.torque_due:
             poses = [link.entity_pose for link in self.subtree]
             self._torque = wrench[3:] = _subtree_torque(
                 F, wrench[:3], a_com, hand.p, hand.q, self._R_jc, self._p_jc, self.sub_masses,
@@ -230,6 +234,7 @@ class VILCController(LawFacade, BaseController):
         self.torque_limits = np.broadcast_to(np.asarray(config.torque_limits, dtype=float), (n,)).copy()
         self.q0 = self.state.q
         self.torques: Optional[np.ndarray] = None
+        self._substeps = self._sim_steps  # physics steps since the last action
 
     def _initialize_action_space(self) -> None:
         n = self.ctrl.control_dim
@@ -250,15 +255,21 @@ class VILCController(LawFacade, BaseController):
         self.ctrl.reset_gains()
         st.reset_readings()
         self.torques = None
+        self._substeps = self._sim_steps
 
     def set_action(self, action: Any) -> None:
         a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)
         a = a.reshape(-1) if a.ndim == 2 and a.shape[0] == 1 else a
         self.state.reset_peak()
         self.ctrl.command(self.ctrl.begin_action(a))
+        self._substeps = 0
 
     def before_simulation_step(self) -> None:
         st = self.state
+        # the torque estimate only at the control step's last update (and whenever the physics
+        # is stepped without a new action): nothing reads it in between
+        st.torque_due = self._substeps >= self._sim_steps - st.refresh_every
+        self._substeps += 1
         if st.step() or self.torques is None:
             self.torques = np.clip(self.ctrl.torque(st, self.q0), -self.torque_limits, self.torque_limits)
             qf = st.passive.copy()  # gravity + Coriolis of every joint (the fingers'), the arm's from the law
