@@ -110,7 +110,7 @@ def joint_torque(
         bias: gravity + Coriolis torques (n,); q0, q, qd: posture target, joint state (n,).
         kp: posture stiffness (1/s^2).
     """
-    tau = mtv(J, task_wrench(Lambda, alpha, f_ext)) + bias
+    tau = mv(J.T, task_wrench(Lambda, alpha, f_ext)) + bias
     if kp > 0:
         tau = tau + nullspace_torque(H, J, Jbar, q0, q, qd, kp)
     return tau
@@ -118,23 +118,12 @@ def joint_torque(
 
 @kernel
 def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A x for a small matrix (plain loops: faster than a BLAS call at these sizes)."""
+    """A x for a small matrix, or a transposed view (plain loops: faster than a BLAS call at these sizes)."""
     n, m = A.shape
     out = np.zeros(n)
     for i in range(n):
         for k in range(m):
             out[i] += A[i, k] * x[k]
-    return out
-
-
-@kernel
-def mtv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A^T x for a small matrix."""
-    n, m = A.shape
-    out = np.zeros(m)
-    for k in range(n):
-        for i in range(m):
-            out[i] += A[k, i] * x[k]
     return out
 
 
@@ -238,7 +227,7 @@ def nullspace_torque(
     tau = (I - J^T Jbar^T) H (kp (q0 - q) - 2 sqrt(kp) qd).
     """
     tau0 = mv(H, kp * (q0 - q) - 2.0 * np.sqrt(kp) * qd)
-    return tau0 - mtv(J, mtv(Jbar, tau0))
+    return tau0 - mv(J.T, mv(Jbar.T, tau0))
 
 
 @kernel
