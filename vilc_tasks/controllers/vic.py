@@ -2,7 +2,9 @@
 
 Pure functions over arrays; leading batch dimensions broadcast, so a planner
 can evaluate many stiffness candidates in one call. Works on numpy arrays and,
-where only arithmetic is involved, on torch tensors.
+where only arithmetic is involved, on torch tensors. The unbatched pieces of one
+arm's control update (task inertia, pose error, torques) are numpy-only kernels
+compiled with numba (``kernel``).
 
 Sign convention (as in the thesis and SPEC 1.1): ``f_ext`` in these formulas
 is the wrench the *robot exerts on the environment*, i.e. minus the push it
@@ -60,7 +62,6 @@ def stiffness_to_action(K: Array, k_min: Array, k_max: Array) -> Array:
     return np.clip(2.0 * (np.asarray(K) - k_min) / span - 1.0, -1.0, 1.0)
 
 
-@kernel
 def impedance_acceleration(
     pose_err: Array,
     vel_err: Array,
@@ -82,6 +83,10 @@ def impedance_acceleration(
         acc_ref: reference acceleration (m/s^2).
     """
     return acc_ref + (D * vel_err + K * pose_err - f_ext) / M
+
+
+#: :func:`impedance_acceleration` compiled, for the kernels below (the function itself stays generic)
+_impedance_acceleration = kernel(impedance_acceleration)
 
 
 @kernel
@@ -261,5 +266,5 @@ def impedance_torque(
 ) -> np.ndarray:
     """Joint torques (N m) of the impedance law: :func:`impedance_acceleration` towards a fixed
     reference (zero reference twist) through :func:`joint_torque`; arguments as there, (6,) task vectors."""
-    alpha = impedance_acceleration(pose_err, -twist, K, D, M, f_ext)
+    alpha = _impedance_acceleration(pose_err, -twist, K, D, M, f_ext)
     return joint_torque(J, Lambda, alpha, f_ext, bias, H, Jbar, q0, q, qd, kp)

@@ -4,16 +4,17 @@ The laws are the backend-neutral objects of :mod:`vilc_tasks.controllers.laws`, 
 ones the robosuite arm parts run. This module reads SAPIEN (CPU backend only): joint state,
 SAPIEN's pinocchio model for the end-effector Jacobian and the mass matrix,
 ``compute_passive_force`` for gravity + Coriolis, and the hand's incoming joint force for
-the external wrench; it writes joint torques with ``set_qf`` before every physics substep
-(the joint drives are switched off).
+the external wrench; it writes joint torques with ``set_qf`` at every control update (PhysX
+keeps applying them over the substeps in between; the joint drives are switched off). The
+arithmetic runs in numba kernels.
 
 External wrench estimate (``f_ext``, env-on-robot, world frame, the attachment's weight and
 linear inertial force removed, as on robosuite): the incoming joint force of the sensor link
 (``panda_hand``) is the wrench its parent exerts on the hand subtree (hand, TCP, fingers or
 tool, anything rigidly attached); Newton-Euler on that subtree with its centre-of-mass
 acceleration (finite difference of its links' velocities between substeps) gives the
-environment's share. It sees friction and costs tens of microseconds per substep; contact
-sums would miss friction (PhysX reports normal impulses only).
+environment's share. It sees friction and costs about 7 us per substep; contact sums would
+miss friction (PhysX reports normal impulses only).
 """
 from __future__ import annotations
 
