@@ -249,6 +249,18 @@ def test_force_multiplier_and_rate_estimate_signs():
     np.testing.assert_allclose(batched, [est, 2 * est], rtol=1e-12)
 
 
+
+def test_hfmc_multiplier_and_rate_rows_match_the_functions():
+    """The controller's precomputed rows give the functions' lambda and dlambda (with its C weight)."""
+    rng = np.random.default_rng(4)
+    ctrl = HFMC(HFMCConfig(env_stiffness=2500.0))
+    for _ in range(3):
+        f_ext, J, qdot = rng.normal(size=6), rng.normal(size=(6, 7)), rng.normal(size=7)
+        assert ctrl.force_multiplier(f_ext) == pytest.approx(float(force_multiplier(f_ext, ctrl.S_f)), rel=1e-12)
+        expected = float(force_rate_estimate(J, qdot, ctrl.S_f, ctrl.K_env, ctrl.C))
+        assert ctrl.force_rate(J, qdot) == pytest.approx(expected, rel=1e-12)
+
+
 # (d) adaptive update: bounds, signs, batching --------------------------------
 
 

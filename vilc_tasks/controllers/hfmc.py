@@ -27,6 +27,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from vilc_tasks.controllers.config import HFMCConfig
+from vilc_tasks.controllers.vic import cholesky, cholesky_solve
 
 ArrayLike = Any
 MOTION_AXES: Tuple[int, ...] = (0, 1, 3, 4, 5)
@@ -59,9 +60,9 @@ def selection_matrices(force_axis: int = FORCE_AXIS, force_sign: float = -1.0) -
 def weighted_pinv(S: np.ndarray, W: np.ndarray) -> np.ndarray:
     """Weighted pseudo-inverse ``S^+ = (S^T W S)^-1 S^T W`` (eq. 9.7).
 
-    Solves the small symmetric positive definite system by its eigendecomposition (LAPACK's
-    general solver was measured 100x slower on a loaded 2-core machine, see
-    :func:`vilc_tasks.controllers.vic.task_space_inertia`).
+    Solves the small symmetric positive definite system by Cholesky for one matrix, by its
+    eigendecomposition for a batch or if Cholesky fails (LAPACK's general solver was measured
+    100x slower on a loaded 2-core machine, see :func:`vilc_tasks.controllers.vic.task_space_inertia`).
 
     Args:
         S: (..., 6, k) selection matrix with full column rank.
@@ -74,7 +75,12 @@ def weighted_pinv(S: np.ndarray, W: np.ndarray) -> np.ndarray:
     St = np.swapaxes(S, -1, -2)
     StW = St @ W
     A = StW @ S
-    w, V = np.linalg.eigh(0.5 * (A + np.swapaxes(A, -1, -2)))
+    A = 0.5 * (A + np.swapaxes(A, -1, -2))
+    if A.ndim == 2:
+        L, ok = cholesky(A)
+        if ok:
+            return cholesky_solve(L, StW)
+    w, V = np.linalg.eigh(A)
     return V @ ((np.swapaxes(V, -1, -2) @ StW) / w[..., :, None])
 
 
@@ -285,6 +291,11 @@ class HFMC:
             raise ValueError(f"integral_limit must be > 0 N s, got {integral_limit}")
         self.integral_limit = integral_limit
         self.integral = 0.0
+        # lambda and its rate are linear in the wrench and the twist, with constant S_f, K_env, C:
+        # their (6,) rows, from the functions themselves applied to the unit vectors
+        eye = np.eye(6)
+        self._lambda_row = force_multiplier(eye, self.S_f)
+        self._rate_row = force_rate_estimate(eye, eye, self.S_f, self.K_env, self.C)
 
     def reset(self) -> None:
         """Clear the force-error integral (N s)."""
@@ -298,12 +309,14 @@ class HFMC:
         self.d_lambda = float(d_lambda)
 
     def force_multiplier(self, f_ext: ArrayLike) -> float:
-        """``lambda`` (N) from the robot-on-environment wrench ``f_ext`` (6,) in the base frame."""
-        return float(force_multiplier(f_ext, self.S_f))
+        """``lambda`` (N) from the robot-on-environment wrench ``f_ext`` (6,) in the base frame
+        (:func:`force_multiplier`)."""
+        return float(self._lambda_row @ np.asarray(f_ext, dtype=float))
 
     def force_rate(self, J: np.ndarray, qdot: np.ndarray) -> float:
-        """Estimated ``dlambda`` (N/s) from the Jacobian (6 x n) and joint velocities (rad/s)."""
-        return float(force_rate_estimate(J, qdot, self.S_f, self.K_env, self.C))
+        """Estimated ``dlambda`` (N/s) from the Jacobian (6 x n) and joint velocities (rad/s)
+        (:func:`force_rate_estimate`)."""
+        return float(self._rate_row @ (J @ np.asarray(qdot, dtype=float)))
 
     def step(
         self,
