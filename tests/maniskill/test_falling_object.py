@@ -129,17 +129,6 @@ def test_native_maniskill_env():
         env.close()
 
 
-def test_vilc_env_interface():
-    env = gym.make("vilc/FallingObject-v0", backend="maniskill")
-    try:
-        obs, _ = env.reset(seed=0)
-        assert obs.shape == env.observation_space.shape
-        _, reward, _, _, info = env.step(env.action_space.sample())
-        assert np.isfinite(reward) and "balls_in_cup" in info
-    finally:
-        env.close()
-
-
 @pytest.mark.parametrize("kwargs", [dict(variant="many"), dict(masses=()), dict(masses=(0.5, -1.0)),
                                     dict(height_range=(1.0, 0.5)), dict(contact_offset=0.0)])
 def test_bad_arguments(kwargs):

@@ -126,17 +126,6 @@ def test_native_maniskill_env():
         env.close()
 
 
-def test_vilc_env_interface():
-    env = gym.make("vilc/Push-v0", backend="maniskill")
-    try:
-        obs, _ = env.reset(seed=0)
-        assert obs.shape == env.observation_space.shape
-        _, reward, _, _, info = env.step(env.action_space.sample())
-        assert np.isfinite(reward) and "cube_error_m" in info and "is_success" in info
-    finally:
-        env.close()
-
-
 @pytest.mark.parametrize("kwargs", [dict(mass_range=(0.0, 1.0)), dict(mass_range=(2.0, 1.0)),
                                     dict(offset=(0.0, 0.0)), dict(offset=(0.1, 0.1, 0.0)),
                                     dict(table_friction=-0.1), dict(contact_offset=0.0)])

@@ -80,6 +80,24 @@ def test_task_space_inertia_matches_definition():
     assert np.allclose(J @ np.linalg.solve(H, tau), 0.0, atol=1e-9)
 
 
+
+@pytest.mark.parametrize("gap", [0.0, 1e-6])
+def test_task_space_inertia_near_a_singularity_is_the_pseudo_inverse(gap):
+    """Two task rows (nearly) aligned: the Cholesky route cannot certify the inverse (gap 1e-6
+    leaves J H^-1 J^T positive definite but with an eigenvalue far below rcond x the largest),
+    and the result is the pseudo-inverse that drops that direction."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(7, 7))
+    H = A @ A.T + 7 * np.eye(7)
+    J = rng.normal(size=(6, 7))
+    J[5] = J[4] + gap * rng.normal(size=7)
+    Lam, Jbar = vic.task_space_inertia(H, J)
+    M = J @ np.linalg.solve(H, J.T)
+    expected = np.linalg.pinv(0.5 * (M + M.T), rcond=1e-6, hermitian=True)
+    assert np.allclose(Lam, expected, rtol=1e-6, atol=1e-8)
+    assert np.all(np.isfinite(Jbar))  # the plain inverse would reach 1e12 here
+
+
 def test_compiled_law_kernels_match_the_equations():
     """The compiled update (pose error, twist, eq. 6.6 acceleration, eq. 6.4 wrench, J^T, nullspace)
     equals the same equations written out in numpy."""
