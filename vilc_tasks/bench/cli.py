@@ -8,6 +8,9 @@ Examples::
     vilc-bench --backend maniskill               # the same on ManiSkill / SAPIEN
     vilc-bench --profile parity                  # baselines on both simulators, side by side
     vilc-bench --report-only --out results/quick # rebuild CSV / Markdown / plots
+    vilc-bench --profile quick --jobs 4          # 4 local worker processes
+    vilc-bench --profile thesis --executor ray --address head:6379
+    vilc-bench --profile thesis --estimate --jobs 16   # entries, process-hours, wall time
 """
 from __future__ import annotations
 
@@ -17,7 +20,8 @@ from pathlib import Path
 from typing import List, Optional, Sequence
 
 from vilc_tasks.agents.base import agent_names
-from vilc_tasks.bench.profiles import PROFILES, get_profile
+from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
+from vilc_tasks.bench.profiles import PLANNERS, PROFILES, get_profile
 from vilc_tasks.bench.report import write_report
 from vilc_tasks.bench.runner import registered_tasks, run_benchmark
 
@@ -57,9 +61,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--backend", nargs="+", metavar="BACKEND",
                         help="simulator backend(s), replacing the profile's: robosuite, maniskill, or both "
                              "(then the report has a parity table)")
-    parser.add_argument("--torch-threads", type=int, default=1, metavar="N",
-                        help="torch threads for the learning agents (default 1: on 2 cores shared with the "
-                             "simulator one thread was measured 5x faster than two)")
+    parser.add_argument("--jobs", type=int, metavar="N",
+                        help="run entries in N local worker processes (default: one after another in this "
+                             "process; --jobs 1 is the same); with --executor ray: the local cluster's CPUs")
+    parser.add_argument("--executor", metavar="NAME",
+                        help=f"where entries run, one of: {', '.join(EXECUTORS)} (default: inprocess, or local "
+                             "with --jobs N > 1)")
+    parser.add_argument("--address", metavar="ADDR",
+                        help="Ray cluster to join (host:port, ray://host:port or auto; default: start a local "
+                             "cluster). The output folder must be on storage every node reads and writes")
+    parser.add_argument("--retries", type=int, default=DEFAULT_MAX_RETRIES, metavar="N",
+                        help=f"times an entry whose worker died is started again before it is recorded as "
+                             f"failed (default {DEFAULT_MAX_RETRIES})")
+    parser.add_argument("--planner-cpus", "--torch-threads", dest="planner_cpus", type=int, metavar="N",
+                        help=f"CPUs (torch and BLAS threads) of each {' / '.join(PLANNERS)} entry (default 1; "
+                             "every other entry takes one: on 2 cores shared with the simulator one thread "
+                             "was measured 5x faster than two)")
+    parser.add_argument("--estimate", action="store_true",
+                        help="calibrate the env and agents on this machine, print the entries, process-hours "
+                             "per agent and task and the wall time at --jobs workers, then exit")
     parser.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: results/<profile>/)")
     parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
@@ -86,26 +106,54 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.list:
         _print_list()
         return 0
-    if args.torch_threads < 1:
-        print(f"vilc-bench: error: --torch-threads must be >= 1, got {args.torch_threads}", file=sys.stderr)
+    for flag, value in (("--planner-cpus", args.planner_cpus), ("--jobs", args.jobs)):
+        if value is not None and value < 1:
+            print(f"vilc-bench: error: {flag} must be >= 1, got {value}", file=sys.stderr)
+            return 2
+    if args.executor is not None and args.executor not in EXECUTORS:
+        print(f"vilc-bench: error: unknown executor {args.executor!r}; valid executors are: "
+              f"{', '.join(EXECUTORS)}", file=sys.stderr)
         return 2
-    import torch
+    if args.address is not None and args.executor != "ray":
+        print("vilc-bench: error: --address needs --executor ray", file=sys.stderr)
+        return 2
+    if args.address is not None:
+        from vilc_tasks.bench.executors import check_address
 
-    torch.set_num_threads(args.torch_threads)
+        try:
+            check_address(args.address)
+        except ExecutorError as exc:
+            print(f"vilc-bench: error: {exc}", file=sys.stderr)
+            return 2
+    if args.retries < 0:
+        print(f"vilc-bench: error: --retries must be >= 0, got {args.retries}", file=sys.stderr)
+        return 2
     try:
         profile = get_profile(args.profile).with_overrides(
             tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
             eval_episodes=args.episodes, train_budget=args.budget, backends=_split(args.backend),
+            planner_cpus=args.planner_cpus,
         )
+        if args.estimate:
+            from vilc_tasks.bench.estimate import estimate, format_estimate
+
+            workers = args.jobs or 1
+            print(format_estimate(estimate(profile, progress=not args.no_progress), workers))
+            return 0
         out_dir = args.out or Path("results") / profile.name
         failed = 0
         if not args.report_only:
             summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
-                                    progress=not args.no_progress)
+                                    progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
+                                    address=args.address, max_retries=args.retries)
             failed = len(summary.failed)
             print(f"ran {summary.ran} entries, {summary.resumed} already done, "
-                  f"{len(summary.not_applicable)} agent-task pairs not applicable, {failed} failed")
+                  f"{len(summary.not_applicable)} agent-task pairs not applicable, {failed} failed "
+                  f"({summary.executor} executor, {summary.wall_time_s:.0f} s)")
         report = write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}", plots=not args.no_plots)
+    except ExecutorError as exc:
+        print(f"vilc-bench: error: {exc}", file=sys.stderr)
+        return 2
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)
         return 2

@@ -46,6 +46,9 @@ TRANSFER = dict(transfer_source="vilc/CartesianCompliance-v0", transfer_agents=(
 TRANSFER_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0")
 #: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
 #: a handful of episodes; ch. 10: DEVILC about 12 episodes of FallingObject)
+#: agents that plan with CEM-MPC at every step: their entries may ask for more than one CPU
+#: (``Profile.agent_cpus``, the CLI's ``--planner-cpus``); every other agent takes one
+PLANNERS: Tuple[str, ...] = ("pets", "mpvic")
 THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pets": 100_000, "mpvic": 100_000, "pilco": 750, "devilc": 360}
 
 
@@ -84,6 +87,9 @@ class Profile:
             PETS, MPVIC) write training checkpoints under ``<out>/checkpoints/`` and an
             interrupted entry (or transfer model) resumes from its checkpoint; it is deleted
             once the entry is recorded (the transfer model written).
+        agent_cpus: agent name -> CPUs each of its entries asks for (default 1); torch and
+            BLAS run that many threads inside the entry under every executor, so a record does
+            not depend on where it ran.
     """
 
     name: str
@@ -104,6 +110,7 @@ class Profile:
     agent_tasks: Mapping[str, Tuple[str, ...]] = field(default_factory=dict)
     backends: Tuple[str, ...] = ("robosuite",)
     checkpoints: bool = False
+    agent_cpus: Mapping[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         problems = []
@@ -131,6 +138,10 @@ class Profile:
         bad_backends = [b for b in self.backends if b not in BACKENDS]
         if bad_backends:
             problems.append(f"unknown backend(s) {bad_backends}; valid backends are {list(BACKENDS)}")
+        bad_cpus = {a: c for a, c in self.agent_cpus.items()
+                    if isinstance(c, bool) or not isinstance(c, int) or c < 1}
+        if bad_cpus:
+            problems.append(f"agent_cpus must be whole numbers >= 1, got {bad_cpus}")
         if self.max_episode_steps < 1:
             problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
         if problems:
@@ -145,9 +156,11 @@ class Profile:
         eval_episodes: Optional[int] = None,
         train_budget: Optional[int] = None,
         backends: Optional[Sequence[str]] = None,
+        planner_cpus: Optional[int] = None,
     ) -> "Profile":
         """A copy with the given fields replaced (``None`` keeps the profile's value); a
-        ``train_budget`` replaces the per-agent budgets too."""
+        ``train_budget`` replaces the per-agent budgets too; ``planner_cpus`` sets the CPUs of
+        every :data:`PLANNERS` entry."""
         changes: Dict[str, Any] = {
             "tasks": None if tasks is None else tuple(tasks),
             "agents": None if agents is None else tuple(agents),
@@ -158,6 +171,8 @@ class Profile:
         }
         if train_budget is not None:
             changes["agent_budgets"] = {}
+        if planner_cpus is not None:
+            changes["agent_cpus"] = {**self.agent_cpus, **{a: int(planner_cpus) for a in PLANNERS}}
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
     def runs(self, agent: str, task: str) -> bool:
@@ -168,6 +183,10 @@ class Profile:
         """Training budget (env steps) of ``agent`` on each (task, seed) - or, for a transfer
         agent, on the transfer source once per seed."""
         return int(self.agent_budgets.get(agent, self.train_budget))
+
+    def cpus(self, agent: str) -> int:
+        """CPUs each entry of ``agent`` asks for (its torch / BLAS threads)."""
+        return int(self.agent_cpus.get(agent, 1))
 
     def eval_seeds(self, seed: int) -> Tuple[int, ...]:
         """Env reset seeds of the evaluation episodes of training seed ``seed``."""

@@ -1,13 +1,13 @@
 """Run agents x tasks x seeds and append one JSON line per (agent, task, seed).
 
-Each entry: build the agent, ``train`` it with the profile's sample budget,
-then evaluate ``eval_episodes`` deterministic episodes whose env resets are
-seeded (the same seeds for every agent, see :meth:`Profile.eval_seeds`).
-One env per task is shared by all its entries: gymnasium's seeded ``reset``
-restores a clean state, and robosuite env construction costs seconds.
+Each entry: build its own env and the agent, ``train`` it with the profile's sample
+budget, then evaluate ``eval_episodes`` deterministic episodes whose env resets are
+seeded (the same seeds for every agent, see :meth:`Profile.eval_seeds`). Entries share
+no state, so they run anywhere (:mod:`vilc_tasks.bench.executors`: in this process,
+``--jobs N`` local workers, or Ray) with the same records.
 
-Results go to ``<out>/results.jsonl``, one record per entry, flushed as soon as
-the entry ends, so an interrupted run resumes by skipping the (agent, task,
+Results go to ``<out>/results.jsonl``, one record per entry, written by the driver alone
+as soon as the entry ends, so an interrupted run resumes by skipping the (agent, task,
 seed) entries already recorded as done ("ok" or "not_applicable"); failed
 entries are recorded too and retried on the next run.
 """
@@ -19,7 +19,6 @@ import math
 import os
 import shutil
 import time
-import traceback
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import vilc_tasks  # noqa: F401  (registers the tasks)
-from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_agent, why_not_applicable
+from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_agent
 from vilc_tasks.bench.profiles import Profile
 
 RESULTS_FILE = "results.jsonl"
@@ -133,6 +132,12 @@ def validate_profile(profile: Profile) -> Profile:
                                agent_tasks=agent_tasks)
 
 
+def model_path(agent_name: str, seed: int, model_dir: Path, backend: str = DEFAULT_BACKEND) -> Path:
+    """The learnt file of a transfer agent's ``seed`` on ``backend``."""
+    suffix = "" if backend == DEFAULT_BACKEND else f"-{backend}"
+    return Path(model_dir) / f"{agent_name}-seed{seed}{suffix}.npz"
+
+
 def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path,
                      backend: str = DEFAULT_BACKEND) -> Tuple[Agent, int]:
     """The transfer agent of ``seed``, learnt on the profile's transfer source on ``backend``
@@ -143,8 +148,7 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
         The agent built from that file (not yet bound to a task) and the samples its
         learning used on the source.
     """
-    suffix = "" if backend == DEFAULT_BACKEND else f"-{backend}"
-    path = Path(model_dir) / f"{agent_name}-seed{seed}{suffix}.npz"
+    path = model_path(agent_name, seed, model_dir, backend)
     stats_path = path.with_suffix(".json")
     options = dict(profile.agent_kwargs.get(agent_name, {}))
     if not path.exists():
@@ -158,8 +162,13 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
         finally:
             env.close()
         path.parent.mkdir(parents=True, exist_ok=True)
-        learner.save(path)
-        stats_path.write_text(json.dumps({"samples": int(stats["samples"])}))
+        # Stats first, each file complete or absent: the model file's existence means "learnt".
+        tmp_stats = stats_path.with_name(f"{stats_path.name}.{os.getpid()}.tmp")
+        tmp_stats.write_text(json.dumps({"samples": int(stats["samples"])}))
+        os.replace(tmp_stats, stats_path)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        learner.save(tmp)
+        os.replace(tmp, path)
         _remove(checkpoint)
     source_samples = int(json.loads(stats_path.read_text())["samples"]) if stats_path.exists() else 0
     return agent_class(agent_name).from_model(str(path), **options), source_samples
@@ -197,10 +206,17 @@ def append_record(path: Path, record: Mapping[str, Any]) -> None:
             fh.seek(-1, os.SEEK_END)
             if fh.read(1) != b"\n":
                 text = "\n" + text
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
+    # One write() of the whole line to an O_APPEND file: a killed driver leaves the line
+    # complete or absent.
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        data = text.encode("utf-8")
+        written = os.write(fd, data)
+        while written < len(data):
+            written += os.write(fd, data[written:])
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def entry_key(record: Mapping[str, Any]) -> EntryKey:
@@ -404,7 +420,10 @@ class RunSummary:
         ran: entries trained and evaluated in this run.
         resumed: entries skipped because the file already recorded them as done.
         not_applicable: (agent, task, reason) pairs skipped in this run.
-        failed: (agent, task, seed, error) entries that raised.
+        failed: (agent, task, seed, error) entries that raised or whose worker kept dying.
+        executor: the executor's name.
+        retried: jobs started again after their worker died.
+        wall_time_s: the run's wall time.
     """
 
     results_path: Path
@@ -412,6 +431,27 @@ class RunSummary:
     resumed: int = 0
     not_applicable: List[Tuple[str, str, str]] = field(default_factory=list)
     failed: List[Tuple[str, str, int, str]] = field(default_factory=list)
+    executor: str = "inprocess"
+    retried: int = 0
+    wall_time_s: float = 0.0
+
+
+def _entry_line(record: Mapping[str, Any], attempts: int) -> str:
+    """The log line of a finished entry: agent, task, seed, return, time."""
+    what = f"{record['agent']} | {record['task']} | seed {record['seed']}"
+    tries = f" (attempt {attempts})" if attempts > 1 else ""
+    if record["status"] == "ok":
+        return (f"done    {what} | return {record.get('return_mean', math.nan):.4g} | "
+                f"{record.get('wall_time_s', 0.0):.1f} s{tries}")
+    if record["status"] == "not_applicable":
+        return f"n/a     {what} | {record.get('reason', '')}"
+    return f"FAILED  {what} | {record.get('error', '')} | {record.get('wall_time_s', 0.0):.1f} s{tries}"
+
+
+def plan_entries(profile: Profile) -> List[EntryKey]:
+    """Every (agent, task, seed) entry of a validated profile, in run order (backend, task, agent, seed)."""
+    return [(a, entry_task(t, b), s) for b in profile.backends for t in profile.tasks for a in profile.agents
+            for s in profile.seeds if profile.runs(a, t)]
 
 
 def run_benchmark(
@@ -422,102 +462,190 @@ def run_benchmark(
     fail_fast: bool = False,
     progress: bool = True,
     log: Optional[Log] = None,
+    executor: Any = None,
+    jobs: Optional[int] = None,
+    address: Optional[str] = None,
+    max_retries: Optional[int] = None,
+    on_submit: Optional[Callable[[Any, Any], None]] = None,
 ) -> RunSummary:
     """Run every (agent, task, seed) of ``profile`` not yet in ``out_dir/results.jsonl``.
+
+    Entries run on an executor (:mod:`vilc_tasks.bench.executors`): by default one after
+    another in this process; ``jobs`` > 1 local worker processes; ``executor="ray"`` Ray tasks
+    (a local cluster, or the one at ``address``). Each entry builds its own env and seeds
+    itself, so its record is the same under every executor. Transfer agents' source models
+    are learnt first (once per agent and seed, unless the file exists) and the entries using
+    them start once their file is there.
+
+    This process alone writes the results file, one complete line per finished entry. A job
+    whose worker dies is started again up to ``max_retries`` times (from its checkpoint, with
+    the profile's ``checkpoints``), then recorded as an error with the reason.
 
     Args:
         profile: what to run (validated first; task names are resolved to ids).
         out_dir: output folder (created).
         fresh: move an existing results file aside (timestamped) and start over.
-        fail_fast: re-raise the first error instead of recording it and going on.
-        progress: show a tqdm bar (one tick per evaluation episode).
-        log: where to say what is skipped or failed (default: ``tqdm.write``).
+        fail_fast: stop at the first failing entry (in-process: re-raise its exception).
+        progress: show a tqdm bar over entries.
+        log: where the per-entry lines go (default: ``tqdm.write``).
+        executor: an :class:`~vilc_tasks.bench.executors.Executor`, or a name ("inprocess",
+            "local", "ray"), or None (from ``jobs``).
+        jobs: worker processes (local) or CPUs (Ray's local cluster).
+        address: Ray cluster address (``executor="ray"`` only).
+        max_retries: starts after a worker died, per job (default: the executor's).
+        on_submit: called with (executor, job) after each job is handed to the executor.
     """
+    from vilc_tasks.bench.executors import ENTRY, MODEL, Executor, Job, describe, make_executor
+
+    started = time.perf_counter()
     log = log or tqdm.write
     profile = validate_profile(profile)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / RESULTS_FILE
-    if fresh and path.exists():
-        backup = path.with_name(f"results.{datetime.now().strftime('%Y%m%d-%H%M%S')}.jsonl")
-        path.rename(backup)
-        log(f"moved the previous results to {backup}")
-    summary = RunSummary(results_path=path)
+    model_dir = out_dir / MODEL_DIR
+    own_executor = not isinstance(executor, Executor)
+    if own_executor:
+        executor = make_executor(executor, jobs=jobs, address=address, fail_fast=fail_fast,
+                                 **({} if max_retries is None else {"max_retries": max_retries}))
+    elif max_retries is not None:
+        executor.max_retries = max_retries
+    try:
+        executor.check_storage(out_dir)
+        if fresh and path.exists():
+            backup = path.with_name(f"results.{datetime.now().strftime('%Y%m%d-%H%M%S')}.jsonl")
+            path.rename(backup)
+            log(f"moved the previous results to {backup}")
+        summary = RunSummary(results_path=path, executor=executor.name)
 
-    done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
-    wanted = [(a, entry_task(t, b), s) for b in profile.backends for t in profile.tasks for a in profile.agents
-              for s in profile.seeds if profile.runs(a, t)]
-    pending = [k for k in wanted if k not in done]
-    summary.resumed = len(wanted) - len(pending)
-    if summary.resumed:
-        log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
-    trace_seed = min(profile.seeds)
-    episodes = profile.eval_episodes
+        done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
+        wanted = plan_entries(profile)
+        pending = [k for k in wanted if k not in done]
+        summary.resumed = len(wanted) - len(pending)
+        if summary.resumed:
+            log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
+        trace_seed = min(profile.seeds)
+        written: Set[EntryKey] = set()
+        na_pairs: Set[Tuple[str, str]] = set()
 
-    with tqdm(total=len(pending) * episodes, unit="ep", desc=profile.name, disable=not progress) as bar:
-        for task in [entry_task(t, b) for b in profile.backends for t in profile.tasks]:
-            task_pending = [(a, s) for a, t, s in pending if t == task]
-            if not task_pending:
-                continue
-            missing = backend_has_task(*split_entry_task(task))
-            if missing is not None:
-                log(f"skipping {task}: not applicable ({missing})")
-                for agent_name, seed in task_pending:
-                    append_record(path, _status_record("not_applicable", agent_name, task, seed, profile,
-                                                       reason=missing))
-                summary.not_applicable.extend((a, task, missing) for a, _ in task_pending)
-                bar.update(len(task_pending) * episodes)
-                continue
-            try:
-                env = make_task_env(task, profile)
-            except Exception as exc:
-                if fail_fast:
-                    raise
-                message = f"{type(exc).__name__}: {exc}"
-                log(f"could not make {task}: {message}; its entries are recorded as errors")
-                for agent_name, seed in task_pending:
-                    append_record(path, _status_record("error", agent_name, task, seed, profile, error=message))
-                    summary.failed.append((agent_name, task, seed, message))
-                bar.update(len(task_pending) * episodes)
-                continue
-            try:
-                for agent_name in profile.agents:
-                    seeds = [s for a, s in task_pending if a == agent_name]
-                    if not seeds:
+        with tqdm(total=len(pending), unit="entry", desc=profile.name, disable=not progress) as bar:
+            def record_entry(record: Dict[str, Any], attempts: int = 1) -> None:
+                key = entry_key(record)
+                if key in written:  # never two lines for one entry in a run
+                    return
+                written.add(key)
+                if attempts > 1:
+                    record["attempts"] = attempts
+                append_record(path, record)
+                bar.update(1)
+                status = record["status"]
+                if status == "ok":
+                    summary.ran += 1
+                elif status == "not_applicable":
+                    pair = (record["agent"], record["task"])
+                    if pair not in na_pairs:
+                        na_pairs.add(pair)
+                        summary.not_applicable.append((*pair, str(record.get("reason", ""))))
+                        log(f"skipping {pair[0]} on {pair[1]}: not applicable ({record.get('reason', '')})")
+                    return
+                else:
+                    summary.failed.append((record["agent"], record["task"], record["seed"],
+                                           str(record.get("error", ""))))
+                    if record.get("stage") == "make_env":
+                        log(f"could not make {record['task']}: {record.get('error', '')}")
+                log(_entry_line(record, attempts))
+
+            # Tasks the backend lacks: recorded at once, nothing to run.
+            queue: List[Job] = []
+            for agent, task, seed in pending:
+                missing = backend_has_task(*split_entry_task(task))
+                if missing is not None:
+                    record_entry(_status_record("not_applicable", agent, task, seed, profile, reason=missing))
+                    continue
+                queue.append(Job(ENTRY, agent, task, seed, profile, str(out_dir), cpus=profile.cpus(agent),
+                                 record_trace=seed == trace_seed))
+            # Transfer entries wait for their source model; each missing model is learnt once.
+            waiting: Dict[Tuple[str, str, int], List[Job]] = {}
+            models: List[Job] = []
+            ready: List[Job] = []
+            for job in queue:
+                if job.agent not in profile.transfer_agents:
+                    ready.append(job)
+                    continue
+                backend = split_entry_task(job.task)[1]
+                if model_path(job.agent, job.seed, model_dir, backend).exists():
+                    ready.append(job)
+                    continue
+                source = entry_task(profile.transfer_source, backend)
+                model_key = (job.agent, source, job.seed)
+                if model_key not in waiting:
+                    waiting[model_key] = []
+                    models.append(Job(MODEL, job.agent, source, job.seed, profile, str(out_dir),
+                                      cpus=profile.cpus(job.agent)))
+                waiting[model_key].append(job)
+            if models:
+                log(f"learning {len(models)} transfer model(s) first: "
+                    + ", ".join(f"{m.agent} seed {m.seed}" for m in models))
+            todo: List[Job] = models + ready
+            running: Dict[Tuple[str, str, str, int], Job] = {}
+            attempts: Dict[Tuple[str, str, str, int], int] = {}
+            stop = False
+
+            def finish(job: Job, record: Dict[str, Any]) -> None:
+                nonlocal stop
+                tries = attempts.get(job.key, 1)
+                if job.kind == MODEL:
+                    dependents = waiting.pop((job.agent, job.task, job.seed), [])
+                    if record["status"] == "ok":
+                        log(f"done    {job.label} | {record.get('wall_time_s', 0.0):.1f} s")
+                        todo.extend(dependents)
+                        return
+                    log(f"FAILED  {job.label} | {record.get('error', '')}")
+                    for dep in dependents:
+                        record_entry(_status_record(
+                            "error", dep.agent, dep.task, dep.seed, profile, stage="source_model",
+                            error=f"learning the transfer source model failed: {record.get('error', '')}",
+                            traceback=record.get("traceback")))
+                    stop = stop or fail_fast
+                    return
+                record_entry(record, tries)
+                if record["status"] == "error" and fail_fast:
+                    stop = True
+
+            while (todo or running) and not (stop and not running):
+                used = sum(j.cpus for j in running.values())
+                while todo and not stop and (not running or used + todo[0].cpus <= executor.capacity):
+                    job = todo.pop(0)
+                    attempts[job.key] = attempts.get(job.key, 0) + 1
+                    running[job.key] = job
+                    used += job.cpus
+                    if progress:
+                        bar.set_postfix_str(job.label)
+                    executor.submit(job)
+                    if on_submit is not None:
+                        on_submit(executor, job)
+                for outcome in executor.wait(timeout=1.0):
+                    job = outcome.job
+                    running.pop(job.key, None)
+                    if outcome.crash is None:
+                        finish(job, outcome.record)
                         continue
-                    reason = why_not_applicable(agent_name, env)
-                    if reason is not None:
-                        log(f"skipping {agent_name} on {task}: not applicable ({reason})")
-                        summary.not_applicable.append((agent_name, task, reason))
-                        for seed in seeds:
-                            append_record(path, _status_record("not_applicable", agent_name, task, seed, profile,
-                                                               reason=reason))
-                        bar.update(len(seeds) * episodes)
+                    tries = attempts[job.key]
+                    if tries <= executor.max_retries:
+                        summary.retried += 1
+                        log(f"retry   {job.label}: {outcome.crash}; starting it again "
+                            f"(attempt {tries + 1} of {executor.max_retries + 1})")
+                        todo.insert(0, job)
                         continue
-                    for seed in seeds:
-                        bar.set_postfix_str(f"{agent_name} | {task} | seed {seed}")
-                        ticks = [0]
-
-                        def tick() -> None:
-                            ticks[0] += 1
-                            bar.update(1)
-
-                        try:
-                            record = run_entry(agent_name, task, seed, profile, env,
-                                               record_trace=seed == trace_seed, on_episode=tick,
-                                               model_dir=out_dir / MODEL_DIR,
-                                               checkpoint_dir=out_dir / CHECKPOINT_DIR)
-                            summary.ran += 1
-                        except Exception as exc:
-                            if fail_fast:
-                                raise
-                            message = f"{type(exc).__name__}: {exc}"
-                            log(f"{agent_name} on {task}, seed {seed} failed: {message}")
-                            record = _status_record("error", agent_name, task, seed, profile, error=message,
-                                                    traceback=traceback.format_exc(limit=8))
-                            summary.failed.append((agent_name, task, seed, message))
-                            bar.update(episodes - ticks[0])
-                        append_record(path, record)
-            finally:
-                env.close()
-    return summary
+                    finish(job, _status_record(
+                        "error", job.agent, job.task, job.seed, profile, stage="worker",
+                        error=f"the worker running it died {tries} time(s), last: {outcome.crash}",
+                        executor=executor.name))
+            if stop:
+                log(f"stopped at the first failed entry (fail_fast); {len(todo)} not started")
+        summary.wall_time_s = time.perf_counter() - started
+        log(f"{describe(executor)}: {summary.ran} entries ran in {summary.wall_time_s:.1f} s")
+        return summary
+    finally:
+        if own_executor:
+            executor.close()

@@ -1,0 +1,303 @@
+"""What a profile will cost, from a short calibration run on this machine (``vilc-bench --estimate``).
+
+Calibration, each piece timed here and now:
+
+- every task of the profile: env construction, a seeded reset, and one whole episode of the
+  stiff baseline's action (time per env step, episode length);
+- every learning agent: a short ``train`` (one or two episodes; SAC past its random start)
+  on the first task it applies to (transfer agents: the transfer source), then ``act`` on a
+  few steps (a planner's CEM-MPC step), each with the entry's CPUs as torch threads.
+
+An entry's process time is then: env construction + resets + budget x (env step + the agent's
+training time per sample) + evaluation episodes x episode length x (env step + act). The
+training time per sample is the calibration's, and never less than one ``act`` for a planner
+(it plans at every step after its first episode). Learners whose cost grows with their data
+(GP fits, ensemble fits over a growing buffer) cost more per sample late in a long run than
+in the calibration, so their figures are lower bounds.
+
+Wall time at W workers comes from list scheduling the entries (source models first) on W
+CPUs, each entry holding its CPUs for its estimated time.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from vilc_tasks.agents.base import make_agent, why_not_applicable
+from vilc_tasks.bench.executors import thread_limits
+from vilc_tasks.bench.profiles import PLANNERS, Profile
+from vilc_tasks.bench.runner import (
+    backend_has_task, entry_task, make_task_env, plan_entries, split_entry_task, validate_profile,
+)
+
+ACT_STEPS = 3  # act() calls timed per learning agent
+
+
+@dataclass
+class TaskCost:
+    build_s: float
+    reset_s: float
+    step_s: float
+    episode_steps: int
+
+
+@dataclass
+class AgentCost:
+    calibrated_on: str
+    samples: int
+    train_s_per_sample: float  # beyond the env step
+    act_s: float
+    train_wall_s: float
+
+
+@dataclass
+class Estimate:
+    """The calibration and the cost of every entry (process seconds), with what is not applicable."""
+
+    profile: Profile
+    tasks: Dict[str, TaskCost]
+    agents: Dict[str, AgentCost]
+    entry_s: Dict[Tuple[str, str, int], float]
+    source_s: Dict[Tuple[str, str, int], float]
+    not_applicable: Dict[Tuple[str, str], str]
+    calibration_s: float
+    missing: Dict[str, str] = field(default_factory=dict)
+
+    def process_hours(self) -> Dict[Tuple[str, str], float]:
+        """(agent, task) -> process-hours over all seeds; a transfer agent's source learning is
+        the row (agent, "<source> (source model)")."""
+        out: Dict[Tuple[str, str], float] = {}
+        for (agent, task, _), s in self.entry_s.items():
+            out[(agent, task)] = out.get((agent, task), 0.0) + s / 3600
+        for (agent, task, _), s in self.source_s.items():
+            key = (agent, f"{task} (source model)")
+            out[key] = out.get(key, 0.0) + s / 3600
+        return out
+
+    def wall_s(self, workers: int) -> float:
+        """Wall time at ``workers`` CPUs: list scheduling in run order, source models first."""
+        slots = [0.0] * max(1, int(workers))
+        heapq.heapify(slots)
+        model_done: Dict[Tuple[str, int], float] = {}
+        end = 0.0
+
+        def place(cost: float, cpus: int, not_before: float = 0.0) -> float:
+            cpus = min(cpus, len(slots))
+            taken = [heapq.heappop(slots) for _ in range(cpus)]
+            start = max(max(taken), not_before)
+            for _ in taken:
+                heapq.heappush(slots, start + cost)
+            return start + cost
+
+        for (agent, _task, seed), cost in self.source_s.items():
+            model_done[(agent, seed)] = place(cost, self.profile.cpus(agent))
+            end = max(end, model_done[(agent, seed)])
+        for (agent, task, seed), cost in self.entry_s.items():
+            end = max(end, place(cost, self.profile.cpus(agent), model_done.get((agent, seed), 0.0)))
+        return end
+
+
+def _calibrate_task(task: str, profile: Profile) -> Tuple[TaskCost, Any]:
+    t0 = time.perf_counter()
+    env = make_task_env(task, profile)
+    t1 = time.perf_counter()
+    env.reset(seed=profile.eval_seed_offset)
+    t2 = time.perf_counter()
+    action = np.ones(env.action_space.shape, dtype=np.float32)  # the stiff end of the range
+    steps, done = 0, False
+    while not done and steps < profile.max_episode_steps:
+        _, _, terminated, truncated, _ = env.step(action)
+        steps += 1
+        done = terminated or truncated
+    t3 = time.perf_counter()
+    return TaskCost(t1 - t0, t2 - t1, (t3 - t2) / max(steps, 1), steps), env
+
+
+def _calibration_budget(agent_name: str, profile: Profile, episode_steps: int) -> int:
+    budget = profile.budget(agent_name)
+    if agent_name in PLANNERS:
+        want = episode_steps  # the random first episode and a model fit; act() times the planner
+    else:
+        options = profile.agent_kwargs.get(agent_name, {})
+        want = max(2 * episode_steps, int(options.get("learning_starts", 0) or 0) + episode_steps) \
+            if agent_name == "sac" else 2 * episode_steps
+    return max(1, min(budget, want))
+
+
+def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profile: Profile) -> AgentCost:
+    options = dict(profile.agent_kwargs.get(agent_name, {}))
+    samples = _calibration_budget(agent_name, profile, cost.episode_steps)
+    with thread_limits(profile.cpus(agent_name)):
+        agent = make_agent(agent_name, **options)
+        t0 = time.perf_counter()
+        stats = agent.train(env, samples, 0)
+        train_wall = time.perf_counter() - t0
+        samples = int(stats.get("samples", samples)) or samples
+        obs, info = env.reset(seed=profile.eval_seed_offset)
+        agent.reset()
+        act_s = 0.0
+        for _ in range(ACT_STEPS):
+            t = time.perf_counter()
+            action = agent.act(obs, info)
+            act_s += time.perf_counter() - t
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                obs, info = env.reset(seed=profile.eval_seed_offset)
+        act_s /= ACT_STEPS
+    episodes = math.ceil(samples / max(cost.episode_steps, 1))
+    per_sample = (train_wall - samples * cost.step_s - episodes * cost.reset_s) / samples
+    if agent_name in PLANNERS:
+        per_sample = max(per_sample, act_s)
+    return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall)
+
+
+def _entry_seconds(task: TaskCost, agent: Optional[AgentCost], budget: int, episodes: int) -> float:
+    train_eps = math.ceil(budget / max(task.episode_steps, 1)) if budget else 0
+    per_train = task.step_s + (agent.train_s_per_sample if agent else 0.0)
+    per_eval = task.step_s + (agent.act_s if agent else 0.0)
+    return (task.build_s + (train_eps + episodes) * task.reset_s + budget * per_train
+            + episodes * task.episode_steps * per_eval)
+
+
+def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Estimate:
+    """Calibrate ``profile``'s tasks and agents here and estimate the cost of every entry."""
+    log = log or tqdm.write
+    started = time.perf_counter()
+    profile = validate_profile(profile)
+    entries = plan_entries(profile)
+    tasks: Dict[str, TaskCost] = {}
+    envs: Dict[str, Any] = {}
+    missing: Dict[str, str] = {}
+    wanted_tasks = list(dict.fromkeys(t for _, t, _ in entries))
+    transfer = profile.transfer_agents
+    sources = [entry_task(profile.transfer_source, b) for b in profile.backends] if transfer else []
+    na: Dict[Tuple[str, str], str] = {}
+    agents: Dict[str, AgentCost] = {}
+    learners = [a for a in profile.agents if profile.budget(a) > 0 and _learns(a)]
+    steps = len(wanted_tasks) + len(sources) + len(learners)
+    with tqdm(total=steps, desc="calibrating", unit="step", disable=not progress) as bar:
+        try:
+            for task in wanted_tasks:
+                reason = backend_has_task(*split_entry_task(task))
+                if reason is not None:
+                    missing[task] = reason
+                else:
+                    tasks[task], envs[task] = _calibrate_task(task, profile)
+                bar.update(1)
+            for agent in profile.agents:
+                for task in envs:
+                    reason = why_not_applicable(agent, envs[task])
+                    if reason is not None:
+                        na[(agent, task)] = reason
+            source_envs: Dict[str, Any] = {}
+            for source in sources:
+                task_id, backend = split_entry_task(source)
+                kwargs = dict(profile.transfer_env_kwargs)
+                if backend != "robosuite":
+                    kwargs["backend"] = backend
+                source_profile = _with_env_kwargs(profile, task_id, kwargs)
+                tasks[f"{source} (source)"], source_envs[source] = _calibrate_task(source, source_profile)
+                bar.update(1)
+            for agent in learners:
+                if agent in transfer and sources:
+                    where = sources[0]
+                    cost, env = tasks[f"{where} (source)"], source_envs[where]
+                else:
+                    where = next((t for t in envs if (agent, t) not in na), None)
+                    if where is None:
+                        bar.update(1)
+                        continue
+                    cost, env = tasks[where], envs[where]
+                bar.set_postfix_str(f"{agent} on {where}")
+                agents[agent] = _calibrate_agent(agent, where, env, cost, profile)
+                log(f"calibrated {agent} on {where}: {agents[agent].samples} samples in "
+                    f"{agents[agent].train_wall_s:.1f} s, act {agents[agent].act_s * 1000:.1f} ms")
+                bar.update(1)
+        finally:
+            for env in list(envs.values()) + list(locals().get("source_envs", {}).values()):
+                env.close()
+    entry_s: Dict[Tuple[str, str, int], float] = {}
+    source_s: Dict[Tuple[str, str, int], float] = {}
+    for agent, task, seed in entries:
+        if task in missing or (agent, task) in na:
+            continue
+        if agent in transfer:
+            backend = split_entry_task(task)[1]
+            source = entry_task(profile.transfer_source, backend)
+            if (agent, source, seed) not in source_s and f"{source} (source)" in tasks:
+                source_s[(agent, source, seed)] = _entry_seconds(
+                    tasks[f"{source} (source)"], agents.get(agent), profile.budget(agent), 0)
+            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
+        else:
+            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), profile.budget(agent),
+                                                          profile.eval_episodes)
+    return Estimate(profile, tasks, agents, entry_s, source_s, na, time.perf_counter() - started, missing)
+
+
+def _learns(agent: str) -> bool:
+    from vilc_tasks.agents.base import agent_class
+
+    return agent_class(agent).train.__qualname__.split(".")[0] not in ("_UntrainedAgent", "Agent")
+
+
+def _with_env_kwargs(profile: Profile, task_id: str, kwargs: Mapping[str, Any]) -> Profile:
+    import dataclasses
+
+    env_kwargs = {**profile.env_kwargs, task_id: {k: v for k, v in kwargs.items() if k != "backend"}}
+    return dataclasses.replace(profile, env_kwargs=env_kwargs)
+
+
+def _hours(h: float) -> str:
+    if h == 0:
+        return "-"
+    return f"{h:.3g}"
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 2 * 3600:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 3 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.1f} days"
+
+
+def format_estimate(est: Estimate, workers: int) -> str:
+    """The ``--estimate`` printout: entries, process-hours per agent and task, wall time."""
+    p = est.profile
+    n_entries = len(plan_entries(p))
+    runnable = len(est.entry_s)
+    lines = [f"profile {p.name}: {n_entries} entries ({runnable} applicable, {n_entries - runnable} not), "
+             f"{len(p.seeds)} seed(s) x {p.eval_episodes} evaluation episode(s)"
+             + (f", plus {len(est.source_s)} transfer source model(s)" if est.source_s else ""),
+             f"calibrated on this machine in {est.calibration_s:.0f} s:"]
+    for task, c in est.tasks.items():
+        lines.append(f"  {task}: env {c.step_s * 1000:.1f} ms/step, episode {c.episode_steps} steps, "
+                     f"build {c.build_s:.2f} s, reset {c.reset_s:.2f} s")
+    for agent, c in est.agents.items():
+        lines.append(f"  {agent} ({p.cpus(agent)} CPU): train {c.train_s_per_sample * 1000:.1f} ms/sample beyond the "
+                     f"env (from {c.samples} samples on {c.calibrated_on}), act {c.act_s * 1000:.1f} ms")
+    hours = est.process_hours()
+    columns = list(dict.fromkeys(t for _, t in hours))
+    short = {t: t.split("/")[-1].replace("-v0", "") for t in columns}
+    lines += ["", "process-hours per agent and task (all seeds):", "",
+              "| agent | " + " | ".join(short[t] for t in columns) + " | total |",
+              "|---|" + "---|" * (len(columns) + 1)]
+    for agent in dict.fromkeys(a for a, _ in hours):
+        row = [_hours(hours.get((agent, t), 0.0)) if (agent, t) not in est.not_applicable else "n/a" for t in columns]
+        total = sum(v for (a, _), v in hours.items() if a == agent)
+        lines.append(f"| {agent} | " + " | ".join(row) + f" | {_hours(total)} |")
+    total_h = sum(hours.values())
+    longest = max(list(est.entry_s.values()) + list(est.source_s.values()) or [0.0])
+    lines += ["", f"total: {total_h:.4g} process-hours; longest entry {_duration(longest)}",
+              f"wall time at {workers} worker(s): {_duration(est.wall_s(workers))}"
+              + "".join(f"; at {w}: {_duration(est.wall_s(w))}" for w in (2, 8, 32, 128) if w != workers)]
+    lines.append("(learners whose cost grows with their data are extrapolated from a short run: lower bounds)")
+    return "\n".join(lines)
