@@ -27,6 +27,20 @@ CONFIG_NAMES = {"vic": "VIC", "vic_force": "VIC_FORCE", "hfmc": "HFMC"}
 SINGLE_ARM_ROBOTS = ("Panda", "Sawyer", "UR5e", "IIWA", "Kinova3", "Jaco")
 
 
+def check_robot(robot: Any) -> str:
+    """``robot`` if it is a robot the controllers and tasks support, else :class:`ConfigError`
+    (a ``ValueError``) naming the supported ones. Only single-arm, fixed-base robots with one
+    "right" arm part are supported: robosuite's two-arm robots (Baxter), mobile bases and
+    humanoids (GR1) are not."""
+    if not isinstance(robot, str) or robot not in SINGLE_ARM_ROBOTS:
+        raise ConfigError(
+            f"robot {robot!r} is not supported; supported robots are {list(SINGLE_ARM_ROBOTS)} "
+            "(single-arm, fixed-base robosuite robots with their default gripper; two-arm, mobile and "
+            "humanoid robots are not)"
+        )
+    return robot
+
+
 def config_path(name: str) -> Path:
     """Path of the shipped JSON file for controller ``name`` ("vic", "vic_force", "hfmc")."""
     if name not in CONFIG_NAMES:
@@ -56,14 +70,14 @@ def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, 
 
     Args:
         name: "vic", "vic_force" or "hfmc".
-        robot: robosuite robot name; single-arm robots use the "right" arm part.
+        robot: robosuite robot name, one of :data:`SINGLE_ARM_ROBOTS` (single-arm robots use the
+            "right" arm part); any other raises :class:`ConfigError` (a ``ValueError``).
         overrides: fields of the arm's config dataclass (e.g. ``stiffness_max=1500``,
             ``reference="task"``); an unknown field raises :class:`ConfigError`.
     Returns:
         {"type": "VILC", "body_parts": {"right": {...}}} as robosuite's loader returns it.
     """
-    if not isinstance(robot, str) or not robot:
-        raise ConfigError(f"robot must be a robosuite robot name, got {robot!r}")
+    check_robot(robot)
     kind, settings = law_settings(name, **overrides)
     with open(config_path(name)) as f:
         raw = json.load(f)
@@ -78,5 +92,5 @@ def _jsonable(d: Dict[str, Any]) -> Dict[str, Any]:
 
 __all__ = [
     "CONFIG_NAMES", "SINGLE_ARM_ROBOTS", "ConfigError", "HFMCConfig", "TankConfig", "VICConfig",
-    "VICForceConfig", "config_path", "law_settings", "load_config",
+    "VICForceConfig", "check_robot", "config_path", "law_settings", "load_config",
 ]
