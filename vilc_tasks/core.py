@@ -7,6 +7,7 @@ the external push.
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Dict, Optional
 
 import numpy as np
@@ -44,18 +45,37 @@ def law_overrides(spec: TaskSpec, controller: str, extra: Optional[Dict[str, Any
     return out
 
 
+def scale_weights(weights: CostWeights, reward_scale: Optional[float]) -> CostWeights:
+    """``weights`` with every cost term multiplied by ``reward_scale`` (None: unchanged), so the
+    reward -C becomes ``reward_scale * (-C)`` in the simulator's reward and in the pure reward
+    function alike. ``reward_scale`` must be a finite number > 0 (a negative one would turn the
+    cost into a reward to maximise)."""
+    if reward_scale is None:
+        return weights
+    try:
+        s = float(reward_scale)
+    except (TypeError, ValueError):
+        s = float("nan")
+    if not np.isfinite(s) or s <= 0:
+        raise ValueError(f"reward_scale must be None (unscaled) or a finite number > 0, got {reward_scale!r}")
+    return dataclasses.replace(weights, q_pos=weights.q_pos * s, q_vel=weights.q_vel * s, r=weights.r * s,
+                               q_force=weights.q_force * s)
+
+
 class TaskCoreBase:
     """State and helpers shared by the task environments of every backend.
 
     Args:
         spec: the task's backend-neutral spec.
         alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
+        rng: the task's random generator (default: a fresh, unseeded one); :meth:`seed` replaces it.
     """
 
-    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None) -> None:
+    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
+                 rng: Optional[np.random.Generator] = None) -> None:
         self.spec = spec
         self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
-        self.rng = np.random.default_rng()
+        self.rng = np.random.default_rng() if rng is None else rng
         self.push = np.zeros(3)
         self.goal_pos = np.zeros(3)
         self.home_pos = np.zeros(3)
