@@ -13,9 +13,11 @@ import numpy as np
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
 
-from vilc_tasks.controllers import load_config
+from robosuite.utils.observables import Observable, sensor
+
+from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
 from vilc_tasks.controllers.vic import cross3
-from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation  # noqa: F401 (TABLE_TOP re-exported)
+from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation, scale_weights  # noqa: F401 (TABLE_TOP re-exported)
 from vilc_tasks.specs.base import TaskSpec, check_kwargs
 
 
@@ -29,18 +31,37 @@ ROBOSUITE_KWARGS = (
 )
 
 
-#: accepted for compatibility with robosuite's env conventions; the reward is always the dense -C
-_TASK_LEVEL_KWARGS = ("reward_scale", "reward_shaping", "use_object_obs")
-
-
 def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
-    """Our defaults for robosuite's keyword arguments (no cameras, no noise), overridable."""
-    kwargs = {k: v for k, v in kwargs.items() if k not in _TASK_LEVEL_KWARGS}
+    """Our defaults for robosuite's keyword arguments (no cameras, no noise), overridable; the
+    task-level ones (``reward_scale``, ``reward_shaping``, ``use_object_obs``) are left out:
+    :func:`setup_task` stores them on the env."""
+    kwargs = {k: v for k, v in kwargs.items() if k not in TASK_LEVEL_DEFAULTS}
     out = dict(
         initialization_noise=None, use_camera_obs=False, has_renderer=False, has_offscreen_renderer=False,
     )
     out.update(kwargs)
     return out
+
+
+#: robosuite's task-level keyword arguments and our defaults (robosuite's tasks store them on the env;
+#: its ``GymWrapper`` reads ``reward_scale`` and ``use_object_obs``):
+#:  - ``reward_scale``: None keeps the reward -C; a number s > 0 makes it s * (-C) (every cost weight
+#:    is scaled, so the pure reward function and the gymnasium adapter see the same reward);
+#:  - ``reward_shaping``: the tasks define only a dense reward, so only True is accepted;
+#:  - ``use_object_obs``: True adds the observable ``task_obs`` (modality "object", so robosuite's
+#:    dict holds it as ``object-state`` too): the task's flat observation (``spec.obs_layout``).
+TASK_LEVEL_DEFAULTS = {"reward_scale": None, "reward_shaping": True, "use_object_obs": True}
+
+
+def check_robots(robots: Any) -> str:
+    """The robot name of a task's ``robots`` argument (a name or a one-element list of one); a
+    robot the tasks do not support, or several robots, raise ``ValueError`` naming the supported ones."""
+    if isinstance(robots, (list, tuple)):
+        if len(robots) != 1:
+            raise ValueError(f"the tasks take one robot, got {list(robots)!r}; supported robots are "
+                             f"{list(SINGLE_ARM_ROBOTS)}")
+        robots = robots[0]
+    return check_robot(robots)
 
 
 def setup_task(
@@ -58,12 +79,20 @@ def setup_task(
     gripper_types: Any = "default",
     controller: str = "vic",
 ) -> Dict[str, Any]:
-    """Validate a task's extra keyword arguments, attach its :class:`TaskCore` as ``env.core``
-    and return the keyword arguments for ``ManipulationEnv.__init__``."""
+    """Validate a task's extra keyword arguments and robot, store robosuite's task-level settings
+    (:data:`TASK_LEVEL_DEFAULTS`) on ``env``, attach its :class:`TaskCore` as ``env.core`` and
+    return the keyword arguments for ``ManipulationEnv.__init__``."""
     check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS)
-    robot = robots if isinstance(robots, str) else robots[0]
+    robot = check_robots(robots)
+    settings = {k: kwargs.get(k, v) for k, v in TASK_LEVEL_DEFAULTS.items()}
+    if not settings["reward_shaping"]:
+        raise ValueError(f"{type(env).__name__} defines only a dense reward (-C): reward_shaping must be True, "
+                         f"got {settings['reward_shaping']!r}")
+    env.reward_scale = settings["reward_scale"]
+    env.reward_shaping = True
+    env.use_object_obs = bool(settings["use_object_obs"])
     env.core = TaskCore(env, spec, alpha_Q, alpha_R, controller=controller,
-                        controller_overrides=controller_overrides, robot=robot)
+                        controller_overrides=controller_overrides, robot=robot, reward_scale=env.reward_scale)
     return dict(
         robots=robots, controller_configs=controller_configs or env.core.controller_config,
         gripper_types=gripper_types, control_freq=control_freq, horizon=horizon or spec.horizon,
@@ -86,12 +115,54 @@ def table_model(env: Any, objects: Sequence[Any] = (), friction: float = 1.0) ->
 class VilcTask:
     """The robosuite-side task interface every task shares; mixed in before ``ManipulationEnv``
     (``class Push(VilcTask, ManipulationEnv)``). A task sets ``GRIPPER_COMMAND`` and extends
-    :meth:`task_info`; it defines ``vilc_observation`` and ``episode_metrics`` itself."""
+    :meth:`task_info`; it defines ``vilc_observation`` and ``episode_metrics`` itself.
+
+    robosuite's conventions, as its own tasks follow them:
+      - ``robots``: one of :data:`~vilc_tasks.controllers.SINGLE_ARM_ROBOTS` (Panda, Sawyer, UR5e,
+        IIWA, Kinova3, Jaco, each with its default gripper unless the task mounts a tool); any
+        other robot, or several, raise ``ValueError`` naming the supported ones;
+      - ``seed``: robosuite's ``MujocoEnv`` keeps ``self.rng = default_rng(seed)``; the task's own
+        generator is spawned from it, so two envs built with one seed give the same model XML,
+        resets and steps (the gymnasium adapter reseeds both at each ``reset(seed=...)``);
+      - ``reward_scale``: None (default) keeps the reward -C; s > 0 makes it s * (-C);
+      - ``reward_shaping``: the reward is always dense; only True (the default) is accepted;
+      - ``use_object_obs`` (default True): adds the observable ``task_obs``, the task's flat
+        observation (``core.spec.obs_layout``), modality "object", so it is also the dict's
+        ``object-state`` and ``robosuite.wrappers.GymWrapper`` puts it before
+        ``robot0_proprio-state``.
+    """
 
     GRIPPER_COMMAND = 0.0  # constant command of the gripper part (-1 open, 1 closed; none for the cup)
 
     def reward(self, action: Optional[np.ndarray] = None) -> float:
+        """-C, times ``reward_scale`` when that is set (the core's cost weights carry the scale)."""
         return -self.core.cost()
+
+    # --- robosuite hooks ----------------------------------------------------------------------
+    def _load_model(self) -> None:
+        # robosuite's MujocoEnv sets ``self.rng`` (from ``seed=``) just before its first _load_model
+        self.core.follow_env_rng()
+        super()._load_model()
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        # robosuite resets the gripper part's goal to its joint velocities, which have more entries than
+        # the gripper has actuators on every gripper but the Panda's: start from the zero command
+        # (robosuite's own default for a gripper part without a goal) until the task sets one
+        robot = self.robots[0]
+        grip = robot.part_controllers.get("right_gripper")
+        if grip is not None and robot.gripper["right"].dof > 0:
+            grip.set_goal(np.zeros(grip.control_dim))
+
+    def _setup_observables(self):
+        observables = super()._setup_observables()
+        if self.use_object_obs:
+            @sensor(modality="object")
+            def task_obs(obs_cache):
+                return self.vilc_observation()
+
+            observables["task_obs"] = Observable(name="task_obs", sensor=task_obs, sampling_rate=self.control_freq)
+        return observables
 
     def _post_action(self, action: np.ndarray):
         reward, done, info = super()._post_action(action)
@@ -112,8 +183,10 @@ class VilcTask:
         return False
 
     def vilc_reset(self, seed: int) -> Dict[str, Any]:
-        """Reset with our core seeded by ``seed``; returns the step info at t = 0."""
+        """Reset with our core seeded by ``seed`` (and robosuite's own generator, which draws the
+        robot's ``initialization_noise``, from it); returns the step info at t = 0."""
         self.core.seed(int(seed))
+        self.rng = np.random.default_rng([int(seed), 1])
         self.reset()
         return self.core.step_info()
 
@@ -136,6 +209,11 @@ class TaskCore(TaskCoreBase):
         env: the robosuite environment that owns this core.
         spec, alpha_Q, alpha_R, controller, controller_overrides: see :class:`TaskCoreBase`.
         robot: robosuite robot name.
+        reward_scale: None, or s > 0: every cost weight times s (the reward becomes s * (-C)).
+
+    The core's generator follows robosuite's seeding: it is spawned from the env's ``rng``
+    (``MujocoEnv(seed=...)``), so two envs built with one seed draw the same models, resets and
+    steps; :meth:`seed` (the gymnasium adapter's reset seed) replaces it.
     """
 
     def __init__(
@@ -147,11 +225,23 @@ class TaskCore(TaskCoreBase):
         controller: str = "vic",
         controller_overrides: Optional[Dict[str, Any]] = None,
         robot: str = "Panda",
+        reward_scale: Optional[float] = None,
     ) -> None:
         super().__init__(spec, alpha_Q, alpha_R)
+        self.weights = scale_weights(self.weights, reward_scale)
         self.env = env
+        self._rng_parent: Optional[np.random.Generator] = None
         self.controller_config = load_config(controller, robot=robot,
                                              **law_overrides(spec, controller, controller_overrides))
+
+    def follow_env_rng(self) -> None:
+        """Spawn the core's generator from the env's ``rng`` the first time the env has one (in
+        ``MujocoEnv.__init__``, before the first model load); spawning leaves the env's own stream
+        untouched. Later model loads (hard resets) keep the core's generator."""
+        parent = getattr(self.env, "rng", None)
+        if self._rng_parent is None and parent is not None:
+            self._rng_parent = parent
+            self.rng = parent.spawn(1)[0]
 
     # --- simulator access -----------------------------------------------------------------
     @property

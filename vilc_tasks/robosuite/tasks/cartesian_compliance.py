@@ -33,6 +33,12 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
 
     **Episode**: 10 s at 10 Hz (100 steps). **Metrics**: deviation (m), max/mean deviation,
     mean stiffness (N/m). No success criterion: this is a regulation task.
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = CARTESIAN_COMPLIANCE

@@ -26,6 +26,12 @@ class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
     **Randomisation**: slide friction ~ U(``friction_range``) N.
 
     **Success**: the drawer ends at least 0.14 m open. **Metrics**: opening (m), success.
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = DRAWER_OPENING

@@ -31,6 +31,12 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
     **Randomisation**: drop heights and a +-1 cm horizontal offset of each drop.
 
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = FALLING_OBJECT

@@ -30,6 +30,12 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
 
     **Success**: the cube's centre ends within 1 cm of its target. **Metrics**: cube
     distance to target (m), success, deviation of the end-effector from its reference.
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = PUSH

@@ -54,6 +54,12 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     time to steady state (s, |F - f_d| within ``steady_band`` = 0.3 N from then to the
     end of the episode), overshoot (N above f_d in phase 1), steady-state force variance (N^2, phase 1
     after steady state and phase 2), RMS motion tracking error in the plane (m, phase 2).
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     def __init__(

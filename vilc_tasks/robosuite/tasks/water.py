@@ -162,6 +162,12 @@ class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
 
     **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 45 env
     steps/s, 4.5 simulated s per wall s (50: 72, 200: 29 env steps/s; no water: 135).
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = WATER_FILLING
@@ -265,6 +271,12 @@ class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
     **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 28 env
     steps/s, 2.8 simulated s per wall s, the full pile being the costly part (50: 53, 200: 12
     env steps/s; no water: 135); ``reset`` takes about 0.5 s (the water settles for ``settle_time``).
+
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
+    ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
+    (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
+    flat observation as ``task_obs`` / ``object-state``.
     """
 
     SPEC = WATER_POURING
