@@ -12,7 +12,7 @@ law parameters]`` where the parameters are the adapted axes' stiffness (VIC),
 """
 from __future__ import annotations
 
-from typing import Any, Optional, Protocol, Tuple
+from typing import Any, Dict, Optional, Protocol, Tuple
 
 import numpy as np
 
@@ -24,6 +24,50 @@ from vilc_tasks.controllers.tank import EnergyTank
 
 # Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
 HFMC_MOTION = np.array([0, 1, 3, 4, 5])
+
+#: A snapshot (``snapshot()`` of a law or of an :class:`ArmStateBase`): entry name -> a numpy
+#: array whose shape depends only on the configuration (never None, never a growing list), so
+#: that a backend can store it as fixed-size records; ``restore()`` takes it back.
+Snapshot = Dict[str, np.ndarray]
+
+
+def rng_words(rng: np.random.Generator) -> np.ndarray:
+    """The state of a PCG64 generator (numpy's ``default_rng``) as 10 float64 values (32-bit
+    words: state (4), increment (4), has_uint32, uinteger), exact in float64."""
+    st = rng.bit_generator.state
+    if st["bit_generator"] != "PCG64":
+        raise TypeError(f"only PCG64 generators can be saved, got {st['bit_generator']}")
+    words = []
+    for v in (st["state"]["state"], st["state"]["inc"]):
+        words += [(int(v) >> (32 * i)) & 0xFFFFFFFF for i in range(4)]
+    words += [int(st["has_uint32"]), int(st["uinteger"])]
+    return np.array(words, dtype=np.float64)
+
+
+def set_rng_words(rng: np.random.Generator, words: Any) -> None:
+    """Put the state of :func:`rng_words` back into ``rng`` (in place: whoever shares the
+    generator sees it)."""
+    w = [int(round(float(x))) for x in np.asarray(words, dtype=np.float64).reshape(-1)]
+    if len(w) != 10:
+        raise ValueError(f"a generator state has 10 words, got {len(w)}")
+
+    def join(part: list) -> int:
+        return sum(v << (32 * i) for i, v in enumerate(part))
+
+    rng.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": join(w[0:4]), "inc": join(w[4:8])},
+                               "has_uint32": w[8], "uinteger": w[9]}
+
+
+def optional_entry(value: Optional[np.ndarray], shape: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndarray]:
+    """(flag, value) of a value that may be None, with a fixed shape: (0, zeros) for None."""
+    if value is None:
+        return np.array(0.0), np.zeros(shape)
+    return np.array(1.0), np.array(value, dtype=float).reshape(shape)
+
+
+def optional_value(flag: Any, value: Any, shape: Tuple[int, ...]) -> Optional[np.ndarray]:
+    """Inverse of :func:`optional_entry`."""
+    return np.array(value, dtype=float).reshape(shape) if float(np.asarray(flag)) > 0.5 else None
 
 
 class ArmReads(Protocol):
@@ -85,6 +129,30 @@ class ArmStateBase:
 
     def refresh_model(self) -> None:
         raise NotImplementedError
+
+    def snapshot(self) -> Snapshot:
+        """What the readings carry between simulation steps (copies; see :data:`Snapshot`): the
+        step counter, the last, noise-free and peak wrenches, the force noise and its generator.
+        A backend adds its cached model and estimator state."""
+        return {
+            "calls": np.array(float(self._calls)), "due": np.array(float(self.due)),
+            "last_wrench": np.array(self.last_wrench, dtype=float),
+            "clean_wrench": np.array(self.clean_wrench, dtype=float),
+            "peak_wrench": np.array(self.peak_wrench, dtype=float), "peak_sq": np.array(float(self._peak_sq)),
+            "force_noise_std": np.array(float(self.force_noise_std)), "noise_rng": rng_words(self.noise_rng),
+        }
+
+    def restore(self, snap: Snapshot) -> None:
+        """Take back a :meth:`snapshot` (of this object or one built alike); the noise generator
+        is set in place."""
+        self._calls = int(round(float(snap["calls"])))
+        self.due = bool(float(snap["due"]) > 0.5)
+        self.last_wrench = np.array(snap["last_wrench"], dtype=float).reshape(6)
+        self.clean_wrench = np.array(snap["clean_wrench"], dtype=float).reshape(6)
+        self.peak_wrench = np.array(snap["peak_wrench"], dtype=float).reshape(6)
+        self._peak_sq = float(snap["peak_sq"])
+        self.force_noise_std = float(snap["force_noise_std"])
+        set_rng_words(self.noise_rng, snap["noise_rng"])
 
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector (N, N m; world), attachment weight removed."""
@@ -185,6 +253,17 @@ class _Law:
         self.goal_pos = np.zeros(3)
         self.goal_ori = np.eye(3)
 
+    def snapshot(self) -> Snapshot:
+        """What the law carries between control updates (copies; see :data:`Snapshot`): the pose
+        reference here, the gains and their adaptive or energy state in the subclasses."""
+        return {"goal_pos": np.array(self.goal_pos, dtype=float), "goal_ori": np.array(self.goal_ori, dtype=float)}
+
+    def restore(self, snap: Snapshot) -> None:
+        """Take back a :meth:`snapshot` of this law or of one built from the same config: the
+        next control update is then the one the snapshotted law would have made."""
+        self.goal_pos = np.array(snap["goal_pos"], dtype=float).reshape(3)
+        self.goal_ori = np.array(snap["goal_ori"], dtype=float).reshape(3, 3)
+
     def hold(self, pos: np.ndarray, rot: np.ndarray) -> None:
         """Take the given pose (m, rotation matrix) as the reference."""
         self.goal_pos = np.array(pos, dtype=float)
@@ -236,6 +315,34 @@ class VICLaw(_Law):
             D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
             self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d, (self.k_min[2], self.k_max[2]),
                                    cfg.damping_bounds)
+
+    def snapshot(self) -> Snapshot:
+        """The reference, the commanded and applied stiffness, the adaptive law's K, D and
+        gammas (force mode) and the tank's energy and previous stiffness (with a tank)."""
+        snap = super().snapshot()
+        snap["stiffness"] = np.array(self.stiffness, dtype=float)
+        snap["applied_stiffness"] = np.array(self.applied_stiffness, dtype=float)
+        if self.force_mode:
+            law = self.law
+            for name in ("K", "D", "gamma_p", "gamma_d"):
+                snap[f"adaptive_{name}"] = np.array(getattr(law, name), dtype=float)
+        if self.tank is not None:
+            snap["tank_energy"] = np.array(self.tank.energy, dtype=float)
+            snap["tank_K_set"], snap["tank_K"] = optional_entry(self.tank.K, (3,))
+        return snap
+
+    def restore(self, snap: Snapshot) -> None:
+        """Take back a :meth:`snapshot` (the tank's energy log is not rewound)."""
+        super().restore(snap)
+        self.stiffness = np.array(snap["stiffness"], dtype=float).reshape(3)
+        self.applied_stiffness = np.array(snap["applied_stiffness"], dtype=float).reshape(3)
+        if self.force_mode:
+            law = self.law
+            for name in ("K", "D", "gamma_p", "gamma_d"):
+                setattr(law, name, np.float64(np.asarray(snap[f"adaptive_{name}"]).reshape(())))
+        if self.tank is not None:
+            self.tank.energy = float(np.asarray(snap["tank_energy"]).reshape(()))
+            self.tank.K = optional_value(snap["tank_K_set"], snap["tank_K"], (3,))
 
     def command(self, params: np.ndarray) -> None:
         """Apply the law-parameter part of a normalised action."""
@@ -298,6 +405,19 @@ class HFMCLaw(_Law):
     def reset_gains(self) -> None:
         """Back to the configured force gains, integral state cleared."""
         self.hfmc.reset()
+
+    def snapshot(self) -> Snapshot:
+        """The reference, the force gains K_lambda, D_lambda and the force-error integral."""
+        snap = super().snapshot()
+        h = self.hfmc
+        snap.update(k_lambda=np.array(h.k_lambda), d_lambda=np.array(h.d_lambda), integral=np.array(h.integral))
+        return snap
+
+    def restore(self, snap: Snapshot) -> None:
+        super().restore(snap)
+        h = self.hfmc
+        h.k_lambda, h.d_lambda = float(snap["k_lambda"]), float(snap["d_lambda"])
+        h.integral = float(snap["integral"])
 
     @property
     def applied_stiffness(self) -> np.ndarray:
