@@ -26,9 +26,10 @@ import torch
 from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
-from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
+from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, Snapshot, make_law, optional_entry, optional_value
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
 from vilc_tasks.controllers.vic import kernel, mm, mv, task_space_inertia
+from vilc_tasks.maniskill.state import from_tensors, to_tensors
 
 #: Franka Emika Panda joint torque limits (N m), joints 1-7
 PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
@@ -72,6 +73,10 @@ class SapienArmState(ArmStateBase):
         self.torque_due = True
         self.pin = articulation.create_pinocchio_model()
         self._prev_vel: Optional[np.ndarray] = None
+        #: the incoming joint force of a restored snapshot, read instead of PhysX's (whose
+        #: joint forces come from the last physics step simulated, not the restored one)
+        self._restored_force: Optional[np.ndarray] = None
+        self._restored_vel: Optional[np.ndarray] = None
         super().__init__(sim_dt, control_rate)
 
     # --- ArmReads ------------------------------------------------------------------------------
@@ -103,6 +108,39 @@ class SapienArmState(ArmStateBase):
             self.pin.compute_single_link_local_jacobian(qpos, self.ee_index),
             self.pin.compute_generalized_mass_matrix(qpos), self.idx, self.ee.entity_pose.q)
 
+    #: the model of the last control update (what the law and the observation's twist use)
+    _MODEL = ("passive", "J", "H", "Lambda", "Jbar")
+
+    def snapshot(self) -> Snapshot:
+        """The base readings plus the model of the last control update and the wrench
+        estimator's state (previous link velocities, last torque, whether the torque is due)."""
+        snap = super().snapshot()
+        for name in self._MODEL:
+            snap[name] = np.array(getattr(self, name), dtype=float)
+        snap["torque"] = np.array(self._torque, dtype=float)
+        snap["torque_due"] = np.array(float(self.torque_due))
+        snap["stale"] = np.array(float(self._stale))
+        snap["prev_vel_set"], snap["prev_vel"] = optional_entry(self._prev_vel, (len(self.subtree), 3))
+        restored = self._restored_force is not None
+        snap["joint_force"] = np.array(self._restored_force if restored else
+                                       self.px.get_link_incoming_joint_forces()[self.sensor_index], dtype=float)
+        snap["link_vel"] = np.array(self._restored_vel if restored else self._link_velocities(), dtype=float)
+        return snap
+
+    def restore(self, snap: Snapshot) -> None:
+        super().restore(snap)
+        for name in self._MODEL:
+            setattr(self, name, np.array(snap[name], dtype=float).reshape(np.shape(getattr(self, name))))
+        self._torque = np.array(snap["torque"], dtype=float).reshape(3)
+        self.torque_due = bool(float(snap["torque_due"]) > 0.5)
+        self._stale = bool(float(snap["stale"]) > 0.5)
+        self._prev_vel = optional_value(snap["prev_vel_set"], snap["prev_vel"], (len(self.subtree), 3))
+        self._restored_force = np.array(snap["joint_force"], dtype=np.float32).reshape(6)
+        self._restored_vel = np.array(snap["link_vel"], dtype=float).reshape(len(self.subtree), 3)
+
+    def _link_velocities(self) -> np.ndarray:
+        return np.array([link.linear_velocity for link in self.subtree], dtype=float)
+
     def reset_readings(self) -> None:
         super().reset_readings()
         self._prev_vel = None
@@ -117,9 +155,13 @@ class SapienArmState(ArmStateBase):
         if self._stale:
             self._stale = False
             return np.zeros(6)
-        F = self.px.get_link_incoming_joint_forces()[self.sensor_index]
+        if self._restored_force is not None:  # PhysX's readings of the snapshotted step (see restore)
+            F, vel = self._restored_force, self._restored_vel
+            self._restored_force = self._restored_vel = None
+        else:
+            F = self.px.get_link_incoming_joint_forces()[self.sensor_index]
+            vel = self._link_velocities()
         hand = self.sensor.entity_pose
-        vel = np.array([link.linear_velocity for link in self.subtree], dtype=float)
         prev = vel if self._prev_vel is None else self._prev_vel  # first reading: no acceleration
         self._prev_vel = vel
         wrench, a_com = _subtree_force(F, hand.q, self._R_jc, vel, prev, self.sub_masses, self.sim_dt, self._torque)
@@ -257,6 +299,39 @@ class VILCController(LawFacade, BaseController):
         st.reset_readings()
         self.torques = None
         self._substeps = self._sim_steps
+
+    # --- state (ManiSkill's state dict; see vilc_tasks.maniskill.state) --------------------------
+    def snapshot(self) -> Dict[str, Snapshot]:
+        """Everything this control mode carries between physics steps (numpy copies): the law
+        (:meth:`~vilc_tasks.controllers.laws.VICLaw.snapshot`), the readings and cached model
+        (:meth:`SapienArmState.snapshot`), the posture target, the joint torques being applied
+        and the substep count of the control step."""
+        flag, torques = optional_entry(self.torques, (len(self.joints),))
+        return {"law": self.ctrl.snapshot(), "readings": self.state.snapshot(),
+                "mode": {"q0": np.array(self.q0, dtype=float), "torques_set": flag, "torques": torques,
+                         "substeps": np.array(float(self._substeps))}}
+
+    def restore(self, snap: Dict[str, Snapshot]) -> None:
+        """Take back a :meth:`snapshot` (after the robot's joint state is set): the joint torques
+        are written to PhysX again, so the next physics step is the snapshotted one's."""
+        self.ctrl.restore(snap["law"])
+        self.state.restore(snap["readings"])
+        mode = snap["mode"]
+        self.q0 = np.array(mode["q0"], dtype=float).reshape(len(self.joints))
+        self.torques = optional_value(mode["torques_set"], mode["torques"], (len(self.joints),))
+        self._substeps = int(round(float(mode["substeps"])))
+        if self.torques is not None:
+            qf = self.state.passive.copy()
+            qf[self.state.idx] = self.torques
+            self.px.set_qf(qf.astype(np.float32))
+
+    def get_vilc_state(self) -> Dict[str, Any]:
+        """:meth:`snapshot` as ManiSkill state tensors (float64, ``(1, D)`` leaves)."""
+        return to_tensors(self.snapshot())
+
+    def set_vilc_state(self, state: Dict[str, Any]) -> None:
+        """Take back :meth:`get_vilc_state` (of this controller or one of an env built alike)."""
+        self.restore(from_tensors(state, self.snapshot()))
 
     def set_action(self, action: Any) -> None:
         a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)

@@ -15,7 +15,7 @@ backend="maniskill")``) uses :meth:`VilcManiSkillEnv.vilc_reset` / :meth:`vilc_s
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 import sapien
@@ -25,9 +25,38 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from vilc_tasks.controllers.config import ConfigError
+from vilc_tasks.controllers.laws import rng_words, set_rng_words
 from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation
 from vilc_tasks.maniskill.agents import Panda, task_agent
+from vilc_tasks.maniskill.state import from_tensors, to_tensors, unflatten_state
 from vilc_tasks.specs.base import TaskSpec
+
+def _get(obj: Any, path: str) -> Any:
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
+
+
+def _set(obj: Any, path: str, value: Any) -> None:
+    *parents, name = path.split(".")
+    for p in parents:
+        obj = getattr(obj, p)
+    setattr(obj, name, value)
+
+
+def _like(value: np.ndarray, template: Any) -> Any:
+    """``value`` (float64 array) as the type and shape of ``template`` (the live attribute)."""
+    if isinstance(template, (bool, np.bool_)):
+        return bool(float(value) > 0.5)
+    if isinstance(template, (int, np.integer)):
+        return type(template)(int(round(float(value))))
+    if isinstance(template, (float, np.floating)):
+        return type(template)(float(value))
+    if isinstance(template, np.ndarray):
+        v = np.asarray(value).reshape(template.shape)
+        return v > 0.5 if template.dtype == bool else v.astype(template.dtype)
+    raise TypeError(f"cannot restore a task attribute of type {type(template).__name__}")
+
 
 ROBOT_BASE = (-0.56, 0.0, 0.912)  # m, robosuite's Panda base on the table mount
 #: robosuite's Panda start joints (rad)
@@ -116,6 +145,10 @@ class VilcManiSkillEnv(BaseEnv):
     GRIPPER_COMMAND = 0.0  # robosuite convention: -1 open, 1 closed
     SETTLE_TARGET: Optional[Sequence[float]] = None
     SETTLE_YAW = 0.0
+    #: the task's attributes (dotted paths from the env: numbers, bools, fixed-shape arrays) that
+    #: join the state dict besides the base's (:meth:`task_snapshot`)
+    TASK_STATE: Tuple[str, ...] = ()
+    _BASE_STATE = ("_t", "_steps", "core.push", "core.goal_pos", "core.home_pos", "core._last_action")
 
     def __init__(self, *args: Any, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
                  controller_overrides: Optional[Dict[str, Any]] = None, horizon: Optional[int] = None,
@@ -192,6 +225,8 @@ class VilcManiSkillEnv(BaseEnv):
     def reset(self, seed: Any = None, options: Optional[dict] = None):
         if seed is not None:
             self.core.seed(int(seed if np.isscalar(seed) else seed[0]))
+        if options and "reset_to_env_states" in options:
+            return self._reset_to_state(seed, options)
         obs, info = super().reset(seed=seed, options=options)
         parts = getattr(self.agent.controller, "controllers", {})
         if "gripper" in parts:  # the gripper's drive target would otherwise persist from the last episode
@@ -202,8 +237,24 @@ class VilcManiSkillEnv(BaseEnv):
         self._t = 0.0
         self._steps = 0
         self._episode_start()
+        reconfigured = info.get("reconfigure", False)
         info = self.get_info()
+        info["reconfigure"] = reconfigured  # as ManiSkill's reset reports it (RecordEpisode reads it)
         return self.get_obs(info), info
+
+    def _reset_to_state(self, seed: Any, options: dict):
+        """ManiSkill's reset to given env states: no settle; ManiSkill resets the controllers
+        after setting the state, so their part of the state is set again here."""
+        obs, info = super().reset(seed=seed, options=options)
+        given = options["reset_to_env_states"]
+        state = given["env_states"]
+        if not isinstance(state, dict):
+            state = unflatten_state(state, self._init_raw_state)
+        if "controller" in state:
+            self.agent.set_controller_state(state["controller"])
+            if given.get("obs") is None:
+                obs = self._last_obs = self.get_obs(info)
+        return obs, info
 
     def settle_target(self) -> Optional[np.ndarray]:
         """Where the settle moves the end-effector before t = 0 (m, world; None: stay)."""
@@ -243,6 +294,55 @@ class VilcManiSkillEnv(BaseEnv):
     def _after_control_step(self) -> None:
         self._steps += 1
         self._info = self.task_info()
+
+    # --- state (ManiSkill's state dict) -----------------------------------------------------------
+    def task_snapshot(self) -> Dict[str, np.ndarray]:
+        """The task's part of the state (numpy copies): the task clock and step count, the core's
+        push, goal, home, last action, statistics and random generator, ManiSkill's step count
+        and the attributes of ``TASK_STATE`` (schedules, drawn parameters, ...)."""
+        snap = {name: np.array(_get(self, name), dtype=float) for name in self._BASE_STATE + self.TASK_STATE}
+        snap["core.rng"] = rng_words(self.core.rng)
+        snap.update({f"core._stats.{k}": np.array(float(v)) for k, v in self.core._stats.items()})
+        snap["elapsed_steps"] = self._elapsed_steps.detach().cpu().numpy().astype(float)
+        return snap
+
+    def restore_task(self, snap: Dict[str, np.ndarray]) -> None:
+        """Take back :meth:`task_snapshot` (the generator in place), then :meth:`_restore_task_objects`."""
+        for name in self._BASE_STATE + self.TASK_STATE:
+            _set(self, name, _like(snap[name], _get(self, name)))
+        set_rng_words(self.core.rng, snap["core.rng"])
+        stats = self.core._stats
+        for k in stats:
+            stats[k] = _like(snap[f"core._stats.{k}"], stats[k])
+        self._elapsed_steps[:] = torch.as_tensor(snap["elapsed_steps"], dtype=self._elapsed_steps.dtype)
+        self._restore_task_objects()
+
+    def _restore_task_objects(self) -> None:
+        """Write what the restored task attributes imply to the simulator (hook; before the
+        actor and articulation states are set), e.g. a drawn mass."""
+
+    def get_state_dict(self) -> dict:
+        """ManiSkill's state (actors, articulations, ``"controller"``: our control mode's state)
+        plus ``"task"`` (:meth:`task_snapshot`), all float ``(1, D)`` tensors: restoring it with
+        :meth:`set_state_dict` into this env or one made with the same id and arguments (and
+        reset) makes the same observation, and the same actions then give the same trajectory."""
+        state = super().get_state_dict()
+        state["task"] = to_tensors(self.task_snapshot())
+        return state
+
+    def set_state_dict(self, state: dict, env_idx: Any = None) -> None:
+        """Take back :meth:`get_state_dict`: the task first (which objects are simulated), then
+        ManiSkill's actor and articulation states, then the controller (its joint torques)."""
+        if "task" in state:
+            self.restore_task(from_tensors(state["task"], self.task_snapshot()))
+        super().set_state_dict(state, env_idx)
+        if "controller" in state:
+            self.agent.set_controller_state(state["controller"])
+
+    def set_state(self, state: Any, env_idx: Any = None) -> None:
+        """Take back a flat state (``get_state()``): ManiSkill's own reassembles actors and
+        articulations only; here the whole state dict is, laid out as this env's."""
+        self.set_state_dict(unflatten_state(state, self._init_raw_state), env_idx)
 
     # --- vilc interface -------------------------------------------------------------------------
     def task_info(self) -> Dict[str, Any]:

@@ -27,6 +27,7 @@ class CartesianComplianceEnv(VilcManiSkillEnv):
 
     SPEC = CARTESIAN_COMPLIANCE
     GRIPPER_COMMAND = -1.0
+    TASK_STATE = ("profile._next_resample", "profile._noise", "profile._train_force")
 
     def __init__(self, *args: Any, force_profile: str = "sinusoid", force: Sequence[float] = (0.0, 0.0, 0.0),
                  amplitude: float = 10.0, frequency: float = 0.25, noise: float = 5.0,

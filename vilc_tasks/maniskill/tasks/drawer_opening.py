@@ -87,6 +87,7 @@ class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
 
     SPEC = DRAWER_OPENING
     GRIPPER_COMMAND = 1.0
+    TASK_STATE = ("slide_friction", "start_pos")
 
     def __init__(self, *args: Any, distance: float = 0.15, t_command: float = 0.5, ramp_time: float = 1.5,
                  friction_range: tuple = (6.0, 10.0), damping: float = 10.0, **kwargs: Any) -> None:
@@ -145,6 +146,9 @@ class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
         self._slide.set_drive_properties(0.0, STICTION_DAMPING, force_limit=self.slide_friction, mode="force")
         self._slide.set_drive_velocity_target(0.0)
         self._slide.set_drive_target(0.0)
+
+    def _restore_task_objects(self) -> None:
+        self._set_slide_friction(self.slide_friction)
 
     def _reset_drawer(self) -> None:
         self._drawer_px.set_qpos(np.zeros(1, dtype=np.float32))

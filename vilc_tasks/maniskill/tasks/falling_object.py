@@ -58,6 +58,7 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
     SPEC = FALLING_OBJECT
     AGENT = PandaCup
     CONTROLLER = "vic"
+    TASK_STATE = ("drop_times", "remove_times", "drop_heights", "drop_offsets", "_dropped", "_removed")
 
     def __init__(self, *args: Any, variant: str = "single", masses: Optional[Sequence[float]] = None,
                  height_range: Sequence[float] = (0.5, 1.0), drop_period: float = 2.0, first_drop: float = 0.5,

@@ -60,6 +60,7 @@ class PushEnv(PushTaskMixin, VilcManiSkillEnv):
     GRIPPER_COMMAND = 1.0  # closed
     TCP_HEIGHT = TCP_HEIGHT
     TCP_STANDOFF = TCP_STANDOFF
+    TASK_STATE = ("cube_mass", "cube_target", "start_pos")
 
     def __init__(self, *args: Any, mass_range: Sequence[float] = (0.5, 3.0), offset: Sequence[float] = (0.1, 0.1),
                  t_command: float = 0.5, ramp_time: float = 1.0, table_friction: float = 0.4,
@@ -110,13 +111,19 @@ class PushEnv(PushTaskMixin, VilcManiSkillEnv):
     def _init_objects(self, options: dict) -> None:
         self._place_cube(PARK)  # out of the way while the gripper moves into place
 
-    def _episode_start(self) -> None:
-        core = self.core
-        mass = float(core.rng.uniform(*self.mass_range))
+    def _set_cube_mass(self, mass: float) -> None:
+        """The cube's mass (kg); the inertia scales with it."""
         body = self.cube._bodies[0]
         body.set_mass(mass)
         body.set_inertia((self._base_inertia * mass / self._base_mass).astype(np.float32))
         self.cube_mass = mass
+
+    def _restore_task_objects(self) -> None:
+        self._set_cube_mass(self.cube_mass)
+
+    def _episode_start(self) -> None:
+        core = self.core
+        self._set_cube_mass(float(core.rng.uniform(*self.mass_range)))
         # fingers closed (the base's reset set the gripper target): move above the contact point,
         # the hand turned to face the push (45 deg, robosuite's 0.785, for the default offset;
         # the settle before left it heading along world x), then down to it

@@ -88,6 +88,7 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     AGENT = PandaSweepTip
     CONTROLLER = "vic_force"
     SPEC: TaskSpec = SWEEP_VIC_FORCE
+    TASK_STATE = ("_params_fixed", "_held", "surface_top", "start_pos")
 
     def __init__(self, *args: Any, controller: str = "vic_force", param_mode: str = "episode",
                  desired_force: float = 3.0, surface_stiffness: float = 1000.0, surface_damping: float = 5.0,
@@ -195,6 +196,20 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
         self.core.arm.reset()  # robosuite's reset_goal at the initial joints: hold the pose, initial gains
         self._place_surface()
         self._begin_episode()
+
+    # --- state ----------------------------------------------------------------------------------
+    def task_snapshot(self) -> Dict[str, np.ndarray]:
+        """The base's plus the held gains, the surface height and the length of the per-substep
+        log (restoring drops the samples logged after the snapshot; a fresh env's log stays as it is)."""
+        snap = super().task_snapshot()
+        snap["log_len"] = np.array(float(len(self._log["t"])))
+        return snap
+
+    def restore_task(self, snap: Dict[str, np.ndarray]) -> None:
+        super().restore_task(snap)
+        n = int(round(float(snap["log_len"])))
+        for samples in self._log.values():
+            del samples[n:]
 
     # --- actions --------------------------------------------------------------------------------
     def _controller_config(self) -> Any:

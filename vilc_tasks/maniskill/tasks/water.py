@@ -126,6 +126,23 @@ class ParticleWater(ParticleWaterBase):
             body.wake_up()
         self.released[idx] = True
 
+    def set_released(self, released: np.ndarray) -> None:
+        """Make particles ``released`` dynamic and the others parked (kinematic, held at their
+        parking place), without moving the dynamic ones (the state restore sets their poses)."""
+        released = np.asarray(released, dtype=bool)
+        for i, (body, ent) in enumerate(zip(self.bodies, self.entities)):
+            if released[i]:
+                if body.kinematic:
+                    body.kinematic = False
+            elif not body.kinematic:
+                body.set_linear_velocity([0.0, 0.0, 0.0])
+                body.set_angular_velocity([0.0, 0.0, 0.0])
+                body.kinematic = True
+            if not released[i]:
+                ent.set_pose(sapien.Pose(p=self._park_pos(i)))
+                body.kinematic_target = sapien.Pose(p=self._park_pos(i))
+        self.released = released.copy()
+
     def positions(self) -> np.ndarray:
         """Particle centres (n, 3; m, world)."""
         return np.array([e.pose.p for e in self.entities], dtype=float)
@@ -183,6 +200,9 @@ class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
     def _init_objects(self, options: dict) -> None:
         self.water.park_all()
 
+    def _restore_task_objects(self) -> None:
+        self.water.set_released(self.water.released)
+
 
 @register_env("VILC-WaterFilling-v1", max_episode_steps=WATER_FILLING.horizon)
 class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
@@ -229,6 +249,7 @@ class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
     """
 
     SPEC = WATER_FILLING
+    TASK_STATE = ("_next", "release_times", "release_offsets", "water.released")
 
     def __init__(self, *args: Any, n_particles: int = 100, particle_radius: float = 0.005,
                  flow_rate: float = 25.0, pour_start: float = 0.5, spout_height: float = 0.15,
@@ -326,6 +347,7 @@ class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
     """
 
     SPEC = WATER_POURING
+    TASK_STATE = ("start_ori", "water.released")
 
     def __init__(self, *args: Any, n_particles: int = 100, particle_radius: float = 0.005,
                  tilt_angle: float = np.radians(120.0), tilt_start: float = 0.5, tilt_duration: float = 3.5,
