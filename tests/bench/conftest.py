@@ -1,0 +1,66 @@
+"""The leaderboard's executors on the robosuite sim: a tiny profile and its in-process reference run."""
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[2] / ".numba_cache"))
+
+import pytest  # noqa: E402
+
+from vilc_tasks.bench.profiles import Profile  # noqa: E402
+
+# The two cheapest stiffness tasks (about 8 ms per env step), 20-step episodes, soft resets
+# (hard_reset=False rebuilds no MuJoCo model per episode and gives the same episodes).
+TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0")
+ENV = {"horizon": 20, "hard_reset": False}
+BASELINES = ("compliant", "stiff", "force_scheduled")
+SMALL_MPC = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
+# Fields that may differ between executors: timings, where the entry ran, the write time.
+VOLATILE = ("train_time_s", "eval_time_s", "wall_time_s", "finished_at", "host", "executor", "attempts")
+
+
+def tiny_profile(**changes) -> Profile:
+    """Baselines, a 200-step SAC and a small PETS on two tasks, 2 seeds, one 20-step episode;
+    with checkpoints (SAC, PETS), as the long profiles have."""
+    fields = dict(
+        name="tiny", description="executor tests", tasks=TASKS, agents=BASELINES + ("sac", "pets"), seeds=(0, 1),
+        eval_episodes=1, train_budget=0, agent_budgets={"sac": 200, "pets": 40},
+        env_kwargs={t: dict(ENV) for t in TASKS}, checkpoints=True,
+        agent_kwargs={"sac": {"learning_starts": 180, "eval_freq": 0, "net_arch": (16, 16), "batch_size": 16},
+                      "pets": dict(SMALL_MPC)},
+    )
+    fields.update(changes)
+    return Profile(**fields)
+
+
+def transfer_profile() -> Profile:
+    """MPVIC learnt on CartesianCompliance's training mode once per seed, reused on both tasks."""
+    return tiny_profile(
+        agents=("mpvic",), agent_budgets={"mpvic": 40}, agent_kwargs={"mpvic": dict(SMALL_MPC)},
+        transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
+        transfer_env_kwargs={"force_profile": "train", **ENV},
+    )
+
+
+def comparable(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in VOLATILE}
+
+
+def by_key(records) -> dict:
+    out = {}
+    for r in records:
+        key = (r["agent"], r["task"], r["seed"])
+        assert key not in out, f"two records for {key}"
+        out[key] = r
+    return out
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    """The tiny profile run in-process (today's path): records by (agent, task, seed)."""
+    from vilc_tasks.bench.runner import RESULTS_FILE, read_records, run_benchmark
+
+    out = tmp_path_factory.mktemp("reference")
+    summary = run_benchmark(tiny_profile(), out, progress=False, log=lambda m: None)
+    assert summary.ran == 20 and not summary.failed and summary.executor == "inprocess"
+    return by_key(read_records(out / RESULTS_FILE))
