@@ -68,14 +68,15 @@ class TaskCoreBase:
     Args:
         spec: the task's backend-neutral spec.
         alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
-        rng: the task's random generator (default: a fresh, unseeded one); :meth:`seed` replaces it.
+
+    ``rng`` starts unseeded; :meth:`seed` replaces it, and a backend may derive it from its
+    simulator's own seeded generator (robosuite: :meth:`TaskCore.follow_env_rng`).
     """
 
-    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
-                 rng: Optional[np.random.Generator] = None) -> None:
+    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None) -> None:
         self.spec = spec
         self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
-        self.rng = np.random.default_rng() if rng is None else rng
+        self.rng = np.random.default_rng()
         self.push = np.zeros(3)
         self.goal_pos = np.zeros(3)
         self.home_pos = np.zeros(3)

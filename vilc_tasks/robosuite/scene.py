@@ -12,7 +12,6 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
-
 from robosuite.utils.observables import Observable, sensor
 
 from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
