@@ -28,7 +28,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	# the CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[dev,maniskill]"
+	$(BIN)/pip install -q -e ".[dev,maniskill,ray]"
 	touch $(STAMP)
 
 setup: vulkan $(STAMP)
@@ -36,8 +36,9 @@ setup: vulkan $(STAMP)
 test: setup
 	$(BIN)/python -m pytest -q
 
+# every core of the machine: one worker process per core (--jobs 1 is the in-process run)
 demo: setup
-	$(BIN)/vilc-bench --profile quick
+	$(BIN)/vilc-bench --profile quick --jobs $$(nproc)
 
 bench: setup
 	$(BIN)/python benchmarks/env_speed.py

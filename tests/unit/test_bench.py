@@ -196,6 +196,11 @@ def test_cli_runs_and_prints_the_leaderboard(tmp_path, capsys) -> None:
     (["--agents", "softest", "--tasks", TOY_ID], ["compliant", "force_scheduled", "adaptive"]),
     (["--tasks", "NoSuchTask"], [TOY_ID]),
     (["--seeds", "zero"], ["--seeds"]),
+    (["--jobs", "0"], ["--jobs", ">= 1"]),
+    (["--executor", "dask"], ["unknown executor 'dask'", "inprocess", "local", "ray"]),
+    (["--executor", "ray", "--address", "127.0.0.1:1"], ["cannot reach a Ray cluster at 127.0.0.1:1"]),
+    (["--executor", "ray", "--address", "nowhere"], ["--address must be host:port"]),
+    (["--address", "127.0.0.1:1"], ["--address needs --executor ray"]),
 ])
 def test_cli_usage_errors_name_the_valid_choices(tmp_path, capsys, argv, names) -> None:
     assert main(argv + ["--out", str(tmp_path), "--no-progress"]) == 2
@@ -379,3 +384,49 @@ def test_checkpointing_profile_resumes_an_interrupted_entry_and_cleans_up(tmp_pa
     assert not list((tmp_path / "checkpoints").iterdir())
     (record,) = [r for r in read_records(tmp_path / RESULTS_FILE) if r["status"] == "ok"]
     assert record["samples"] == 50 and "checkpoint" not in record["agent_kwargs"]
+
+
+def test_executor_settings_are_checked_before_anything_runs(tmp_path) -> None:
+    from vilc_tasks.bench.executors import ExecutorError, make_executor
+
+    with pytest.raises(ExecutorError, match="--jobs must be a whole number >= 1"):
+        make_executor(jobs=0)
+    with pytest.raises(ExecutorError, match="valid executors are: inprocess, local, ray"):
+        make_executor("threads")
+    with pytest.raises(ExecutorError, match="--jobs 3 needs --executor local or ray"):
+        make_executor("inprocess", jobs=3)
+    with pytest.raises(ExecutorError, match="--address is for --executor ray"):
+        make_executor("local", jobs=2, address="127.0.0.1:6379")
+    with pytest.raises(ExecutorError, match="cannot reach a Ray cluster"):
+        run_benchmark(toy_profile(), tmp_path, executor="ray", address="127.0.0.1:1", progress=False)
+    assert not (tmp_path / RESULTS_FILE).exists()
+
+
+def test_storage_probe_names_what_a_worker_cannot_see_or_write(tmp_path) -> None:
+    from vilc_tasks.bench.executors import probe_storage
+
+    assert "does not see the driver's output folder" in probe_storage(str(tmp_path / "elsewhere"), ".t", "x")
+    (tmp_path / ".t").write_text("other")
+    assert "sees another" in probe_storage(str(tmp_path), ".t", "x")
+    (tmp_path / ".t").write_text("x")
+    assert probe_storage(str(tmp_path), ".t", "x") is None
+    assert (tmp_path / "models").is_dir() and (tmp_path / "checkpoints").is_dir()
+
+
+def test_estimate_on_the_cli(capsys) -> None:
+    argv = ["--tasks", TOY_ID, "--agents", "stiff", "compliant", "--seeds", "0", "1", "--estimate",
+            "--jobs", "4", "--no-progress"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "profile quick: 4 entries (4 applicable, 0 not)" in printed
+    assert "| stiff |" in printed and "wall time at 4 worker(s)" in printed
+
+
+def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None:
+    log: List[str] = []
+    summary = run_benchmark(toy_profile(agents=("stiff", "adaptive")), tmp_path, progress=False, log=log.append)
+    assert summary.executor == "inprocess" and summary.ran == 2
+    for rec in read_records(tmp_path / RESULTS_FILE):
+        assert rec["executor"] == "inprocess" and rec["host"] and rec["cpus"] == 1
+    done = [m for m in log if m.startswith("done")]
+    assert len(done) == 2 and all("stiff | " + TOY_ID in m and "return" in m and m.endswith(" s") for m in done)

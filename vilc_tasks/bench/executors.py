@@ -171,6 +171,36 @@ def _learn_model(job: Job) -> Dict[str, Any]:
     return record
 
 
+def numba_cache_is_cold() -> bool:
+    """Whether ``NUMBA_CACHE_DIR`` holds no compiled kernels yet (each worker would compile them)."""
+    folder = os.environ.get("NUMBA_CACHE_DIR")
+    return bool(folder) and not any(Path(folder).rglob("*.nbi"))
+
+
+def warm_numba_cache(profile: Profile, tasks: List[str], log: Any) -> None:
+    """Compile the controllers' kernels once here (a reset and a step of each task) so that
+    parallel workers load them from ``NUMBA_CACHE_DIR`` instead of each compiling them."""
+    from vilc_tasks.bench import runner
+
+    started = time.perf_counter()
+    for task in tasks:
+        if runner.split_entry_task(task)[1] != runner.DEFAULT_BACKEND:
+            continue
+        try:
+            env = runner.make_task_env(task, profile)
+        except Exception:  # the entry itself records the error
+            continue
+        try:
+            env.reset(seed=0)
+            env.step(env.action_space.sample() * 0)
+        except Exception:
+            pass
+        finally:
+            env.close()
+    log(f"compiled the controller kernels into {os.environ.get('NUMBA_CACHE_DIR')} "
+        f"({time.perf_counter() - started:.0f} s)")
+
+
 def probe_storage(out_dir: str, token_name: str, token: str) -> Optional[str]:
     """None if this machine sees the driver's token file in ``out_dir`` and can write there,
     else what is wrong (run on every node before a Ray run starts)."""

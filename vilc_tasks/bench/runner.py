@@ -495,7 +495,9 @@ def run_benchmark(
         max_retries: starts after a worker died, per job (default: the executor's).
         on_submit: called with (executor, job) after each job is handed to the executor.
     """
-    from vilc_tasks.bench.executors import ENTRY, MODEL, Executor, Job, describe, make_executor
+    from vilc_tasks.bench.executors import (
+        ENTRY, MODEL, Executor, Job, describe, make_executor, numba_cache_is_cold, warm_numba_cache,
+    )
 
     started = time.perf_counter()
     log = log or tqdm.write
@@ -587,6 +589,8 @@ def run_benchmark(
                 log(f"learning {len(models)} transfer model(s) first: "
                     + ", ".join(f"{m.agent} seed {m.seed}" for m in models))
             todo: List[Job] = models + ready
+            if todo and executor.name != "inprocess" and numba_cache_is_cold():
+                warm_numba_cache(profile, list(dict.fromkeys(j.task for j in todo)), log)
             running: Dict[Tuple[str, str, str, int], Job] = {}
             attempts: Dict[Tuple[str, str, str, int], int] = {}
             stop = False
