@@ -32,16 +32,32 @@ def _leaves(d):
 
 
 def _run(env, actions):
+    """Observation and reward of each step, (len(actions), obs + 1)."""
     out = []
     for a in actions:
-        obs, *_ = env.step(a)
-        out.append(obs.clone())
+        obs, reward, *_ = env.step(a)
+        out.append(torch.cat([obs, reward.reshape(1, 1).to(obs.dtype)], dim=1))
     return torch.cat(out)
 
 
 @pytest.mark.parametrize("env_id", NATIVE_IDS)
 def test_state_dict_round_trip(env_id):
-    env = gym.make(env_id)
+    _round_trip(env_id)
+
+
+def test_round_trip_with_energy_tank():
+    """The tank's energy and previous stiffness are part of the state (its energy moves here)."""
+    tank = {"tank": {"initial": 0.2, "floor": 0.05, "ceiling": 0.5}}
+    energies = _round_trip("VILC-CartesianCompliance-v1", controller_overrides=tank,
+                           probe=lambda u: u.core.arm.tank.energy)
+    assert len(set(energies)) > 1
+
+
+def _round_trip(env_id, probe=None, **kwargs):
+    """The checks of the module docstring on ``env_id`` made with ``kwargs``; returns
+    ``probe(env)`` at step K, after the reference run and after the restore."""
+    probed = []
+    env = gym.make(env_id, **kwargs)
     u = env.unwrapped
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(K + N)]
@@ -49,17 +65,21 @@ def test_state_dict_round_trip(env_id):
     _run(env, actions[:K])
     obs_k = u.get_obs().clone()
     state = copy.deepcopy(u.get_state_dict())
+    probed.append(probe(u) if probe else None)
     for key in ("articulations", "controller", "task"):
         assert key in state
     assert all(isinstance(v, torch.Tensor) and v.ndim == 2 and v.shape[0] == 1 for v in _leaves(state))
     u.set_state_dict(state)
     assert torch.equal(u.get_obs(), obs_k)
     reference = _run(env, actions[K:])
-    assert not torch.equal(reference[-1:], obs_k)  # the run went somewhere else
+    assert not torch.equal(reference[-1:, :-1], obs_k)  # the run went somewhere else
     atol = REPLAY_ATOL.get(env_id, 0.0)
 
+    probed.append(probe(u) if probe else None)
     u.set_state_dict(state)  # back from step K + N
     assert torch.equal(u.get_obs(), obs_k)
+    probed.append(probe(u) if probe else None)
+    assert probed[-1] == probed[0]
     assert (_run(env, actions[K:]) - reference).abs().max().item() <= atol
 
     flat = u.get_state()  # the flat form: ManiSkill's get_state / set_state
@@ -68,7 +88,7 @@ def test_state_dict_round_trip(env_id):
     u.set_state(flat)
     assert torch.allclose(u.get_obs(), after, rtol=0, atol=1e-6)
 
-    fresh = gym.make(env_id)  # another env, reset with another seed, a step taken
+    fresh = gym.make(env_id, **kwargs)  # another env, reset with another seed, a step taken
     fresh.reset(seed=7)
     fresh.step(actions[0])
     fresh.unwrapped.set_state_dict(state)
@@ -76,6 +96,7 @@ def test_state_dict_round_trip(env_id):
     assert (_run(fresh, actions[K:]) - reference).abs().max().item() <= atol
     fresh.close()
     env.close()
+    return probed
 
 
 def test_restore_continues_the_unperturbed_run():
@@ -108,7 +129,7 @@ def test_recorded_states_restore_in_a_fresh_env(tmp_path):
                         save_trajectory=True, trajectory_name="traj")
     env.action_space.seed(0)
     obs, _ = env.reset(seed=2)
-    recorded = [obs.clone()] + list(_run(env, [env.action_space.sample() for _ in range(5)]).split(1))
+    recorded = [obs.clone()] + [o[:, :-1] for o in _run(env, [env.action_space.sample() for _ in range(5)]).split(1)]
     env.close()
     with h5py.File(tmp_path / "traj.h5") as f:
         states = trajectory_utils.dict_to_list_of_dicts(f["traj_0"]["env_states"])
