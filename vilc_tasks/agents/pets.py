@@ -5,11 +5,16 @@ Training alternates model fitting and MPC episodes within a budget of env steps:
 episode, refit the PENN on all data and act by CEM-MPC on the task's own
 reward. ``act`` plans with the same MPC.
 
-What the model predicts. On a vilc env the observation's dynamic part is
-everything except ``f_ext`` and ``goal_pos``: the model predicts its change
-from (obs, action), and f_ext and the goal are held at their current values
-over the planning horizon (the planner cannot foresee a push; it reacts at the
-next decision). On any other env with a continuous Box action space the whole
+What the model predicts. On a vilc impedance task the observation's dynamic
+part is everything except ``f_ext`` and ``goal_pos``: the model predicts its
+change from (obs, action), and f_ext and the goal are held at their current
+values over the planning horizon (the planner cannot foresee a push; it reacts
+at the next decision). On a force-tracking task (``action_kind ==
+"force_gains"``: the action sets force-controller gains) the contact force is
+what the gains shape and what the reward scores, so the model predicts every
+entry but the set-point ``f_desired``. The reward is the task's own pure reward,
+rebuilt from the binding saved with the agent (:func:`task_reward_fn`), so a
+loaded agent plans on the same objective. On any other env with a continuous Box action space the whole
 observation is dynamic; pass the batched torch reward ``reward_fn(obs, action,
 next_obs)`` (action in env units) to the constructor. Such an agent acts in env
 units and cannot be saved (the file format needs the vilc binding).
@@ -21,6 +26,11 @@ Long runs: with ``checkpoint="run.npz"`` the training state (every transition so
 model, the episode returns and the random state) is written after each episode, atomically,
 and a later ``train`` with the same budget, seed and task resumes from it with the same
 result as an uninterrupted run.
+
+Fine-tuning: ``PETSAgent.from_model("agent.npz")`` (or ``init_from="agent.npz"``) trains on a
+new env of the same observation / action layout starting from the saved agent's model, with
+no random episodes, refitting on the saved transitions (written when the saved agent had
+``save_data=True``) and the new ones.
 """
 from __future__ import annotations
 
@@ -42,6 +52,9 @@ from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout
 from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
 
 HELD_PARTS: Tuple[str, ...] = ("f_ext", "goal_pos")
+#: held over the horizon on force-tracking tasks: the contact force is what the gains shape
+#: (and what the reward scores), so the model predicts it; only the set-point is held
+FORCE_HELD_PARTS: Tuple[str, ...] = ("f_desired",)
 _COMMON_PARTS = ("eef_pos", "eef_vel", "f_ext", "goal_pos", "stiffness")
 
 
@@ -93,30 +106,60 @@ class MPCConfig:
         return FitConfig(max_epochs=self.max_epochs, batch_size=self.batch_size, lr=self.lr)
 
 
+def task_spec_of(binding: EnvBinding) -> TaskSpec:
+    """The task spec a binding was read from, as far as the reward needs it.
+
+    Impedance tasks (``action_kind="stiffness"``): adapted axes and one (K_min, K_max) for all
+    of them. Force-tracking tasks (``"force_gains"``): the gain names, their (low, high) bounds
+    and the action map. Extra observation entries follow the common ones in layout order.
+
+    Raises:
+        ValueError: if the binding's layout or bounds are not those of a vilc task spec.
+    """
+    action_key = "stiffness" if binding.action_kind == "stiffness" else "force_gains"
+    common = _COMMON_PARTS[:-1] + (action_key,)
+    extras = tuple((k, b - a) for k, (a, b) in sorted(binding.obs_layout.items(), key=lambda kv: kv[1])
+                   if k not in common)
+    try:
+        if binding.action_kind == "stiffness":
+            if len(set(binding.stiffness_min)) > 1 or len(set(binding.stiffness_max)) > 1:
+                raise ValueError(f"per-axis stiffness bounds {binding.stiffness_min}, {binding.stiffness_max}")
+            spec = TaskSpec(name=binding.task_id or "task", adapted_dofs=binding.adapted_dofs,
+                            k_min=binding.stiffness_min[0], k_max=binding.stiffness_max[0], extras=extras,
+                            action_map=binding.action_map)
+        else:
+            spec = TaskSpec(name=binding.task_id or "task", adapted_dofs=binding.adapted_dofs, extras=extras,
+                            action_kind=binding.action_kind, action_map=binding.action_map,
+                            action_bounds=tuple(zip(binding.stiffness_min, binding.stiffness_max)))
+    except ValueError as exc:  # ConfigError is a ValueError
+        raise ValueError(f"the binding's action bounds are not those of a vilc task spec: {exc}") from None
+    layout = {k: (s.start, s.stop) for k, s in spec.obs_layout.items()}
+    if layout != dict(binding.obs_layout):
+        raise ValueError(
+            f"the observation layout {dict(binding.obs_layout)} is not that of a vilc task spec "
+            f"({binding.action_kind} task: expected {layout})"
+        )
+    return spec
+
+
 def task_reward_fn(binding: EnvBinding, weights: CostWeights) -> RewardFn:
-    """The vilc tasks' pure reward (thesis eq. 11.2) rebuilt from a binding and cost weights.
+    """The vilc tasks' pure reward rebuilt from a binding and cost weights.
 
     Every vilc env's ``reward_fn`` is :func:`vilc_tasks.specs.base.reward` of its spec, which
-    depends only on the observation layout and stiffness bounds the binding saves.
+    depends only on what the binding saves (see :func:`task_spec_of`): the impedance cost
+    (thesis eq. 11.2) on stiffness tasks, the force-tracking cost on force-gain tasks.
     """
-    extras = tuple((k, b - a) for k, (a, b) in binding.obs_layout.items() if k not in _COMMON_PARTS)
-    spec = TaskSpec(
-        name=binding.task_id or "task",
-        adapted_dofs=binding.adapted_dofs,
-        k_min=binding.stiffness_min[0],
-        k_max=binding.stiffness_max[0],
-        extras=extras,
-    )
-    layout = {k: (s.start, s.stop) for k, s in spec.obs_layout.items()}
-    if layout != dict(binding.obs_layout) or len(set(binding.stiffness_min)) > 1 or len(set(binding.stiffness_max)) > 1:
-        raise ValueError(
-            f"the observation layout {dict(binding.obs_layout)} or stiffness bounds are not those of a vilc task spec"
-        )
+    spec = task_spec_of(binding)
 
     def fn(obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         return reward(obs, action, next_obs, spec, weights)
 
     return fn
+
+
+def held_parts(binding: EnvBinding) -> Tuple[str, ...]:
+    """Observation parts that PETS holds at their current value over the planning horizon."""
+    return FORCE_HELD_PARTS if binding.action_kind == "force_gains" else HELD_PARTS
 
 
 def collect_episode(
@@ -275,9 +318,23 @@ class PETSConfig(MPCConfig):
     Attributes:
         checkpoint: path of a training checkpoint (``.npz``), written after every episode and
             resumed from by a ``train`` with the same budget, seed and task; None: no checkpoint.
+        init_from: path of a saved PETS agent to fine-tune: ``train`` starts from its model (and
+            its transitions, if the file holds them) instead of random episodes. The env must
+            have the file's observation / action layout and bounds. None: learn from scratch.
+        save_data: also write the training transitions into the agent file (for a later
+            fine-tuning to refit on them); off by default to keep files small.
     """
 
     checkpoint: Optional[str] = None
+    init_from: Optional[str] = None
+    save_data: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.save_data, bool):
+            raise ValueError(f"save_data must be True or False, got {self.save_data!r}")
+        if self.init_from is not None and not isinstance(self.init_from, str):
+            raise ValueError(f"init_from must be None or the path (str) of a saved PETS agent, got {self.init_from!r}")
 
 
 _CHECKPOINT_KEY = "__pets_checkpoint__"
@@ -286,10 +343,13 @@ _CHECKPOINT_KEY = "__pets_checkpoint__"
 _MODEL_PREFIX = "model/"
 
 
-def run_identity(env: gym.Env, budget: int, seed: int, action_dim: int) -> Dict[str, Any]:
-    """What a training checkpoint must match to be resumed: budget, seed, task id and dimensions."""
+def run_identity(env: gym.Env, budget: int, seed: int, action_dim: int,
+                 init_from: Optional[str] = None) -> Dict[str, Any]:
+    """What a training checkpoint must match to be resumed: budget, seed, task id, dimensions
+    and the agent file a fine-tuning starts from (None: from scratch)."""
     return {"budget": int(budget), "seed": int(seed), "task": getattr(getattr(env, "spec", None), "id", None),
-            "obs_dim": int(env.observation_space.shape[0]), "action_dim": int(action_dim)}
+            "obs_dim": int(env.observation_space.shape[0]), "action_dim": int(action_dim),
+            "init_from": None if init_from is None else str(init_from)}
 
 
 def write_checkpoint(path: Path, meta: Dict[str, Any], data: List[Tuple[np.ndarray, ...]],
@@ -322,6 +382,9 @@ def read_checkpoint(path: Path, expected: Dict[str, Any]
     return meta, data, model
 
 
+_DATA_KEYS = ("data.obs", "data.actions", "data.next_obs")
+
+
 @register_agent
 class PETSAgent(ModelBasedAgent):
     """PETS on the task's own reward; see the module docstring."""
@@ -333,6 +396,14 @@ class PETSAgent(ModelBasedAgent):
         super().__init__(config, **options)
         self._given_reward = reward_fn
         self._generic: Optional[Tuple[int, np.ndarray, np.ndarray]] = None  # obs_dim, action low, high
+        # transitions of the last training (and of the file it fine-tuned), saved with save_data
+        self._data: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+
+    @classmethod
+    def from_model(cls, path: str, **options: Any) -> "PETSAgent":
+        """An agent that fine-tunes the PETS agent saved at ``path``: ``train(env, budget, seed)``
+        continues from its model (and saved transitions); a budget of 0 only binds ``env``."""
+        return cls(init_from=str(path), **options)
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
@@ -355,7 +426,8 @@ class PETSAgent(ModelBasedAgent):
             index = torch.arange(self._generic[0])
         else:
             binding = self._require_binding()
-            held = {i for part in HELD_PARTS if part in binding.obs_layout for i in range(*binding.obs_layout[part])}
+            held = {i for part in held_parts(binding) if part in binding.obs_layout
+                    for i in range(*binding.obs_layout[part])}
             index = torch.tensor([i for i in range(binding.obs_dim) if i not in held])
 
         def featurize(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -369,11 +441,8 @@ class PETSAgent(ModelBasedAgent):
         low, high = self._generic[1], self._generic[2]
         return (low + 0.5 * (np.clip(action, -1, 1) + 1.0) * (high - low)).astype(np.float32)
 
-    def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
-        """Random episodes, then alternate model fit and CEM-MPC episodes; at most ``budget`` steps."""
-        reason = self.why_not_applicable(env)
-        if reason is not None:
-            raise ValueError(f"agent {self.name!r} cannot run on {env}: {reason}")
+    def _bind_env(self, env: gym.Env) -> None:
+        """Bind a vilc env (binding, cost weights, reward) or set up a generic Box env."""
         if Agent.why_not_applicable(env) is None:
             binding = self._bind(env)
             self._generic = None
@@ -381,24 +450,56 @@ class PETSAgent(ModelBasedAgent):
             self.reward_fn = self._given_reward or (
                 task_reward_fn(binding, self.weights) if self.weights is not None else env.unwrapped.reward_fn
             )
-        else:
-            if self._given_reward is None:
-                raise ValueError(f"{env} is not a vilc env: pass reward_fn=... (batched torch reward) to PETSAgent")
-            space = env.action_space
-            self._generic = (int(env.observation_space.shape[0]), space.low.astype(float), space.high.astype(float))
-            low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
-            given = self._given_reward
+            return
+        if self._given_reward is None:
+            raise ValueError(f"{env} is not a vilc env: pass reward_fn=... (batched torch reward) to PETSAgent")
+        space = env.action_space
+        self._generic = (int(env.observation_space.shape[0]), space.low.astype(float), space.high.astype(float))
+        low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
+        given = self._given_reward
 
-            def in_env_units(obs, action, next_obs):
-                return given(obs, low + 0.5 * (action.clamp(-1, 1) + 1.0) * (high - low), next_obs)
+        def in_env_units(obs, action, next_obs):
+            return given(obs, low + 0.5 * (action.clamp(-1, 1) + 1.0) * (high - low), next_obs)
 
-            self.reward_fn = in_env_units
+        self.reward_fn = in_env_units
+
+    def _start_model(self, env: gym.Env) -> List[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Fine-tuning: take the model of the ``init_from`` file and return its saved transitions
+        (none if it holds none); from scratch: no model, no transitions."""
         self.model = None
+        path = self.config.init_from
+        if path is None:
+            return []
+        if self._generic:
+            raise ValueError("init_from needs a vilc env: PETS agents trained on other envs cannot be saved")
+        source = PETSAgent.load(path)
+        diffs = source.binding.differences(self.binding)
+        if diffs:
+            raise ValueError(f"cannot fine-tune {path} on {getattr(env.spec, 'id', env)}: its observation / action "
+                             "layout differs (file vs env): " + "; ".join(diffs))
+        self.set_model(source.model)
+        return [source._data] if source._data is not None else []
+
+    def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
+        """Random episodes, then alternate model fit and CEM-MPC episodes; at most ``budget`` steps.
+
+        With ``init_from`` (fine-tuning) there are no random episodes: the first episode plans
+        with the file's model, then every episode refits it on the file's transitions (if saved)
+        and the new ones; a budget of 0 only binds ``env`` to the file's model.
+        """
+        reason = self.why_not_applicable(env)
+        if reason is not None:
+            raise ValueError(f"agent {self.name!r} cannot run on {env}: {reason}")
+        if not (isinstance(budget, (int, np.integer)) and budget >= 0):
+            raise ValueError(f"budget must be a non-negative number of env steps, got {budget!r}")
+        self._bind_env(env)
+        prior = self._start_model(env)
+        fine_tune = self.model is not None
         self._start_planner(seed)
         rng = np.random.default_rng(seed)
         data, returns, ends, samples, episode = [], [], [], 0, 0
         ckpt = Path(self.config.checkpoint) if self.config.checkpoint else None
-        run = run_identity(env, budget, seed, self._action_dim())
+        run = run_identity(env, budget, seed, self._action_dim(), self.config.init_from)
         if ckpt is not None and ckpt.exists():
             meta, data, model = read_checkpoint(ckpt, run)
             returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
@@ -407,10 +508,11 @@ class PETSAgent(ModelBasedAgent):
                 self.set_model(model)
         n = self._action_dim()
         while samples < budget:
-            if episode < self.config.random_episodes:
+            if not fine_tune and episode < self.config.random_episodes:
                 policy = lambda obs: self._to_env_action(rng.uniform(-1, 1, n).astype(np.float32))  # noqa: E731
             else:
-                self._fit(data, seed + episode)
+                if data:  # a fine-tuning's first episode plans with the file's model as it is
+                    self._fit(prior + data, seed + episode)
                 self.reset()
                 policy = lambda obs: self._to_env_action(self._plan(np.asarray(obs, float)))  # noqa: E731
             o, a, nx, ret = collect_episode(env, policy, budget - samples, seed + episode)
@@ -424,10 +526,13 @@ class PETSAgent(ModelBasedAgent):
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
                                          "episode": episode, "rng": rng.bit_generator.state}, data, self.model)
-        fit = self._fit(data, seed + episode)
+        everything = prior + data
+        fit = self._fit(everything, seed + episode) if data else None
+        self._data = tuple(np.concatenate(c) for c in zip(*everything)) if everything else None
         self.reset()
         return {"samples": samples, "episodes": episode, "episode_returns": returns, "episode_end_samples": ends,
-                "final_fit": fit}
+                "final_fit": fit, "fine_tuned_from": self.config.init_from,
+                "prior_samples": int(sum(len(d[0]) for d in prior))}
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """First action of the CEM-MPC plan (normalised on vilc envs, env units otherwise)."""
@@ -444,3 +549,24 @@ class PETSAgent(ModelBasedAgent):
         if self._generic or self.weights is None:
             raise RuntimeError("a PETS agent trained on a non-vilc env (no task spec and cost weights) cannot be saved")
         super().save(path)
+
+    def _arrays(self) -> Dict[str, np.ndarray]:
+        arrays = super()._arrays()
+        if self.config.save_data and self._data is not None:
+            arrays.update(zip(_DATA_KEYS, self._data))
+        return arrays
+
+    def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
+        present = [k for k in _DATA_KEYS if k in arrays]
+        if present and len(present) != len(_DATA_KEYS):
+            raise ValueError(f"the file holds the transitions {present} but not all of {list(_DATA_KEYS)}")
+        super()._restore_arrays({k: v for k, v in arrays.items() if k not in _DATA_KEYS})
+        self._data = None
+        if present:
+            b = self.binding
+            data = tuple(np.asarray(arrays[k], dtype=np.float64) for k in _DATA_KEYS)
+            expected = ((b.obs_dim,), (b.action_dim,), (b.obs_dim,))
+            if len({len(d) for d in data}) != 1 or any(d.shape[1:] != e for d, e in zip(data, expected)):
+                raise ValueError(f"saved transitions of shapes {[d.shape for d in data]} do not fit obs_dim="
+                                 f"{b.obs_dim}, action_dim={b.action_dim}")
+            self._data = data
