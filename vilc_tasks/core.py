@@ -68,14 +68,18 @@ class TaskCoreBase:
     Args:
         spec: the task's backend-neutral spec.
         alpha_Q, alpha_R: cost scale factors (None keeps the spec's defaults).
+        q_mode: tracking weight Q "constant" (default) or "linear" in the deviation
+            (:data:`~vilc_tasks.specs.base.Q_MODES`); the episode metrics report it as
+            ``q_growth_per_m`` (0 for constant Q) and ``weights.q_mode`` names it.
 
     ``rng`` starts unseeded; :meth:`seed` replaces it, and a backend may derive it from its
     simulator's own seeded generator (robosuite: :meth:`TaskCore.follow_env_rng`).
     """
 
-    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None) -> None:
+    def __init__(self, spec: TaskSpec, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
+                 q_mode: Optional[str] = None) -> None:
         self.spec = spec
-        self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R)
+        self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R, q_mode)
         self.rng = np.random.default_rng()
         self.push = np.zeros(3)
         self.goal_pos = np.zeros(3)
@@ -140,6 +144,7 @@ class TaskCoreBase:
             "max_deviation_m": s["dev_max"],
             "mean_stiffness": s["k_sum"] / n,
             "max_force_n": s["f_max"],
+            "q_growth_per_m": float(self.weights.q_growth),
         }
 
     def step_info(self) -> Dict[str, Any]:
@@ -164,46 +169,76 @@ class PushProfile:
     """External force profile of CartesianCompliance (N, world), the same on every backend.
 
     Args:
-        profile: "train" (a force ~ U(-force_range, force_range) N per axis and a goal offset
-            ~ U(-goal_range, goal_range) m per axis, resampled every ``resample_period`` s),
+        profile: "train" (thesis ch. 11 model learning, Alg. 6: a force ~ U(-force_range,
+            force_range) N per axis and a goal offset ~ U(-goal_range, goal_range) m per axis,
+            both drawn anew at every control step by default, or held ``resample_period`` s),
             "sinusoid" (``amplitude`` N sine at ``frequency`` Hz per axis, phases 0, 2pi/3,
             4pi/3, plus uniform noise +-``noise`` N drawn every agent step), "constant"
             (``force``) or "none".
+        resample_period: "train" only: None (default) draws a new force and goal at the start
+            of every control step, as the thesis excites the arm "at every time-step"; a number
+            of seconds > 0 holds each draw that long instead (``1.0``: the 1 s hold of earlier
+            versions), the draws falling on the physics substep at t = 0, T, 2T, ...
+
+    A draw made at the start of a control step acts over that whole step, so the observation
+    that ends the step (its ``goal_pos``, the sensed ``f_ext``), the reward and ``info["push"]``
+    all belong to the draw that moved the arm.
     """
 
     def __init__(self, profile: str = "sinusoid", force: Any = (0.0, 0.0, 0.0), amplitude: float = 10.0,
-                 frequency: float = 0.25, noise: float = 5.0, resample_period: float = 1.0,
+                 frequency: float = 0.25, noise: float = 5.0, resample_period: Optional[float] = None,
                  force_range: float = 20.0, goal_range: float = 0.1) -> None:
         if profile not in FORCE_PROFILES:
             raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {profile!r}")
         force = np.asarray(force, dtype=float)
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise ValueError(f"force must be three finite numbers (N), got {force!r}")
+        if resample_period is not None:
+            try:
+                period = float(resample_period)
+            except (TypeError, ValueError):
+                period = float("nan")
+            if not (np.isfinite(period) and period > 0):
+                raise ValueError(f"resample_period must be None (a new draw every control step) or a number "
+                                 f"of seconds > 0 (hold each draw that long), got {resample_period!r}")
+            resample_period = period
         self.profile = profile
         self.constant_force = force
         self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
-        self.resample_period, self.force_range, self.goal_range = float(resample_period), float(force_range), float(goal_range)
+        self.resample_period: Optional[float] = resample_period
+        self.force_range, self.goal_range = float(force_range), float(goal_range)
         self.reset()
+
+    @property
+    def per_step(self) -> bool:
+        """Whether "train" draws a new force and goal at every control step."""
+        return self.profile == "train" and self.resample_period is None
 
     def reset(self) -> None:
         self._next_resample = 0.0
         self._noise = np.zeros(3)
         self._train_force = np.zeros(3)
 
-    def begin_step(self, rng: np.random.Generator) -> None:
-        """Draw the per-agent-step noise of the sinusoid profile."""
+    def begin_step(self, core: TaskCoreBase) -> None:
+        """Start of a control step: the sinusoid profile's noise, or the per-step "train" draw
+        (the core's goal, the arm's reference and the force), from the core's generator."""
         if self.profile == "sinusoid":
-            self._noise = rng.uniform(-self.noise, self.noise, 3)
+            self._noise = core.rng.uniform(-self.noise, self.noise, 3)
+        elif self.per_step:
+            self._draw(core)
 
     def substep(self, t: float, core: TaskCoreBase) -> np.ndarray:
-        """The force at time ``t`` (s); in "train" mode also resamples the core's goal (and the
-        arm's reference) when due."""
-        if self.profile == "train" and t >= self._next_resample:
-            core.goal_pos = core.home_pos + core.rng.uniform(-self.goal_range, self.goal_range, 3)
-            core.arm.set_reference(core.goal_pos)
-            self._train_force = core.rng.uniform(-self.force_range, self.force_range, 3)
+        """The force at time ``t`` (s); a "train" profile with a ``resample_period`` also draws
+        a new goal (and the arm's reference) and force when due."""
+        if self.profile == "train" and self.resample_period is not None and t >= self._next_resample:
+            self._draw(core)
             self._next_resample += self.resample_period
         return self.force(t)
+
+    def _draw(self, core: TaskCoreBase) -> None:
+        core.goal_pos = core.home_pos + core.rng.uniform(-self.goal_range, self.goal_range, 3)
+        core.arm.set_reference(core.goal_pos)
+        self._train_force = core.rng.uniform(-self.force_range, self.force_range, 3)
 
     def force(self, t: float) -> np.ndarray:
         """External force (N, world) of the profile at time t (s)."""

@@ -99,7 +99,7 @@ def test_step_push_switches_on_and_off():
 
 
 def test_train_profile_is_seeded_and_resampled_every_second():
-    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=35)
+    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", period=1.0, horizon=35)
 
     def run(seed):
         obs, _ = env.reset(seed=seed)

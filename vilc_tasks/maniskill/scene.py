@@ -83,8 +83,8 @@ class ManiSkillTaskCore(TaskCoreBase):
     controller; pushes are applied at the end-effector every physics substep."""
 
     def __init__(self, env: "VilcManiSkillEnv", spec: TaskSpec, alpha_Q: Optional[float],
-                 alpha_R: Optional[float]) -> None:
-        super().__init__(spec, alpha_Q, alpha_R)
+                 alpha_R: Optional[float], q_mode: Optional[str] = None) -> None:
+        super().__init__(spec, alpha_Q, alpha_R, q_mode)
         self.env = env
 
     @property
@@ -131,6 +131,8 @@ class VilcManiSkillEnv(BaseEnv):
 
     Args:
         alpha_Q, alpha_R: cost scale factors (None: the spec's).
+        q_mode: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation
+            (:data:`vilc_tasks.specs.base.Q_MODES`).
         controller_overrides: extra fields of the control law's config.
         horizon: episode length in agent steps (default: the spec's).
         sim_freq: physics rate (Hz); the control rate is the spec's 10 Hz.
@@ -151,7 +153,7 @@ class VilcManiSkillEnv(BaseEnv):
     _BASE_STATE = ("_t", "_steps", "core.push", "core.goal_pos", "core.home_pos", "core._last_action")
 
     def __init__(self, *args: Any, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
-                 controller_overrides: Optional[Dict[str, Any]] = None, horizon: Optional[int] = None,
+                 q_mode: Optional[str] = None, controller_overrides: Optional[Dict[str, Any]] = None, horizon: Optional[int] = None,
                  sim_freq: int = SIM_FREQ, robot_uids: Any = None, control_mode: Optional[str] = None,
                  sim_config: Any = None, **kwargs: Any) -> None:
         spec = self.task_spec()
@@ -163,7 +165,7 @@ class VilcManiSkillEnv(BaseEnv):
         control_freq = int(spec.control_freq)
         if sim_freq % control_freq:
             raise ConfigError(f"sim_freq ({sim_freq} Hz) must be a multiple of the control rate {control_freq} Hz")
-        self.core = ManiSkillTaskCore(self, spec, alpha_Q, alpha_R)
+        self.core = ManiSkillTaskCore(self, spec, alpha_Q, alpha_R, q_mode)
         self.horizon = int(horizon or spec.horizon)
         self._push_link = None
         self._t = 0.0

@@ -51,6 +51,11 @@ def robosuite_defaults(kwargs: Dict[str, Any]) -> Dict[str, Any]:
 #:    dict holds it as ``object-state`` too): the task's flat observation (``spec.obs_layout``).
 TASK_LEVEL_DEFAULTS = {"reward_scale": None, "reward_shaping": True, "use_object_obs": True}
 
+#: our own task-level keyword arguments every task accepts (not robosuite's):
+#:  - ``q_mode``: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation
+#:    (:data:`vilc_tasks.specs.base.Q_MODES`, slope :data:`~vilc_tasks.specs.base.LINEAR_Q_SLOPE`)
+VILC_TASK_KWARGS = {"q_mode": None}
+
 
 def check_robots(robots: Any) -> str:
     """The robot name of a task's ``robots`` argument (a name or a one-element list of one); a
@@ -81,7 +86,8 @@ def setup_task(
     """Validate a task's extra keyword arguments and robot, store robosuite's task-level settings
     (:data:`TASK_LEVEL_DEFAULTS`) on ``env``, attach its :class:`TaskCore` as ``env.core`` and
     return the keyword arguments for ``ManipulationEnv.__init__``."""
-    check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS)
+    own = {k: kwargs.pop(k, v) for k, v in VILC_TASK_KWARGS.items()}
+    check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS + tuple(VILC_TASK_KWARGS))
     robot = check_robots(robots)
     settings = {k: kwargs.get(k, v) for k, v in TASK_LEVEL_DEFAULTS.items()}
     if not settings["reward_shaping"]:
@@ -90,7 +96,7 @@ def setup_task(
     env.reward_scale = settings["reward_scale"]
     env.reward_shaping = True
     env.use_object_obs = bool(settings["use_object_obs"])
-    env.core = TaskCore(env, spec, alpha_Q, alpha_R, controller=controller,
+    env.core = TaskCore(env, spec, alpha_Q, alpha_R, q_mode=own["q_mode"], controller=controller,
                         controller_overrides=controller_overrides, robot=robot, reward_scale=env.reward_scale)
     return dict(
         robots=robots, controller_configs=controller_configs or env.core.controller_config,
@@ -125,6 +131,7 @@ class VilcTask:
         resets and steps (the gymnasium adapter reseeds both at each ``reset(seed=...)``);
       - ``reward_scale``: None (default) keeps the reward -C; s > 0 makes it s * (-C);
       - ``reward_shaping``: the reward is always dense; only True (the default) is accepted;
+      - ``q_mode`` (ours): the cost's Q "constant" (default) or "linear" in the deviation;
       - ``use_object_obs`` (default True): adds the observable ``task_obs``, the task's flat
         observation (``core.spec.obs_layout``), modality "object", so it is also the dict's
         ``object-state`` and ``robosuite.wrappers.GymWrapper`` puts it before
@@ -206,7 +213,7 @@ class TaskCore(TaskCoreBase):
 
     Args:
         env: the robosuite environment that owns this core.
-        spec, alpha_Q, alpha_R, controller, controller_overrides: see :class:`TaskCoreBase`.
+        spec, alpha_Q, alpha_R, q_mode, controller, controller_overrides: see :class:`TaskCoreBase`.
         robot: robosuite robot name.
         reward_scale: None, or s > 0: every cost weight times s (the reward becomes s * (-C)).
 
@@ -225,8 +232,9 @@ class TaskCore(TaskCoreBase):
         controller_overrides: Optional[Dict[str, Any]] = None,
         robot: str = "Panda",
         reward_scale: Optional[float] = None,
+        q_mode: Optional[str] = None,
     ) -> None:
-        super().__init__(spec, alpha_Q, alpha_R)
+        super().__init__(spec, alpha_Q, alpha_R, q_mode)
         self.weights = scale_weights(self.weights, reward_scale)
         self.env = env
         self._rng_parent: Optional[np.random.Generator] = None

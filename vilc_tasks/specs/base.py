@@ -5,7 +5,21 @@ The impedance tasks' cost is thesis eq. 10.2 / 11.2,
     C(s, K) = ds^T Q ds + lambda(K)^T R lambda(K),   reward r = -C,
 
 with ds = s_r - s over position (m) and velocity (m/s), lambda(K) the adapted
-diagonal stiffness (N/m), Q optionally growing linearly with ||ds_pos||.
+diagonal stiffness (N/m). Q is constant by default (``q_mode="constant"``); with
+``q_mode="linear"`` it grows linearly with the position deviation, as the thesis
+chooses for reference tracking (ch. 10.2 / 11.3: "Q_t a linear function of
+||ds_t||, so that MPC penalises larger deviations more than small ones"):
+
+    Q(ds) = Q (1 + q_growth ||ds_pos||),  q_growth = LINEAR_Q_SLOPE = 100 1/m,
+
+i.e. Q doubles at 1 cm of deviation and is 11 Q at 10 cm. Why 1 cm: with the
+tasks' default weights the position term of a 1 cm error, alpha_Q q_pos (0.01 m)^2
+= 0.1, equals the compliance term of one axis at K_max = 2000 N/m, alpha_R r K_max^2
+= 0.1 (alpha_R = 0.1): 1 cm is the deviation where the default cost starts to buy
+stiffness. Deviations well below it are scored nearly as with constant Q, while the
+large ones (the training mode's 10 cm goal offsets, a cube or drawer far from its
+target) cost up to an order of magnitude more. ||ds_pos|| is the position part
+only: adding m and m/s in one norm would make the slope unit-dependent.
 :func:`reward` is a pure function of (obs, action, next_obs) that works on
 numpy arrays and on batched torch tensors, so the environment and a planner
 evaluate the same objective.
@@ -31,6 +45,10 @@ Array = Any
 
 ACTION_KINDS = ("stiffness", "force_gains")
 ACTION_MAPS = ("linear", "log")
+#: how the tracking weight Q depends on the deviation: "constant" (default) or "linear"
+Q_MODES = ("constant", "linear")
+#: slope of ``q_mode="linear"`` (1/m): Q (1 + LINEAR_Q_SLOPE ||ds_pos||), Q doubles at 1 cm (module docstring)
+LINEAR_Q_SLOPE = 100.0
 
 
 @dataclass(frozen=True)
@@ -41,7 +59,8 @@ class CostWeights:
         q_pos: weight on position error per axis (1/m^2).
         q_vel: weight on velocity error per axis (s^2/m^2).
         r: weight on each adapted stiffness (1/(N/m)^2).
-        q_growth: Q grows as Q (1 + q_growth ||ds_pos||) (1/m); 0 keeps Q constant.
+        q_growth: Q grows as Q (1 + q_growth ||ds_pos||) (1/m); 0 keeps Q constant
+            (``q_mode="constant"``), :data:`LINEAR_Q_SLOPE` is ``q_mode="linear"``.
         q_force: weight on the squared contact-force error of force-tracking tasks (1/N^2).
         alpha_Q, alpha_R: scale factors trading accuracy (alpha_Q) against compliance (alpha_R);
             the thesis uses alpha_R = 0.1 ("compliant") and 0.01 ("stiff").
@@ -60,6 +79,24 @@ class CostWeights:
             v = getattr(self, f.name)
             if not np.isfinite(v) or v < 0:
                 raise ConfigError(f"cost weight {f.name} must be finite and >= 0, got {v}")
+
+    @property
+    def q_mode(self) -> str:
+        """``"constant"`` (q_growth = 0) or ``"linear"`` (Q grows with the deviation)."""
+        return "linear" if self.q_growth > 0 else "constant"
+
+    def with_q_mode(self, q_mode: str) -> "CostWeights":
+        """These weights with Q constant (``"constant"``) or growing at :data:`LINEAR_Q_SLOPE` (``"linear"``)."""
+        check_q_mode(q_mode)
+        return dataclasses.replace(self, q_growth=LINEAR_Q_SLOPE if q_mode == "linear" else 0.0)
+
+
+def check_q_mode(q_mode: Any) -> str:
+    """``q_mode`` if it is one of :data:`Q_MODES`; ValueError naming the valid ones otherwise."""
+    if not isinstance(q_mode, str) or q_mode not in Q_MODES:
+        raise ConfigError(f"q_mode must be one of {Q_MODES} (tracking weight Q constant, or growing linearly "
+                          f"with the deviation at {LINEAR_Q_SLOPE} 1/m), got {q_mode!r}")
+    return q_mode
 
 
 @dataclass(frozen=True)
@@ -151,13 +188,25 @@ class TaskSpec:
     def obs_dim(self) -> int:
         return max(s.stop for s in self.obs_layout.values())
 
-    def cost_weights(self, alpha_Q: float | None = None, alpha_R: float | None = None) -> CostWeights:
+    def cost_weights(self, alpha_Q: float | None = None, alpha_R: float | None = None,
+                     q_mode: str | None = None) -> CostWeights:
+        """The spec's cost weights with ``alpha_Q`` / ``alpha_R`` replaced (None: kept) and Q
+        ``q_mode`` (None: the spec's, constant for every built-in task; see :data:`Q_MODES`).
+        A force-tracking task scores the force error, not a deviation-weighted Q: ``"linear"``
+        is refused there."""
         changes = {}
         if alpha_Q is not None:
             changes["alpha_Q"] = float(alpha_Q)
         if alpha_R is not None:
             changes["alpha_R"] = float(alpha_R)
-        return dataclasses.replace(self.cost, **changes)
+        weights = dataclasses.replace(self.cost, **changes)
+        if q_mode is None:
+            return weights
+        check_q_mode(q_mode)
+        if q_mode == "linear" and self.action_kind == "force_gains":
+            raise ConfigError(f"{self.name}: q_mode='linear' applies to the impedance cost of the stiffness "
+                              f"tasks; this force-tracking task's cost (force error) supports only 'constant'")
+        return weights.with_q_mode(q_mode)
 
 
 def action_to_values(action: Array, low: Array, high: Array, mapping: str = "linear") -> Array:
@@ -180,6 +229,9 @@ def _sum_last(x: Array) -> Array:
 
 def impedance_cost(pos_err: Array, vel_err: Array, K: Array, w: CostWeights) -> Array:
     """Cost C = ds^T Q ds + K^T R K (thesis eq. 10.2 / 11.2), batched over leading dims.
+
+    Q is ``w.alpha_Q`` diag(q_pos, q_vel) times (1 + ``w.q_growth`` ||pos_err||): constant for
+    ``q_growth`` = 0, linear in the deviation otherwise (module docstring).
 
     Args:
         pos_err: s_r - s position part (m), (..., 3).

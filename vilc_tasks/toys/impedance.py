@@ -74,13 +74,15 @@ class Push:
     Attributes:
         kind: "none"; "constant" (``force`` all the time); "step" (``force``
             from ``t_on`` to ``t_off``); "sinusoid" (``force`` sin(2 pi
-            ``frequency`` t)); "train" (thesis Algorithm 6 training mode: every
-            ``period`` s a new force ~ U(-``train_force``, ``train_force``) N and
-            a new goal offset ~ U(-``train_goal``, ``train_goal``) m on each axis).
+            ``frequency`` t)); "train" (thesis ch. 11 training mode, Algorithm 6: at
+            every control step a new force ~ U(-``train_force``, ``train_force``) N and
+            a new goal offset ~ U(-``train_goal``, ``train_goal``) m on each axis, or
+            every ``period`` s when that is set).
         force: force vector (3,) of the deterministic kinds (N).
         t_on, t_off: switching times of "step" (s).
         frequency: frequency of "sinusoid" (Hz).
-        period: resampling period of "train" (s).
+        period: None (default): "train" draws anew at every control step; a number of
+            seconds > 0 holds each draw that long (1.0: the 1 s hold of earlier versions).
         train_force: force bound of "train" (N).
         train_goal: goal-offset bound of "train" (m).
     """
@@ -90,7 +92,7 @@ class Push:
     t_on: float = 1.0
     t_off: float = 3.0
     frequency: float = 0.5
-    period: float = 1.0
+    period: Optional[float] = None
     train_force: float = 20.0
     train_goal: float = 0.1
 
@@ -101,14 +103,15 @@ class Push:
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise ValueError(f"push force must be 3 finite numbers (N, world x/y/z), got {self.force!r}")
         object.__setattr__(self, "force", tuple(float(f) for f in force))
-        scalars = ("t_on", "t_off", "frequency", "period", "train_force", "train_goal")
+        scalars = ("t_on", "t_off", "frequency", "train_force", "train_goal") + (() if self.period is None else ("period",))
         bad = [n for n in scalars if not (np.isfinite(getattr(self, n)) and getattr(self, n) >= 0)]
         if bad:
             raise ValueError(f"push parameters {bad} must be finite and >= 0")
         if self.t_off < self.t_on:
             raise ValueError(f"push t_off={self.t_off} s is before t_on={self.t_on} s")
-        if self.kind == "train" and self.period <= 0:
-            raise ValueError("push period must be > 0 s for the 'train' profile")
+        if self.kind == "train" and self.period is not None and self.period <= 0:
+            raise ValueError(f"push period must be None (a new draw every control step) or > 0 s for the "
+                             f"'train' profile, got {self.period!r}")
 
     def sample(self, times: np.ndarray, home: np.ndarray, rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
         """Force (T, 3) in N and goal (T, 3) in m at each time (s) of ``times``."""
@@ -124,7 +127,10 @@ class Push:
         elif self.kind == "sinusoid":
             force = np.sin(2.0 * np.pi * self.frequency * times)[:, None] * f
         elif self.kind == "train":
-            segment = np.floor(times / self.period + 1e-9).astype(int)
+            if self.period is None:
+                segment = np.arange(n)
+            else:
+                segment = np.floor(times / self.period + 1e-9).astype(int)
             n_seg = int(segment.max()) + 1
             seg_force = rng.uniform(-self.train_force, self.train_force, (n_seg, 3))
             seg_goal = rng.uniform(-self.train_goal, self.train_goal, (n_seg, 3))
@@ -154,6 +160,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         control_freq: decision rate (Hz).
         substeps: integration substeps per decision.
         alpha_Q, alpha_R: cost scale factors (see :class:`CostWeights`).
+        q_mode: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation.
         home: start position and goal without offset (m).
         **push_options: fields of :class:`Push` when ``push`` is a kind name.
     """
@@ -174,6 +181,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         alpha_Q: float = 1.0,
         alpha_R: float = 0.1,
         home: Sequence[float] = (0.0, 0.0, 0.0),
+        q_mode: str = "constant",
         **push_options: Any,
     ) -> None:
         dofs = tuple(dofs)
@@ -206,7 +214,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
             horizon=horizon,
             control_freq=float(control_freq),
         )
-        self.weights: CostWeights = self.task_spec.cost_weights(alpha_Q, alpha_R)
+        self.weights: CostWeights = self.task_spec.cost_weights(alpha_Q, alpha_R, q_mode)
         n = len(dofs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.task_spec.obs_dim,), np.float32)

@@ -1,7 +1,7 @@
 """CartesianCompliance on ManiSkill: hold a pose while external forces push the end-effector."""
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 from mani_skill.utils.registration import register_env
@@ -19,7 +19,9 @@ class CartesianComplianceEnv(VilcManiSkillEnv):
     a Panda under force-based VIC (control mode ``"vic"``, K_x, K_y, K_z in [20, 2000] N/m)
     holds its end-effector at a goal while external forces push it (a pure force at the
     end-effector point, applied every physics substep). Force profiles ``"train"``,
-    ``"sinusoid"`` (default), ``"constant"``, ``"none"`` as on robosuite (:class:`PushProfile`).
+    ``"sinusoid"`` (default), ``"constant"``, ``"none"`` as on robosuite (:class:`PushProfile`);
+    ``"train"`` draws a new force and goal at every control step unless ``resample_period`` (s)
+    asks for a hold.
 
     **Episode**: 10 s at 10 Hz (100 steps), physics at 500 Hz. **Observation**: the spec's flat
     layout. **Reward**: -C (thesis eq. 11.2). No success criterion.
@@ -31,7 +33,7 @@ class CartesianComplianceEnv(VilcManiSkillEnv):
 
     def __init__(self, *args: Any, force_profile: str = "sinusoid", force: Sequence[float] = (0.0, 0.0, 0.0),
                  amplitude: float = 10.0, frequency: float = 0.25, noise: float = 5.0,
-                 resample_period: float = 1.0, force_range: float = 20.0, goal_range: float = 0.1,
+                 resample_period: Optional[float] = None, force_range: float = 20.0, goal_range: float = 0.1,
                  **kwargs: Any) -> None:
         self.profile = PushProfile(force_profile, force, amplitude, frequency, noise, resample_period,
                                    force_range, goal_range)
@@ -42,7 +44,7 @@ class CartesianComplianceEnv(VilcManiSkillEnv):
         self.profile.reset()
 
     def _pre_step(self, action: np.ndarray) -> None:
-        self.profile.begin_step(self.core.rng)
+        self.profile.begin_step(self.core)
 
     def _substep_hook(self) -> None:
         self.core.apply_push(self.profile.substep(self._t, self.core))

@@ -23,7 +23,8 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
 
     **Force profiles** (force applied as a pure force at the end-effector point):
       - ``"train"``: a force ~ U(-20, 20) N per axis and a goal offset ~ U(-0.1, 0.1) m per axis,
-        both resampled every ``resample_period`` s (model-learning mode of thesis Alg. 6);
+        both drawn anew at every control step (model-learning mode of thesis ch. 11, Alg. 6: "excited
+        at every time-step"); ``resample_period=T`` (s) holds each draw T s instead (1.0: the 1 s hold);
       - ``"sinusoid"``: evaluation, ``amplitude`` (10 N) sine at ``frequency`` Hz on each axis
         (phases 0, 2pi/3, 4pi/3) plus uniform noise +-``noise`` (5 N) drawn every agent step;
       - ``"constant"``: the constant ``force=(fx, fy, fz)`` (N) from t = 0;
@@ -52,7 +53,7 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
         amplitude: float = 10.0,
         frequency: float = 0.25,
         noise: float = 5.0,
-        resample_period: float = 1.0,
+        resample_period: Optional[float] = None,
         force_range: float = 20.0,
         goal_range: float = 0.1,
         alpha_Q: Optional[float] = None,
@@ -90,7 +91,7 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
         core = self.core
         if policy_step:
             core.set_action(action[: self.SPEC.n_adapted])
-            self.profile.begin_step(core.rng)
+            self.profile.begin_step(core)
         core.apply_push(self.profile.substep(self._t, core))
         super()._pre_action(action, policy_step)
         self._t += self.model_timestep
