@@ -46,4 +46,6 @@ else:
 
     MANISKILL = True
 
-__all__ = ["MANISKILL", "TASK_IDS", "__version__"]
+from vilc_tasks.wrappers import CommonStiffness  # noqa: E402
+
+__all__ = ["MANISKILL", "TASK_IDS", "CommonStiffness", "__version__"]
