@@ -35,7 +35,10 @@ Training (``train``): ``n_random_episodes`` episodes with uniformly random
 stiffness per step, then episodes alternating "fit the GP on every recorded
 step, search the policy, run it once"; with ``final_search`` the policy is
 searched once more on all the data when the budget is spent. No data is
-downsampled (``gp_max_points=None``).
+downsampled (``gp_max_points=None``). The budget counts env steps, or whole
+episodes with ``budget_unit="episodes"`` (the thesis's "10 episodes":
+``DevilcAgent(budget_unit="episodes").train(env, 12, seed)`` runs 2 random and 10
+learnt episodes).
 """
 from __future__ import annotations
 
@@ -52,6 +55,7 @@ from torch import Tensor
 from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
 from vilc_tasks.agents.cmaes import CMAES, CMAConfig
 from vilc_tasks.agents.gp import ExactGP, GPConfig
+from vilc_tasks.agents.rollout import TrainingBudget, check_budget_unit
 
 __all__ = ["DevilcAgent", "DevilcConfig", "policy_forward", "policy_size", "rollout_costs"]
 
@@ -78,6 +82,9 @@ class DevilcConfig:
             search, restarts and UH re-evaluations included.
         warm_start: start each search from the previous policy (else from zero).
         final_search: search once more on all the data after the last episode.
+        budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps, the agent
+            protocol's default; the last episode is cut where they run out) or ``"episodes"``
+            (exactly that many whole episodes, the random ones included, as the thesis counts).
     """
 
     n_random_episodes: int = 2
@@ -92,8 +99,10 @@ class DevilcConfig:
     search_evals: int = 4000
     warm_start: bool = True
     final_search: bool = True
+    budget_unit: str = "steps"
 
     def __post_init__(self) -> None:
+        check_budget_unit(self.budget_unit)
         ints = (("n_random_episodes", 1, False), ("hidden", 1, False), ("mc_samples", 1, False),
                 ("gp_iterations", 0, False), ("gp_max_points", 2, True), ("cma_popsize", 2, True),
                 ("cma_restarts", 0, False), ("cma_max_iter", 1, False), ("search_evals", 1, False))
@@ -254,38 +263,41 @@ class DevilcAgent(Agent):
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Random-stiffness episodes, then alternate GP fit / policy search / one episode.
 
+        ``budget`` counts env steps, or whole episodes with ``budget_unit="episodes"``.
+
         Returns:
-            ``samples`` (env steps), ``episode_costs`` (summed env cost per episode,
+            ``samples`` (env steps), ``episodes``, ``episode_costs`` (summed env cost per episode,
             the learning curve), ``episode_kinds`` ("random" / "policy"),
             ``predicted_costs`` (the GP's estimate of each searched policy's
             cost), ``search_seconds``, ``fit_seconds``, ``search_evaluations``,
             ``search_generations`` and ``gp_points`` per search.
         """
-        if not (isinstance(budget, int) and budget > 0):
-            raise ValueError(f"budget must be a positive number of env steps, got {budget!r}")
-        binding = self._bind(env)
         cfg = self.config
+        spend = TrainingBudget(budget, cfg.budget_unit)
+        binding = self._bind(env)
         n = binding.action_dim
         rng = np.random.default_rng(seed)
         torch_gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
         self.theta = self.in_offset = self.in_scale = self.gp = None
         episodes: List[_Episode] = []
-        stats: Dict[str, Any] = {"samples": 0, "episode_costs": [], "episode_kinds": [], "predicted_costs": [],
+        stats: Dict[str, Any] = {"samples": 0, "episodes": 0, "budget_unit": cfg.budget_unit,
+                                 "episode_costs": [], "episode_kinds": [], "predicted_costs": [],
                                  "search_seconds": [], "fit_seconds": [], "search_evaluations": [],
                                  "search_generations": [], "gp_points": []}
         step_cost = self._step_cost(env.unwrapped)
         first_reset = True
-        while stats["samples"] < budget:
+        while spend.left:
             if len(episodes) >= cfg.n_random_episodes:
                 self._learn(episodes, step_cost, rng, torch_gen, stats)
                 policy = self.act
             else:
                 def policy(obs, info=None):
                     return rng.uniform(-1.0, 1.0, n).astype(np.float32)
-            episode = self._run_episode(env, policy, budget - stats["samples"], seed if first_reset else None)
+            episode = self._run_episode(env, policy, spend.episode_steps(), seed if first_reset else None)
             first_reset = False
             episodes.append(episode)
-            stats["samples"] += episode.steps
+            spend.spend(episode.steps)
+            stats["samples"], stats["episodes"] = spend.steps, spend.episodes
             stats["episode_costs"].append(episode.cost)
             stats["episode_kinds"].append("policy" if len(episodes) > cfg.n_random_episodes else "random")
         if cfg.final_search or self.theta is None:

@@ -7,7 +7,9 @@ x = (F, p_z, v_z) = (f_ext[2], eef_pos[2], eef_vel[2]) (N, m, m/s):
 1. a few episodes with uniformly random actions;
 2. repeat within the sample budget: fit a GP dynamics model (x, u) -> x' - x
    (:class:`vilc_tasks.agents.gp.ExactGP`; optionally one model for contact
-   establishment and one for the sweep, chosen by the observation's ``phase``);
+   establishment and one for the sweep, chosen by the observation's ``phase``:
+   the contact phase is the value episodes start in, whatever the task numbers it,
+   e.g. 1 / 2 on SweepForceTracking, 0 / 1 on the contact toy);
    propagate the state distribution analytically over the horizon
    (:mod:`vilc_tasks.agents.moment_matching`); minimise the summed expected
    saturating cost sum_t E[1 - exp(-(F_t - F_d)^2 / sigma_c^2)] over the policy
@@ -16,9 +18,15 @@ x = (F, p_z, v_z) = (f_ext[2], eef_pos[2], eef_vel[2]) (N, m, m/s):
 
 Policies act on the state standardised with the statistics of the random
 episodes and end in the sine squashing u = sin(u~), so actions stay in
-[-1, 1]: an RBF network (default) or a linear map. Where the env holds the
-first action for the whole episode (``param_mode == "episode"``), the rollout
-carries the action in the propagated distribution instead of recomputing it.
+[-1, 1]: an RBF network (default) or a linear map.
+
+When the gains change (option ``param_mode``): ``"episode"`` chooses them once, from
+the episode's first state, and holds them (the rollout carries that action in the
+propagated distribution instead of recomputing it); ``"step"`` is the thesis's
+state-feedback policy, gains chosen at every step from the current state (the env
+must accept them every step: ``gym.make("vilc/SweepForceTracking-v0",
+param_mode="step")``); None (default) follows the env's own ``param_mode``.
+The budget counts env steps, or whole episodes with ``budget_unit="episodes"``.
 """
 from __future__ import annotations
 
@@ -35,6 +43,7 @@ from torch import Tensor
 
 from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
 from vilc_tasks.agents.gp import ExactGP, GPConfig
+from vilc_tasks.agents.rollout import TrainingBudget, check_budget_unit
 from vilc_tasks.agents.moment_matching import (
     GPTensors,
     Moments,
@@ -52,6 +61,8 @@ __all__ = ["PILCOAgent", "PILCOConfig", "rollout_cost", "rollout_cost_and_grad_t
 
 DTYPE = torch.float64
 POLICIES = ("rbf", "linear")
+#: when the policy sets the gains: once per episode (held) or at every step (state feedback)
+PARAM_MODES = ("episode", "step")
 # (observation key, component) of each state variable: F, p_z, v_z.
 STATE_PARTS: Tuple[Tuple[str, int], ...] = (("f_ext", 2), ("eef_pos", 2), ("eef_vel", 2))
 STATE_DIM = len(STATE_PARTS)
@@ -73,11 +84,16 @@ class PILCOConfig:
         lbfgs_iterations: L-BFGS iterations per start.
         gp_iterations: Adam steps of the GP hyperparameter fit.
         max_points: GP training points kept (subset of data); None keeps all.
-        two_models: one GP for contact establishment (phase 0) and one for the sweep (phase 1).
+        two_models: one GP for contact establishment (the phase episodes start in) and one
+            for the sweep (the other phase value of the observation's ``phase``).
         include_noise: propagate the GP's observation noise into the predicted states.
         init_weight_std: standard deviation of the initial policy weights.
         keep_best: end with the policy of the learnt episode of lowest force MSE rather than
             the last one optimised (whose real episode may have been worse).
+        param_mode: ``"episode"`` (gains chosen from the first state and held for the episode),
+            ``"step"`` (state feedback: gains chosen at every step; needs an env that accepts
+            them every step) or None (follow the env's ``param_mode``).
+        budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps) or ``"episodes"``.
     """
 
     policy: str = "rbf"
@@ -94,8 +110,14 @@ class PILCOConfig:
     include_noise: bool = False
     init_weight_std: float = 0.5
     keep_best: bool = True
+    param_mode: Optional[str] = None
+    budget_unit: str = "steps"
 
     def __post_init__(self) -> None:
+        check_budget_unit(self.budget_unit)
+        if self.param_mode is not None and self.param_mode not in PARAM_MODES:
+            raise ValueError(f"param_mode must be None (follow the env) or one of {list(PARAM_MODES)}, "
+                             f"got {self.param_mode!r}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy must be one of {list(POLICIES)}, got {self.policy!r}")
         for name in ("n_basis", "random_episodes", "lbfgs_iterations"):
@@ -214,6 +236,33 @@ def rollout_cost_and_grad_time(n_points: int, horizon: int, n_basis: int = 20, a
     return time.perf_counter() - start
 
 
+def env_param_mode(env: gym.Env) -> Optional[str]:
+    """The env's ``param_mode`` ("episode": it holds the first action of an episode; "step"),
+    read from the env or from the simulator task a gymnasium adapter wraps; None if it has none."""
+    base = env.unwrapped
+    for holder in (base, getattr(base, "sim_env", None)):
+        mode = getattr(holder, "param_mode", None)
+        if mode is not None:
+            return str(mode)
+    return None
+
+
+def phase_groups(phases: np.ndarray, starts: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
+    """Masks (contact, sweep) of the steps of ``phases``: contact steps carry the phase value that
+    the episodes start in (``starts``: each episode's first phase), sweep steps any other value.
+
+    Raises:
+        ValueError: if the episodes start in different phases or more than two values appear.
+    """
+    first = np.unique(np.asarray(starts, dtype=float))
+    values = np.unique(phases)
+    if len(first) != 1 or len(values) > 2:
+        raise ValueError(f"two_models needs episodes that start in one phase and two phase values in all, got "
+                         f"first phases {first.tolist()} and phase values {values.tolist()}")
+    contact = np.isclose(phases, first[0])
+    return contact, ~contact
+
+
 # -- the agent --------------------------------------------------------------------------------
 @dataclass
 class _Episode:
@@ -240,6 +289,12 @@ class PILCOAgent(Agent):
         self.state_std = torch.ones(STATE_DIM, dtype=DTYPE)
         self.target = torch.zeros(1, dtype=DTYPE)
         self.hold_action = False
+        self.contact_phase: Optional[float] = None  # phase value of contact establishment (two_models)
+        self._held: Optional[np.ndarray] = None  # the episode's gains when the agent holds them itself
+
+    def reset(self) -> None:
+        """Start of an episode: with ``param_mode="episode"`` the next action is chosen afresh."""
+        self._held = None
 
     @classmethod
     def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
@@ -260,52 +315,74 @@ class PILCOAgent(Agent):
         return _policy_moments(self.config.policy, params or self.policy_params, self.state_mean, self.state_std)
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
-        """sin(g(standardised (F, p_z, v_z))) for the observation; deterministic."""
+        """sin(g(standardised (F, p_z, v_z))) for the observation; deterministic. With
+        ``param_mode="episode"`` the first action after :meth:`reset` is repeated until the next."""
         obs = self._check_obs(obs)
         if not self.policy_params:
             raise RuntimeError("PILCO has no policy yet: call train(env, budget, seed) or load() first")
+        if self._held is not None:
+            return self._held.copy()
         x = torch.as_tensor(self._state(obs), dtype=DTYPE)
         with torch.no_grad():
             u = self._policy()(x, torch.zeros(STATE_DIM, STATE_DIM, dtype=DTYPE)).mean
-        return np.clip(u.numpy(), -1.0, 1.0).astype(np.float32)
+        action = np.clip(u.numpy(), -1.0, 1.0).astype(np.float32)
+        if self.config.param_mode == "episode":
+            self._held = action.copy()
+        return action
+
+    def _resolve_param_mode(self, env: gym.Env) -> bool:
+        """Whether the rollout holds the first action (episode-wise gains), from the option and the env."""
+        wanted, env_mode = self.config.param_mode, env_param_mode(env)
+        if wanted == "step" and env_mode == "episode":
+            task = getattr(getattr(env, "spec", None), "id", None) or type(env.unwrapped).__name__
+            raise ValueError(f"param_mode='step' (state-feedback gains) needs an env that accepts gains at every "
+                             f"step, but {task} holds the first action of each episode (its param_mode is "
+                             f"'episode'): make it with param_mode='step', or use PILCO's param_mode='episode'")
+        return (wanted or env_mode or "step") == "episode"
 
     # -- training -------------------------------------------------------------------------------
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Random episodes, then model fit / policy search / one episode until the budget is spent.
 
+        ``budget`` counts env steps, or whole episodes with ``budget_unit="episodes"``.
+
         Returns:
-            ``samples`` (env steps used), ``episode_force_mse`` (per episode, N^2),
-            ``episode_random`` (whether each episode used random actions) and
-            ``predicted_cost`` (the optimised rollout cost before each learnt episode).
+            ``samples`` (env steps used), ``episodes``, ``episode_force_mse`` (per episode, N^2),
+            ``episode_random`` (whether each episode used random actions),
+            ``predicted_cost`` (the optimised rollout cost before each learnt episode),
+            ``model_points`` (per fit, the data points of each dynamics model) and
+            ``hold_action`` (whether the gains were held per episode).
         """
-        if not (isinstance(budget, int) and budget >= 1):
-            raise ValueError(f"budget must be a positive number of env steps, got {budget!r}")
-        binding = self._bind(env)
         cfg = self.config
-        self.hold_action = getattr(env.unwrapped, "param_mode", "step") == "episode"
+        spend = TrainingBudget(budget, cfg.budget_unit)
+        binding = self._bind(env)
+        self.hold_action = self._resolve_param_mode(env)
+        self.contact_phase = None
         rng = np.random.default_rng(seed)
         gen = torch.Generator().manual_seed(seed)
         episodes: List[_Episode] = []
-        stats: Dict[str, Any] = {"samples": 0, "episode_force_mse": [], "episode_random": [], "predicted_cost": []}
+        stats: Dict[str, Any] = {"samples": 0, "episodes": 0, "episode_force_mse": [], "episode_random": [],
+                                 "predicted_cost": [], "model_points": [], "hold_action": self.hold_action}
         self.policy_params = _random_policy(cfg.policy, cfg.n_basis, binding.action_dim, cfg.init_weight_std, gen)
         best: Optional[Tuple[float, Any]] = None  # (force MSE, policy) of the best learnt episode
-        while stats["samples"] < budget:
+        while spend.left:
             random_phase = len(episodes) < cfg.random_episodes
             if not random_phase:
                 if len(episodes) == cfg.random_episodes:
                     self._set_normalisation(episodes)
-                stats["predicted_cost"].append(self._improve_policy(episodes, gen, seed + len(episodes)))
-            episode = self._run_episode(env, budget - stats["samples"], rng if random_phase else None,
+                stats["predicted_cost"].append(self._improve_policy(episodes, gen, seed + len(episodes), stats))
+            episode = self._run_episode(env, spend.episode_steps(), rng if random_phase else None,
                                         int(rng.integers(2**31 - 1)))
             episodes.append(episode)
-            stats["samples"] += len(episode.actions)
+            spend.spend(len(episode.actions))
+            stats["samples"], stats["episodes"] = spend.steps, spend.episodes
             stats["episode_force_mse"].append(episode.force_mse)
             stats["episode_random"].append(random_phase)
             if not random_phase and (best is None or episode.force_mse < best[0]):
                 best = (episode.force_mse, copy.deepcopy(self.policy_params))
         if len(episodes) <= cfg.random_episodes:
             self._set_normalisation(episodes)
-            self._improve_policy(episodes, gen, seed)
+            self._improve_policy(episodes, gen, seed, stats)
         elif cfg.keep_best and best is not None:
             self.policy_params = best[1]
         return stats
@@ -318,8 +395,15 @@ class PILCOAgent(Agent):
         self.reset()
         states, actions, phases, sq_err = [self._state(obs)], [], [], []
         target = self._target_from(obs)
+        held_random: Optional[np.ndarray] = None
         for _ in range(max_steps):
-            a = rng.uniform(-1.0, 1.0, binding.action_dim).astype(np.float32) if rng is not None else self.act(obs, info)
+            if rng is not None:
+                a = rng.uniform(-1.0, 1.0, binding.action_dim).astype(np.float32)
+                if self.config.param_mode == "episode":  # random gains held for the episode too
+                    held_random = a if held_random is None else held_random
+                    a = held_random
+            else:
+                a = self.act(obs, info)
             phases.append(float(obs[lay["phase"][0]]) if "phase" in lay else 0.0)
             obs, _, terminated, truncated, info = env.step(a)
             # The parameters in effect are read back, so a held (episode-wise) action is recorded as applied.
@@ -347,22 +431,32 @@ class PILCOAgent(Agent):
         std = states.std(0)
         self.state_std = torch.as_tensor(np.where(std > 1e-12, std, 1.0), dtype=DTYPE)
 
-    def _fit_models(self, episodes: Sequence[_Episode], seed: int) -> List[int]:
-        """Fit the dynamics GP(s); returns the model index of each step of the rollout horizon."""
+    def _fit_models(self, episodes: Sequence[_Episode], seed: int) -> Tuple[List[int], List[int]]:
+        """Fit the dynamics GP(s); returns the model index of each step of the rollout horizon
+        and the number of data points of each model.
+
+        With ``two_models`` the steps split by :func:`phase_groups`; while one phase has fewer
+        than 2 steps (e.g. no episode has reached the sweep yet) a single model takes them all.
+        """
         cfg = self.config
         X = np.concatenate([np.hstack([e.states[:-1], e.actions]) for e in episodes])
         Y = np.concatenate([e.states[1:] - e.states[:-1] for e in episodes])
         phases = np.concatenate([e.phases for e in episodes])
         gp_config = GPConfig(iterations=cfg.gp_iterations, max_points=cfg.max_points, seed=seed)
-        groups = [phases < 0.5, phases >= 0.5] if cfg.two_models else [np.ones(len(X), dtype=bool)]
-        if any(g.sum() < 2 for g in groups):
-            groups = [np.ones(len(X), dtype=bool)]
+        groups = [np.ones(len(X), dtype=bool)]
+        if cfg.two_models:
+            contact, sweep = phase_groups(phases, [e.phases[0] for e in episodes])
+            self.contact_phase = float(episodes[0].phases[0])
+            if contact.sum() >= 2 and sweep.sum() >= 2:
+                groups = [contact, sweep]
         self.models = [ExactGP(gp_config).fit(torch.as_tensor(X[g]), torch.as_tensor(Y[g])) for g in groups]
         # The phase of each rollout step follows the latest episode (held after its end).
         last = episodes[-1].phases
         horizon = cfg.horizon or len(last)
         schedule = np.pad(last[:horizon], (0, max(horizon - len(last), 0)), mode="edge")
-        return [int(p >= 0.5) if len(self.models) == 2 else 0 for p in schedule]
+        if len(self.models) == 1:
+            return [0] * len(schedule), [int(len(X))]
+        return [0 if np.isclose(p, self.contact_phase) else 1 for p in schedule], [int(g.sum()) for g in groups]
 
     def _initial_distribution(self, episodes: Sequence[_Episode]) -> Tuple[Tensor, Tensor]:
         x0 = np.stack([e.states[0] for e in episodes])
@@ -370,10 +464,13 @@ class PILCOAgent(Agent):
         jitter = 1e-6 * np.diag(self.state_std.numpy() ** 2)
         return torch.as_tensor(x0.mean(0), dtype=DTYPE), torch.as_tensor(cov + jitter, dtype=DTYPE)
 
-    def _improve_policy(self, episodes: Sequence[_Episode], gen: torch.Generator, seed: int) -> float:
+    def _improve_policy(self, episodes: Sequence[_Episode], gen: torch.Generator, seed: int,
+                        stats: Optional[Dict[str, Any]] = None) -> float:
         """Fit the model(s) and minimise the rollout cost with L-BFGS from the current and random starts."""
         cfg = self.config
-        model_index = self._fit_models(episodes, seed)
+        model_index, points = self._fit_models(episodes, seed)
+        if stats is not None:
+            stats["model_points"].append(points)
         models = [GPTensors.from_gp(gp) for gp in self.models]
         m0, S0 = self._initial_distribution(episodes)
         self.target = torch.tensor([episodes[-1].target], dtype=DTYPE)

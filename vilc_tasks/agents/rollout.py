@@ -13,18 +13,77 @@ member e's particles of every sequence in row block e, so each member runs one
 matmul chain per step over the whole population. Deterministic dynamics
 (member means, no aleatoric noise) give each member's particles of a sequence
 the same trajectory, so they run one particle per member and sequence.
+
+:class:`TrainingBudget` counts a training budget in env steps or in whole episodes
+(the episode-based agents' option ``budget_unit``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable, Optional, Protocol
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional, Protocol
 
+import numpy as np
 import torch
 
 from vilc_tasks.agents.models import PENN
 
 Tensor = torch.Tensor
 RewardFn = Callable[[Tensor, Tensor, Tensor], Tensor]
+
+#: units of a training budget: env steps (the agent protocol's default) or whole episodes
+BUDGET_UNITS = ("steps", "episodes")
+#: longest episode an episode-counted budget runs (env steps): a guard against an env whose
+#: episodes never end
+MAX_EPISODE_STEPS = 100_000
+
+
+def check_budget_unit(unit: Any) -> str:
+    """``unit`` if it is one of :data:`BUDGET_UNITS`; else ValueError naming the valid ones."""
+    if unit not in BUDGET_UNITS:
+        raise ValueError(f"budget_unit must be one of {list(BUDGET_UNITS)}, got {unit!r}")
+    return unit
+
+
+@dataclass
+class TrainingBudget:
+    """A training budget of ``total`` env steps or episodes, and what has been spent of it.
+
+    With ``unit="steps"`` the last episode is cut where the steps run out; with
+    ``unit="episodes"`` exactly ``total`` whole episodes run, whatever their length.
+
+    Raises:
+        ValueError: for an unknown unit or a ``total`` that is not an int >= ``minimum``.
+    """
+
+    total: int
+    unit: str = "steps"
+    minimum: int = 1
+    steps: int = field(default=0, init=False)
+    episodes: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        check_budget_unit(self.unit)
+        if isinstance(self.total, bool) or not isinstance(self.total, (int, np.integer)) or self.total < self.minimum:
+            what = "env steps" if self.unit == "steps" else "episodes"
+            size = {0: "non-negative", 1: "positive"}.get(self.minimum, f">= {self.minimum}")
+            raise ValueError(f"budget must be a {size} whole number of {what} "
+                             f"(budget_unit={self.unit!r}), got {self.total!r}")
+        self.total = int(self.total)
+
+    @property
+    def left(self) -> bool:
+        """Whether another episode may start."""
+        spent = self.steps if self.unit == "steps" else self.episodes
+        return spent < self.total
+
+    def episode_steps(self) -> int:
+        """Most env steps the next episode may take."""
+        return self.total - self.steps if self.unit == "steps" else MAX_EPISODE_STEPS
+
+    def spend(self, steps: int) -> None:
+        """Record an episode of ``steps`` env steps."""
+        self.steps += int(steps)
+        self.episodes += 1
 
 
 class Dynamics(Protocol):
