@@ -8,10 +8,22 @@ same gymnasium spec. ``act`` is the deterministic policy: the squashed mean
 tanh(mu(obs)) mapped to the env's action bounds, which on a vilc env is the
 normalised stiffness action in [-1, 1]^n.
 
-Save / load stores the actor's weights (float32) and the action bounds as
-plain arrays, so a loaded agent acts exactly like the trained one; the critics
-and the replay buffer are not kept (the agent acts, it does not resume
-training).
+Save / load stores the actor's weights (float32), the action bounds and, for
+fine-tuning, the critics' weights and the entropy coefficient as plain arrays,
+so a loaded agent acts exactly like the trained one; the replay buffer is not
+kept (files without critics, from earlier versions, still load and act).
+
+Fine-tuning: ``train`` on an agent that already holds a policy (loaded with
+:meth:`SACAgent.load`, or trained before) continues from its actor, critics and
+entropy coefficient on the env it is given, which must have the same spaces and
+contract (e.g. another task seen through :class:`vilc_tasks.wrappers.CommonStiffness`);
+``SACConfig(init_from=path)`` starts a new agent from a saved file the same way. The
+replay buffer starts empty, and during the ``learning_starts`` warm-up the actions
+come from the loaded (stochastic) policy instead of uniform noise, so the warm-up
+does not throw away what was learnt::
+
+    agent = SACAgent.load("sac_compliance.npz")
+    agent.train(CommonStiffness(gym.make("vilc/Push-v0")), budget=20_000, seed=0)
 
 Beyond the vilc tasks, the agent trains on any gymnasium env with a 1-D Box
 observation and a 1-D Box action space (e.g. ``Pendulum-v1``). Such a plain
@@ -37,6 +49,7 @@ import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.sac.policies import Actor
@@ -50,6 +63,9 @@ __all__ = ["SACAgent", "SACConfig"]
 _CONTRACT_ATTRS = ("obs_layout", "adapted_dofs", "stiffness_min", "stiffness_max",
                    "stiffness_to_action", "action_to_stiffness")
 _ACTOR_PREFIX = "actor."
+_CRITIC_PREFIX = "critic."
+_ENT_KEY = "log_ent_coef"
+_N_CRITICS = 2  # SB3 SAC's default pair of Q networks
 # Offset between the training env's seed and the evaluation env's, so the two draw different episodes.
 _EVAL_SEED_OFFSET = 1
 
@@ -82,6 +98,9 @@ class SACConfig:
             and task resumes from it (the interrupted episode restarts, so the result is not
             bit-identical to an uninterrupted run). None: no checkpoint.
         checkpoint_freq: env steps between checkpoints.
+        init_from: path of a saved SAC agent file (:meth:`SACAgent.save`) to start training
+            from (fine-tuning; see the module docstring); its binding must match the env's.
+            None: train from scratch, or from the agent's own policy if it holds one.
     """
 
     learning_rate: float = 3e-4
@@ -101,6 +120,7 @@ class SACConfig:
     torch_threads: int = 1
     checkpoint: Optional[str] = None
     checkpoint_freq: int = 10_000
+    init_from: Optional[str] = None
 
     def __post_init__(self) -> None:
         for name, minimum in (("buffer_size", 1), ("batch_size", 1), ("learning_starts", 0), ("train_freq", 1),
@@ -122,6 +142,10 @@ class SACConfig:
         self.net_arch = tuple(int(w) for w in widths)
         if not isinstance(self.progress_bar, bool):
             raise ValueError(f"progress_bar must be True or False, got {self.progress_bar!r}")
+        if self.init_from is not None and not isinstance(self.init_from, (str, os.PathLike)):
+            raise ValueError(f"init_from must be the path of a saved SAC agent file or None, got {self.init_from!r}")
+        if self.init_from is not None:
+            self.init_from = os.fspath(self.init_from)
         if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
             raise ValueError(f"tensorboard_log must be a folder path or None, got {self.tensorboard_log!r}")
         try:
@@ -246,6 +270,22 @@ def _read_sac_checkpoint(folder: Path, run: Dict[str, Any]) -> Optional[Dict[str
     return meta
 
 
+def _load_policy(model: SAC, actor: Mapping[str, torch.Tensor], critic: Optional[Mapping[str, np.ndarray]],
+                 log_ent_coef: Optional[np.ndarray]) -> None:
+    """Start ``model`` from a policy: the actor, and the critics (target too) and entropy
+    coefficient when given (else SB3's fresh ones)."""
+    device = model.device
+    model.actor.load_state_dict({k: v.to(device) for k, v in actor.items()})
+    if critic is not None:
+        state = {k: torch.as_tensor(np.asarray(v), device=device) for k, v in critic.items()}
+        model.critic.load_state_dict(state)
+        model.critic_target.load_state_dict(state)
+    if log_ent_coef is not None and model.log_ent_coef is not None:
+        with torch.no_grad():
+            model.log_ent_coef.copy_(torch.as_tensor(np.asarray(log_ent_coef).reshape(model.log_ent_coef.shape),
+                                                     device=device))
+
+
 class _ProgressBar(BaseCallback):
     """tqdm bar over the env steps of one ``learn`` call (SB3's own bar also needs ``rich``)."""
 
@@ -265,6 +305,14 @@ class _ProgressBar(BaseCallback):
         self._bar.close()
 
 
+class _FineTuneSAC(SAC):
+    """SB3 SAC whose warm-up acts with the (loaded) policy instead of uniform random actions;
+    gradient steps still wait for ``learning_starts``."""
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1):
+        return super()._sample_action(0, action_noise, n_envs)
+
+
 @register_agent
 class SACAgent(Agent):
     """stable-baselines3 SAC; acts with the deterministic (mean) policy."""
@@ -276,6 +324,9 @@ class SACAgent(Agent):
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
         self._actor: Optional[Actor] = None
+        # critics' weights and log entropy coefficient of the policy held (for fine-tuning), or None
+        self._critic_state: Optional[Dict[str, np.ndarray]] = None
+        self._log_ent_coef: Optional[np.ndarray] = None
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
@@ -287,7 +338,9 @@ class SACAgent(Agent):
         return None
 
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
-        """Bind ``env`` and train SAC from scratch for exactly ``budget`` env steps.
+        """Bind ``env`` and train SAC for exactly ``budget`` env steps: from scratch, or, when
+        the agent holds a policy (loaded, trained before, or ``init_from``), continuing from it
+        (fine-tuning, see the module docstring).
 
         The agent changes only when training completes. stable-baselines3 also
         reseeds Python's, NumPy's and torch's global generators with ``seed``.
@@ -299,12 +352,14 @@ class SACAgent(Agent):
 
         Returns:
             ``samples`` (env steps used), ``episodes`` (finished training episodes),
-            ``gradient_steps`` and ``eval``: one record per evaluation with ``samples``
+            ``gradient_steps``, ``fine_tuned`` (whether training started from a held or
+            ``init_from`` policy) and ``eval``: one record per evaluation with ``samples``
             (env steps trained so far), ``mean_return`` and ``std_return`` over
             ``n_eval_episodes`` deterministic episodes.
 
         Raises:
-            ValueError: for a bad budget or seed, or an env SAC cannot run on.
+            ValueError: for a bad budget or seed, an env SAC cannot run on, or (fine-tuning) an
+                env whose dimensions, contract or action bounds differ from the policy's.
             ImportError: if ``tensorboard_log`` is set but ``tensorboard`` is not installed.
         """
         if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
@@ -322,14 +377,16 @@ class SACAgent(Agent):
         except ValueError as exc:
             raise ValueError(f"agent {self.name!r} cannot run on {_env_name(env)}: {exc}") from None
         budget, seed = int(budget), int(seed)
+        start = self._start_policy(env, binding)
 
-        eval_env = self._make_eval_env(env, budget, seed)
         ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
         run = {"budget": budget, "seed": seed, "task": getattr(getattr(env, "spec", None), "id", None)}
         resume = _read_sac_checkpoint(ckpt, run) if ckpt is not None else None
+        eval_env = self._make_eval_env(env, budget, seed)
+        algo = SAC if start is None else _FineTuneSAC
         try:
             with _torch_threads(cfg.torch_threads):
-                model = SAC.load(ckpt / _CKPT_MODEL, env=env, device=cfg.device) if resume else SAC(
+                model = algo.load(ckpt / _CKPT_MODEL, env=env, device=cfg.device) if resume else algo(
                     "MlpPolicy",
                     env,
                     learning_rate=cfg.learning_rate,
@@ -346,6 +403,8 @@ class SACAgent(Agent):
                     device=cfg.device,
                     verbose=0,
                 )
+                if start is not None and not resume:
+                    _load_policy(model, *start)
                 evaluator = None if eval_env is None else _Evaluator(eval_env, cfg.eval_freq, cfg.n_eval_episodes)
                 done = 0
                 if resume:
@@ -366,12 +425,43 @@ class SACAgent(Agent):
                 eval_env.close()
         model.actor.set_training_mode(False)
         self.binding, self._actor = binding, model.actor
+        self._critic_state = {k: v.detach().cpu().numpy().copy() for k, v in model.critic.state_dict().items()}
+        self._log_ent_coef = (None if model.log_ent_coef is None
+                              else model.log_ent_coef.detach().cpu().numpy().reshape(1).astype(np.float32))
         return {
             "samples": int(model.num_timesteps),
             "episodes": int(model._episode_num),
             "gradient_steps": int(model._n_updates),
+            "fine_tuned": start is not None,
             "eval": [] if evaluator is None else evaluator.records,
         }
+
+    def _start_policy(self, env: gym.Env, binding: EnvBinding) -> Optional[Tuple[Any, ...]]:
+        """(actor state, critic state or None, log entropy coefficient or None) to start from: the
+        held policy, else ``init_from``'s, else None (from scratch); refuses an env it does not fit."""
+        source: Optional[SACAgent] = self if self._actor is not None else None
+        where = "the agent's policy"
+        if source is None and self.config.init_from is not None:
+            where = f"init_from {self.config.init_from}"
+            try:
+                source = SACAgent.load(self.config.init_from)
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"SAC init_from: cannot start from {self.config.init_from!r}: {exc}") from None
+            if tuple(source.config.net_arch) != tuple(self.config.net_arch):
+                raise ValueError(f"{where} has net_arch {tuple(source.config.net_arch)}, this agent "
+                                 f"{tuple(self.config.net_arch)}: fine-tuning keeps the saved widths")
+        if source is None:
+            return None
+        diffs = source.binding.differences(binding)
+        low, high = _action_bounds(env.action_space)
+        space = source._actor.action_space
+        if low.shape == space.low.shape and not (np.array_equal(low, space.low) and np.array_equal(high, space.high)):
+            diffs.append(f"action bounds [{space.low.tolist()}, {space.high.tolist()}] vs [{low.tolist()}, {high.tolist()}]")
+        if diffs:
+            raise ValueError(f"cannot fine-tune {where} on {_env_name(env)}: other dimensions (saved vs env): "
+                             + "; ".join(diffs))
+        actor = {k: v.detach().clone() for k, v in source._actor.state_dict().items()}
+        return actor, source._critic_state, source._log_ent_coef
 
     def _make_eval_env(self, env: gym.Env, budget: int, seed: int) -> Optional[DummyVecEnv]:
         """A seeded second env from ``env``'s gymnasium spec, or None when no evaluation falls in the budget."""
@@ -403,21 +493,36 @@ class SACAgent(Agent):
         arrays = {_ACTOR_PREFIX + k: v.detach().cpu().numpy() for k, v in self._actor.state_dict().items()}
         arrays["action_low"] = self._actor.action_space.low
         arrays["action_high"] = self._actor.action_space.high
+        if self._critic_state is not None:
+            arrays.update({_CRITIC_PREFIX + k: np.asarray(v, dtype=np.float32) for k, v in self._critic_state.items()})
+        if self._log_ent_coef is not None:
+            arrays[_ENT_KEY] = np.asarray(self._log_ent_coef, dtype=np.float32)
         return arrays
 
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
         n = self.binding.action_dim
         actor = self._build_actor(gym.spaces.Box(-1.0, 1.0, (n,), np.float32))
         shapes = {_ACTOR_PREFIX + k: tuple(v.shape) for k, v in actor.state_dict().items()}
-        self._expect_arrays(arrays, {**shapes, "action_low": (n,), "action_high": (n,)})
-        if not all(np.all(np.isfinite(arrays[k])) for k in shapes):
-            raise ValueError("saved actor weights contain NaN or inf")
+        expected = {**shapes, "action_low": (n,), "action_high": (n,)}
+        critic_shapes: Dict[str, Tuple[int, ...]] = {}
+        if any(k.startswith(_CRITIC_PREFIX) for k in arrays):  # written with critics (fine-tunable)
+            critic = self._build_critic(gym.spaces.Box(-1.0, 1.0, (n,), np.float32))
+            critic_shapes = {_CRITIC_PREFIX + k: tuple(v.shape) for k, v in critic.state_dict().items()}
+            expected.update(critic_shapes)
+            if _ENT_KEY in arrays:
+                expected[_ENT_KEY] = (1,)
+        self._expect_arrays(arrays, expected)
+        if not all(np.all(np.isfinite(arrays[k])) for k in list(shapes) + list(critic_shapes)):
+            raise ValueError("saved actor or critic weights contain NaN or inf")
         low, high = _checked_bounds(arrays["action_low"], arrays["action_high"])
         actor.action_space = gym.spaces.Box(low, high, dtype=np.float32)
         actor.load_state_dict({k[len(_ACTOR_PREFIX):]: torch.from_numpy(np.asarray(arrays[k], dtype=np.float32))
                                for k in shapes})
         actor.set_training_mode(False)
         self._actor = actor
+        self._critic_state = ({k[len(_CRITIC_PREFIX):]: np.asarray(arrays[k], dtype=np.float32) for k in critic_shapes}
+                              if critic_shapes else None)
+        self._log_ent_coef = np.asarray(arrays[_ENT_KEY], dtype=np.float32) if _ENT_KEY in arrays else None
 
     def _build_actor(self, action_space: gym.spaces.Box) -> Actor:
         """An SB3 SAC actor of the bound dimensions and configured widths (what ``MlpPolicy`` builds)."""
@@ -426,9 +531,16 @@ class SACAgent(Agent):
                      features_extractor=FlattenExtractor(obs_space), features_dim=self.binding.obs_dim,
                      activation_fn=torch.nn.ReLU).to(self.config.device)
 
+    def _build_critic(self, action_space: gym.spaces.Box) -> ContinuousCritic:
+        """SB3 SAC's twin Q networks of the bound dimensions and configured widths."""
+        obs_space = gym.spaces.Box(-np.inf, np.inf, (self.binding.obs_dim,), np.float32)
+        return ContinuousCritic(obs_space, action_space, net_arch=list(self.config.net_arch),
+                                features_extractor=FlattenExtractor(obs_space), features_dim=self.binding.obs_dim,
+                                activation_fn=torch.nn.ReLU, n_critics=_N_CRITICS, share_features_extractor=False)
+
     @classmethod
     def load(cls: Type[A], path: PathLike, env: Optional[gym.Env] = None) -> A:
-        """Restore a saved SAC agent; with ``env`` (vilc or plain), refuse other dimensions or bounds.
+        """Restore a saved SAC agent (``train`` then fine-tunes it); with ``env`` (vilc or plain), refuse other dimensions or bounds.
 
         Raises:
             FileNotFoundError: if ``path`` does not exist.
