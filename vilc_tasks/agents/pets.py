@@ -117,6 +117,9 @@ def task_spec_of(binding: EnvBinding) -> TaskSpec:
         ValueError: if the binding's layout or bounds are not those of a vilc task spec.
     """
     action_key = "stiffness" if binding.action_kind == "stiffness" else "force_gains"
+    if binding.action_kind == "force_gains" and "f_desired" not in binding.obs_layout:
+        raise ValueError(f"a force-tracking task's observation has an 'f_desired' entry, this one has no "
+                         f"'f_desired': {sorted(binding.obs_layout)}")
     common = _COMMON_PARTS[:-1] + (action_key,)
     extras = tuple((k, b - a) for k, (a, b) in sorted(binding.obs_layout.items(), key=lambda kv: kv[1])
                    if k not in common)
