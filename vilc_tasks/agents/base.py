@@ -320,7 +320,8 @@ class Agent(ABC):
 
         Args:
             env: the task env (it may be reset and stepped freely).
-            budget: sample budget, in env steps (agent decisions).
+            budget: sample budget, in env steps (agent decisions); agents whose config has
+                ``budget_unit`` (DEVILC, PILCO) count whole episodes with ``budget_unit="episodes"``.
             seed: seed of all the agent's randomness.
 
         Returns:
