@@ -62,8 +62,9 @@ def main() -> None:
             cpu = sum(r["wall_time_s"] for r in read_records(out / RESULTS_FILE))
             print(f"{label:12s} wall {wall[label]:6.1f} s   (entries' own time {cpu:6.1f} s)", flush=True)
     first = records["--jobs 1"]
-    same = all(r == first for r in records.values())
-    print(f"records identical across runs: {same}")
+    differ = sorted({(label, key, field) for label, recs in records.items() for key, rec in recs.items()
+                     for field in set(rec) | set(first.get(key, {})) if rec.get(field) != first.get(key, {}).get(field)})
+    print(f"records identical across runs: {not differ}" + "".join(f"\n  differs: {d}" for d in differ[:10]))
     ratio = wall["--jobs 2"] / wall["--jobs 1"]
     print(f"--jobs 2 / --jobs 1 = {ratio:.2f}  (target <= 0.60)")
     if "ray, 2 CPUs" in wall:

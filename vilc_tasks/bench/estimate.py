@@ -175,7 +175,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
     envs: Dict[str, Any] = {}
     missing: Dict[str, str] = {}
     wanted_tasks = list(dict.fromkeys(t for _, t, _ in entries))
-    transfer = profile.transfer_agents
+    transfer = tuple(a for a in profile.transfer_agents if a in profile.agents)
     sources = [entry_task(profile.transfer_source, b) for b in profile.backends] if transfer else []
     na: Dict[Tuple[str, str], str] = {}
     agents: Dict[str, AgentCost] = {}
@@ -209,7 +209,8 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                     where = sources[0]
                     cost, env = tasks[f"{where} (source)"], source_envs[where]
                 else:
-                    where = next((t for t in envs if (agent, t) not in na), None)
+                    where = next((t for t in envs if (agent, t) not in na
+                                  and profile.runs(agent, split_entry_task(t)[0])), None)
                     if where is None:
                         bar.update(1)
                         continue
@@ -227,6 +228,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
     for agent, task, seed in entries:
         if task in missing or (agent, task) in na:
             continue
+        budget = profile.budget(agent) if _learns(agent) else 0  # baselines do not train
         if agent in transfer:
             backend = split_entry_task(task)[1]
             source = entry_task(profile.transfer_source, backend)
@@ -235,7 +237,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                     tasks[f"{source} (source)"], agents.get(agent), profile.budget(agent), 0)
             entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
         else:
-            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), profile.budget(agent),
+            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), budget,
                                                           profile.eval_episodes)
     return Estimate(profile, tasks, agents, entry_s, source_s, na, time.perf_counter() - started, missing)
 
