@@ -141,8 +141,8 @@ def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task()
     assert env.unwrapped is env and task.task_spec.name == "ImpedanceToy"
 
 
-def test_toy_train_push_draws_every_control_step_by_default():
-    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=12)
+def test_toy_train_push_draws_every_control_step_without_a_period():
+    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", period=None, horizon=12)
     obs, _ = env.reset(seed=0)
     f, g = [obs[env.obs_layout["f_ext"]]], [obs[env.obs_layout["goal_pos"]]]
     for _ in range(12):

@@ -74,15 +74,15 @@ class Push:
     Attributes:
         kind: "none"; "constant" (``force`` all the time); "step" (``force``
             from ``t_on`` to ``t_off``); "sinusoid" (``force`` sin(2 pi
-            ``frequency`` t)); "train" (thesis ch. 11 training mode, Algorithm 6: at
-            every control step a new force ~ U(-``train_force``, ``train_force``) N and
-            a new goal offset ~ U(-``train_goal``, ``train_goal``) m on each axis, or
-            every ``period`` s when that is set).
+            ``frequency`` t)); "train" (thesis ch. 11 training mode, Algorithm 6: every
+            ``period`` s a new force ~ U(-``train_force``, ``train_force``) N and a new
+            goal offset ~ U(-``train_goal``, ``train_goal``) m on each axis; ``period=None``
+            draws at every control step, as CartesianCompliance's training mode does).
         force: force vector (3,) of the deterministic kinds (N).
         t_on, t_off: switching times of "step" (s).
         frequency: frequency of "sinusoid" (Hz).
-        period: None (default): "train" draws anew at every control step; a number of
-            seconds > 0 holds each draw that long (1.0: the 1 s hold of earlier versions).
+        period: seconds > 0 each "train" draw holds (default 1 s: the MPVIC toy tests' data);
+            None draws anew at every control step.
         train_force: force bound of "train" (N).
         train_goal: goal-offset bound of "train" (m).
     """
@@ -92,7 +92,7 @@ class Push:
     t_on: float = 1.0
     t_off: float = 3.0
     frequency: float = 0.5
-    period: Optional[float] = None
+    period: Optional[float] = 1.0
     train_force: float = 20.0
     train_goal: float = 0.1
 
