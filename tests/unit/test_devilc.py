@@ -35,31 +35,52 @@ def _episode(env, policy, seed=0):
             return cost, np.array(stiffness), np.array(forces)
 
 
-@pytest.fixture(scope="module")
-def trained():
+#: Learning claims hold for the median over these training seeds, never on one seed's path
+#: (float rounding differs between CPUs and torch's kernel paths, and so does each run).
+SEEDS = (0, 1, 2)
+
+
+def _train(seed):
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     env = ImpedanceToy(dofs=("z",), **PUSH)
     agent = DevilcAgent(search_evals=1000, gp_iterations=100)
-    stats = agent.train(env, budget=5 * PUSH["horizon"], seed=0)
+    stats = agent.train(env, budget=5 * PUSH["horizon"], seed=seed)
     torch.set_num_threads(before)
     return env, agent, stats
 
 
-def test_learns_to_beat_the_best_fixed_stiffness(trained):
-    env, agent, stats = trained
-    assert stats["samples"] == 5 * PUSH["horizon"]
-    assert stats["episode_kinds"] == ["random", "random", "policy", "policy", "policy"]
-    assert len(stats["episode_costs"]) == 5 and stats["gp_points"][-1] == 5 * PUSH["horizon"]
+@pytest.fixture(scope="module")
+def trained_seeds():
+    return [_train(seed) for seed in SEEDS]
+
+
+@pytest.fixture(scope="module")
+def trained(trained_seeds):
+    return trained_seeds[0]
+
+
+def test_learns_to_beat_the_best_fixed_stiffness(trained_seeds):
+    """Median over the seeds; measured (seeds 0-4, ATEN_CPU_CAPABILITY avx2 / avx512 / default):
+    see the README's "Learning tests" note."""
+    env = trained_seeds[0][0]
     grid = np.geomspace(env.stiffness_min[0], env.stiffness_max[0], 25)
-    fixed = [_episode(env, lambda o, k=k: env.stiffness_to_action(np.array([k])))[0] for k in grid]
-    agent.reset()
-    cost, K, f = _episode(env, agent.act)
-    assert cost < 0.9 * min(fixed), (cost, min(fixed), grid[int(np.argmin(fixed))])
-    # Learning curve: every policy episode is far cheaper than the random-stiffness ones.
-    assert max(stats["episode_costs"][2:]) < 0.5 * min(stats["episode_costs"][:2])
-    # The schedule the cost asks for: stiff while pushed, compliant otherwise.
-    assert K[f > 0].mean() > 3 * K[f == 0].mean()
+    best_fixed = min(_episode(env, lambda o, k=k: env.stiffness_to_action(np.array([k])))[0] for k in grid)
+    cost_ratio, curve_ratio, stiffening = [], [], []
+    for env, agent, stats in trained_seeds:
+        assert stats["samples"] == 5 * PUSH["horizon"]
+        assert stats["episode_kinds"] == ["random", "random", "policy", "policy", "policy"]
+        assert len(stats["episode_costs"]) == 5 and stats["gp_points"][-1] == 5 * PUSH["horizon"]
+        agent.reset()
+        cost, K, f = _episode(env, agent.act)
+        cost_ratio.append(cost / best_fixed)
+        # learning curve: the policy episodes against the random-stiffness ones
+        curve_ratio.append(max(stats["episode_costs"][2:]) / min(stats["episode_costs"][:2]))
+        # the schedule the cost asks for: stiff while pushed, compliant otherwise
+        stiffening.append(K[f > 0].mean() / K[f == 0].mean())
+    assert np.median(cost_ratio) < 0.9, cost_ratio
+    assert np.median(curve_ratio) < 0.5, curve_ratio
+    assert np.median(stiffening) > 3.0, stiffening
 
 
 def test_save_load_reproduces_actions_exactly(trained, tmp_path):

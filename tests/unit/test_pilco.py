@@ -38,13 +38,27 @@ def evaluate(agent: Agent, env: ForceContactToyEnv, seeds=EVAL_SEEDS) -> float:
     return float(np.mean(mse))
 
 
-@pytest.fixture(scope="module")
-def trained():
+#: Learning claims hold for the median over these training seeds, never on one seed's path
+#: (float rounding differs between CPUs and torch's kernel paths, and so does each run).
+SEEDS = (0, 1, 2)
+
+
+def _train(seed):
     torch.set_num_threads(1)
     env = ForceContactToyEnv()
     agent = PILCOAgent(**FAST)
-    stats = agent.train(env, budget=8 * env.horizon, seed=0)
+    stats = agent.train(env, budget=8 * env.horizon, seed=seed)
     return agent, env, stats
+
+
+@pytest.fixture(scope="module")
+def trained_seeds():
+    return [_train(seed) for seed in SEEDS]
+
+
+@pytest.fixture(scope="module")
+def trained(trained_seeds):
+    return trained_seeds[0]
 
 
 def test_toy_follows_the_env_contract():
@@ -73,16 +87,22 @@ def test_episode_mode_holds_the_first_action():
         ForceContactToyEnv(param_mode="sometimes")
 
 
-def test_pilco_learns_force_regulation(trained):
-    agent, env, stats = trained
-    assert stats["samples"] == 8 * env.horizon
-    assert stats["episode_random"] == [True, True] + [False] * 6
+def test_pilco_learns_force_regulation(trained_seeds):
+    """Median over the seeds of the learnt policy's force MSE against the hand-set adaptive law
+    and against the random episodes (the README's "Learning tests" note has the measured ratios)."""
+    env = trained_seeds[0][1]
     adaptive = AdaptiveLawAgent()
     adaptive.train(env, budget=1, seed=0)
-    pilco_mse, adaptive_mse = evaluate(agent, env), evaluate(adaptive, env)
-    random_mse = float(np.mean(stats["episode_force_mse"][:2]))
-    assert pilco_mse < 0.9 * adaptive_mse, (pilco_mse, adaptive_mse)
-    assert pilco_mse < 0.9 * random_mse, (pilco_mse, random_mse)
+    adaptive_mse = evaluate(adaptive, env)
+    to_adaptive, to_random = [], []
+    for agent, env, stats in trained_seeds:
+        assert stats["samples"] == 8 * env.horizon
+        assert stats["episode_random"] == [True, True] + [False] * 6
+        pilco_mse = evaluate(agent, env)
+        to_adaptive.append(pilco_mse / adaptive_mse)
+        to_random.append(pilco_mse / float(np.mean(stats["episode_force_mse"][:2])))
+    assert np.median(to_adaptive) < 0.9, to_adaptive
+    assert np.median(to_random) < 0.9, to_random
 
 
 def test_save_load_reproduces_actions(trained, tmp_path):

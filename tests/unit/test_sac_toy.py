@@ -84,21 +84,32 @@ def actor_weights(agent: SACAgent) -> Dict[str, np.ndarray]:
     return agent._arrays()
 
 
+#: Learning claims hold for the median over these training seeds, never on one seed's path
+#: (float rounding differs between CPUs and torch's kernel paths, and so does each run).
+SEEDS = (0, 1, 2)
+
+
 def test_sac_learns_the_toy_task_beyond_its_untrained_policy() -> None:
     env = gym.make(TOY_ID)
-    untrained = SACAgent(**SMALL)
-    stats0 = untrained.train(env, budget=SMALL["learning_starts"], seed=0)
-    assert stats0["gradient_steps"] == 0
-    trained = SACAgent(**{**SMALL, "eval_freq": 400, "n_eval_episodes": 3})
-    stats = trained.train(env, budget=800, seed=0)
-    assert stats["samples"] == 800 and stats["episodes"] == 800 // HORIZON
-    assert stats["gradient_steps"] == 800 - SMALL["learning_starts"]
-    assert [r["samples"] for r in stats["eval"]] == [400, 800]
-    before, after = mean_return(untrained, env), mean_return(trained, env)
+    before, after, first_eval, last_eval = [], [], [], []
+    for seed in SEEDS:
+        untrained = SACAgent(**SMALL)
+        stats0 = untrained.train(env, budget=SMALL["learning_starts"], seed=seed)
+        assert stats0["gradient_steps"] == 0
+        trained = SACAgent(**{**SMALL, "eval_freq": 400, "n_eval_episodes": 3})
+        stats = trained.train(env, budget=800, seed=seed)
+        assert stats["samples"] == 800 and stats["episodes"] == 800 // HORIZON
+        assert stats["gradient_steps"] == 800 - SMALL["learning_starts"]
+        assert [r["samples"] for r in stats["eval"]] == [400, 800]
+        before.append(mean_return(untrained, env))
+        after.append(mean_return(trained, env))
+        first_eval.append(stats["eval"][0]["mean_return"])
+        last_eval.append(stats["eval"][-1]["mean_return"])
     # Ignoring the target costs about HORIZON / 3 = 3.3 per episode; the learnt policy tracks it.
-    assert before < -1.5
-    assert after > -1.0 and after > before + 1.5
-    assert stats["eval"][-1]["mean_return"] > stats["eval"][0]["mean_return"]
+    b, a = np.median(before), np.median(after)
+    assert b < -1.5, before
+    assert a > -1.0 and a > b + 1.5, (before, after)
+    assert np.median(last_eval) > np.median(first_eval), (first_eval, last_eval)
 
 
 def test_same_seed_same_policy_other_seed_other_policy() -> None:
