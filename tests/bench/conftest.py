@@ -38,12 +38,39 @@ def transfer_profile() -> Profile:
     return tiny_profile(
         agents=("mpvic",), agent_budgets={"mpvic": 40}, agent_kwargs={"mpvic": dict(SMALL_MPC)},
         transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
-        transfer_env_kwargs={"force_profile": "train", **ENV},
+        transfer_env_kwargs={"force_profile": "train", "resample_period": 1.0, **ENV},
     )
 
 
 def comparable(record: dict) -> dict:
     return {k: v for k, v in record.items() if k not in VOLATILE}
+
+
+#: Records agree to this relative tolerance on every float (everything else exactly). They are
+#: bit-identical in nearly every run; a rare difference of about 1e-14 relative between processes
+#: was seen in a Push record (cause not found), which this keeps from failing the comparison.
+REL = 1e-9
+
+
+def mismatches(a, b, path="") -> list:
+    """Where two records (JSON values) differ: exact for all but floats, floats within :data:`REL`."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: keys {sorted(set(a) ^ set(b))}"]
+        return [m for k in a for m in mismatches(a[k], b[k], f"{path}.{k}")]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: length {len(a)} vs {len(b)}"]
+        return [m for i, (x, y) in enumerate(zip(a, b)) for m in mismatches(x, y, f"{path}[{i}]")]
+    if isinstance(a, float) and isinstance(b, float):
+        close = a == b or abs(a - b) <= REL * max(abs(a), abs(b))
+        return [] if close else [f"{path}: {a!r} vs {b!r}"]
+    return [] if (type(a) is type(b) and a == b) else [f"{path}: {a!r} vs {b!r}"]
+
+
+def assert_same_record(record: dict, reference: dict) -> None:
+    diff = mismatches(comparable(record), comparable(reference))
+    assert not diff, f"{record.get('agent')} | {record.get('task')} | seed {record.get('seed')}: {diff[:5]}"
 
 
 def by_key(records) -> dict:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import by_key, comparable, tiny_profile, transfer_profile
+from conftest import assert_same_record, by_key, tiny_profile, transfer_profile
 from vilc_tasks.bench.executors import ENTRY, LocalExecutor
 from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark
 
@@ -29,7 +29,7 @@ def assert_same(records: dict, reference: dict) -> None:
     assert records.keys() == reference.keys()
     for key, record in records.items():
         assert record["status"] == "ok", (key, record.get("error"))
-        assert comparable(record) == comparable(reference[key]), key
+        assert_same_record(record, reference[key])
 
 
 def test_in_process_jobs_2_and_ray_give_identical_records(reference, tmp_path) -> None:
@@ -122,7 +122,8 @@ def test_killed_worker_is_retried_then_recorded_as_failed(reference, tmp_path) -
     assert summary.retried == 2 and submitted[once] == 2 and submitted[twice] == 2
     records = file_records(tmp_path)
     assert len(records) == 8
-    assert records[once]["attempts"] == 2 and comparable(records[once]) == comparable(reference[once])
+    assert records[once]["attempts"] == 2
+    assert_same_record(records[once], reference[once])
     failed = records.pop(twice)
     assert failed["status"] == "error" and failed["stage"] == "worker"
     assert "died 2 time(s)" in failed["error"] and "signal 9" in failed["error"]

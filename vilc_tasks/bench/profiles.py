@@ -40,9 +40,12 @@ QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
 #: DEVILC runs on its thesis tasks (ch. 10: falling object, push)
 DEVILC_TASKS = {"devilc": ("vilc/FallingObject-v0", "vilc/Push-v0")}
 #: MPVIC learns its impedance model once per seed on CartesianCompliance's training mode
-#: (random pushes and goal offsets, thesis Alg. 6) and is reused on every task
+#: (random pushes and goal offsets, thesis Alg. 6) and is reused on every task. Each draw is
+#: held 1 s (``resample_period=1.0``), not redrawn at every control step as in the thesis:
+#: MPVIC's model reads the force and goal of the observation before a step, which holds the
+#: previous step's draw, so with a new draw every step it would never see the one that acted.
 TRANSFER = dict(transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
-                transfer_env_kwargs={"force_profile": "train"})
+                transfer_env_kwargs={"force_profile": "train", "resample_period": 1.0})
 TRANSFER_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0")
 #: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
 #: a handful of episodes; ch. 10: DEVILC about 12 episodes of FallingObject)
