@@ -92,24 +92,19 @@ class Outcome:
 # -- what every worker runs -----------------------------------------------------------
 @contextmanager
 def thread_limits(n: int) -> Iterator[None]:
-    """Run with ``n`` torch intra-op threads and (with threadpoolctl installed) ``n`` BLAS threads."""
+    """Run with ``n`` torch intra-op threads and ``n`` threads in every BLAS / OpenMP pool
+    (threadpoolctl), so an entry computes alike under every executor."""
     import torch
+    from threadpoolctl import threadpool_limits
 
     previous = torch.get_num_threads()
     torch.set_num_threads(int(n))
-    limiter = None
-    try:
-        from threadpoolctl import threadpool_limits
-
-        limiter = threadpool_limits(int(n))
-    except Exception:  # threadpoolctl is optional; torch's count is what the agents use
-        limiter = None
+    limiter = threadpool_limits(int(n))
     try:
         yield
     finally:
         torch.set_num_threads(previous)
-        if limiter is not None:
-            limiter.restore_original_limits()
+        limiter.restore_original_limits()
 
 
 def execute(job: Job, executor: str, *, catch: bool = True) -> Dict[str, Any]:
