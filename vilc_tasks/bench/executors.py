@@ -92,19 +92,24 @@ class Outcome:
 # -- what every worker runs -----------------------------------------------------------
 @contextmanager
 def thread_limits(n: int) -> Iterator[None]:
-    """Run with ``n`` torch intra-op threads and ``n`` threads in every BLAS / OpenMP pool
-    (threadpoolctl), so an entry computes alike under every executor."""
+    """Run with ``n`` torch intra-op threads and (with threadpoolctl installed) ``n`` BLAS threads."""
     import torch
-    from threadpoolctl import threadpool_limits
 
     previous = torch.get_num_threads()
     torch.set_num_threads(int(n))
-    limiter = threadpool_limits(int(n))
+    limiter = None
+    try:
+        from threadpoolctl import threadpool_limits
+
+        limiter = threadpool_limits(int(n))
+    except Exception:  # threadpoolctl is optional; torch's count is what the agents use
+        limiter = None
     try:
         yield
     finally:
         torch.set_num_threads(previous)
-        limiter.restore_original_limits()
+        if limiter is not None:
+            limiter.restore_original_limits()
 
 
 def execute(job: Job, executor: str, *, catch: bool = True) -> Dict[str, Any]:
