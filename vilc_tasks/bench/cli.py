@@ -21,7 +21,7 @@ from typing import List, Optional, Sequence
 
 from vilc_tasks.agents.base import agent_names
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
-from vilc_tasks.bench.profiles import PLANNERS, PROFILES, get_profile
+from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, get_profile
 from vilc_tasks.bench.report import write_report
 from vilc_tasks.bench.runner import registered_tasks, run_benchmark
 
@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run VILC agents x tasks x seeds, then write results.csv, leaderboard.md and plots.",
     )
     parser.add_argument("--profile", default="quick",
-                        help=f"benchmark profile, one of: {', '.join(PROFILES)} (default: quick)")
+                        help=f"benchmark profile, one of: {', '.join(PROFILES)}; or a group of them, one of: "
+                             f"{', '.join(GROUPS)} (default: quick)")
     parser.add_argument("--tasks", nargs="+", metavar="TASK",
                         help="task ids or short names (e.g. Push), replacing the profile's")
     parser.add_argument("--agents", nargs="+", metavar="AGENT", help="agent names, replacing the profile's")
@@ -94,7 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _print_list() -> None:
     print("profiles:")
     for p in PROFILES.values():
-        print(f"  {p.name:8s} {p.description}")
+        print(f"  {p.name:15s} {p.description}")
+    print("groups:")
+    for name, members in GROUPS.items():
+        print(f"  {name:15s} {', '.join(members)} (into leaderboard/{name}/<profile>/)")
     print("agents:  " + ", ".join(agent_names()))
     tasks = registered_tasks()
     print("tasks:   " + (", ".join(tasks) if tasks else "(none registered)"))
@@ -129,38 +133,50 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"vilc-bench: error: --retries must be >= 0, got {args.retries}", file=sys.stderr)
         return 2
     try:
-        profile = get_profile(args.profile).with_overrides(
-            tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
-            eval_episodes=args.episodes, train_budget=args.budget, backends=_split(args.backend),
-            planner_cpus=args.planner_cpus,
-        )
-        if args.estimate:
-            from vilc_tasks.bench.estimate import estimate, format_estimate
+        if args.profile in GROUPS:
+            names, top = GROUPS[args.profile], args.out or Path("leaderboard") / args.profile
+        else:
+            names, top = (args.profile,), None
+        failed, reports = 0, []
+        for name in names:
+            profile = get_profile(name).with_overrides(
+                tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
+                eval_episodes=args.episodes, train_budget=args.budget, backends=_split(args.backend),
+                planner_cpus=args.planner_cpus,
+            )
+            if args.estimate:
+                from vilc_tasks.bench.estimate import estimate, format_estimate
 
-            workers = args.jobs or 1
-            print(format_estimate(estimate(profile, progress=not args.no_progress), workers))
+                print(format_estimate(estimate(profile, progress=not args.no_progress), args.jobs or 1))
+                continue
+            out_dir = top / name if top is not None else args.out or Path("results") / profile.name
+            if not args.report_only:
+                summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
+                                        progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
+                                        address=args.address, max_retries=args.retries)
+                failed += len(summary.failed)
+                print(f"{name}: ran {summary.ran} entries, {summary.resumed} already done, "
+                      f"{len(summary.not_applicable)} agent-task pairs not applicable, {len(summary.failed)} failed "
+                      f"({summary.executor} executor, {summary.wall_time_s:.0f} s)")
+            reports.append(write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}",
+                                        plots=not args.no_plots))
+        if args.estimate:
             return 0
-        out_dir = args.out or Path("results") / profile.name
-        failed = 0
-        if not args.report_only:
-            summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
-                                    progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
-                                    address=args.address, max_retries=args.retries)
-            failed = len(summary.failed)
-            print(f"ran {summary.ran} entries, {summary.resumed} already done, "
-                  f"{len(summary.not_applicable)} agent-task pairs not applicable, {failed} failed "
-                  f"({summary.executor} executor, {summary.wall_time_s:.0f} s)")
-        report = write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}", plots=not args.no_plots)
     except ExecutorError as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)
         return 2
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)
         return 2
+    for report in reports:
+        _print_report(report)
+    return 1 if failed else 0
+
+
+def _print_report(report) -> None:
     print(f"leaderboard: {report.markdown_path}")
     print(f"all records: {report.csv_path}")
     for path in report.plot_paths.values():
         print(f"plot:        {path}")
     print()
     print(report.markdown)
-    return 1 if failed else 0

@@ -56,6 +56,45 @@ THESIS_BUDGETS: Dict[str, int] = {"sac": 500_000, "pets": 100_000, "mpvic": 100_
 
 
 @dataclass(frozen=True)
+class Variant:
+    """A registered agent run under its own label, e.g. PILCO with state-feedback gains.
+
+    Attributes:
+        agent: the registered agent name (``make_agent``).
+        options: options passed to ``make_agent``, over the profile's ``agent_kwargs`` of ``agent``.
+        env_kwargs: ``gym.make`` kwargs over the profile's ``env_kwargs`` of each task (e.g. an
+            env that accepts gains at every step for a state-feedback policy).
+    """
+
+    agent: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FineTune:
+    """A transfer agent's learnt file trained further on each task (thesis Table 11.2).
+
+    The entry starts from the file of the transfer agent ``source`` (learnt on the profile's
+    ``transfer_source``), trains on the entry's task in chunks of ``eval_every`` env steps up
+    to ``budget``, and after each chunk evaluates on the first ``curve_episodes`` evaluation
+    seeds of the entry (the seeds every agent is evaluated on), so that the report reads the
+    samples it needs to reach another agent's evaluated return off evaluation returns.
+
+    Attributes:
+        source: label of a transfer agent of the profile (its options and wrapper carry over).
+        budget: fine-tuning env steps per (task, seed).
+        eval_every: env steps between two evaluations (> 0).
+        curve_episodes: evaluation episodes per point of the curve (>= 1).
+    """
+
+    source: str
+    budget: int
+    eval_every: int
+    curve_episodes: int = 5
+
+
+@dataclass(frozen=True)
 class Profile:
     """One leaderboard configuration.
 
@@ -93,6 +132,15 @@ class Profile:
         agent_cpus: agent name -> CPUs each of its entries asks for (default 1); torch and
             BLAS run that many threads inside the entry under every executor, so a record does
             not depend on where it ran.
+        variants: label -> :class:`Variant`: a label in ``agents`` that runs a registered agent
+            with other options or env kwargs (its records carry the label).
+        common_agents: labels whose entries (and transfer source) see every stiffness task
+            through :class:`~vilc_tasks.wrappers.CommonStiffness` (3-axis action, one shared
+            observation), so that one learnt policy or model runs on every task.
+        source_env_kwargs: transfer agent -> the ``gym.make`` kwargs of its source env, replacing
+            ``transfer_env_kwargs`` (e.g. SAC learns on the task itself, MPVIC on its training mode).
+        finetune: label -> :class:`FineTune`: labels in ``agents`` that fine-tune a transfer
+            agent's learnt file on each task other than the transfer source.
     """
 
     name: str
@@ -114,6 +162,10 @@ class Profile:
     backends: Tuple[str, ...] = ("robosuite",)
     checkpoints: bool = False
     agent_cpus: Mapping[str, int] = field(default_factory=dict)
+    variants: Mapping[str, Variant] = field(default_factory=dict)
+    common_agents: Tuple[str, ...] = ()
+    source_env_kwargs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    finetune: Mapping[str, FineTune] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         problems = []
@@ -147,8 +199,78 @@ class Profile:
             problems.append(f"agent_cpus must be whole numbers >= 1, got {bad_cpus}")
         if self.max_episode_steps < 1:
             problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        object.__setattr__(self, "common_agents", tuple(self.common_agents))
+        problems += self._label_problems()
         if problems:
             raise ValueError(f"profile {self.name!r}: " + "; ".join(problems))
+
+    def _label_problems(self) -> list:
+        problems = []
+        clash = sorted(set(self.variants) & set(self.finetune))
+        if clash:
+            problems.append(f"labels {clash} are both a variant and a fine-tuning")
+        for label, variant in self.variants.items():
+            if not isinstance(variant, Variant):
+                problems.append(f"variants[{label!r}] must be a Variant, got {variant!r}")
+        for label, tune in self.finetune.items():
+            if not isinstance(tune, FineTune):
+                problems.append(f"finetune[{label!r}] must be a FineTune, got {tune!r}")
+                continue
+            if tune.source not in self.transfer_agents:
+                problems.append(f"finetune[{label!r}] starts from {tune.source!r}, which is not a transfer agent "
+                                f"(transfer_agents: {list(self.transfer_agents)})")
+            if not (isinstance(tune.budget, int) and isinstance(tune.eval_every, int) and tune.budget >= 1
+                    and 1 <= tune.eval_every <= tune.budget):
+                problems.append(f"finetune[{label!r}]: budget must be >= 1 and eval_every in [1, budget] env steps, "
+                                f"got {tune.budget} and {tune.eval_every}")
+            if not (isinstance(tune.curve_episodes, int) and 1 <= tune.curve_episodes <= self.eval_episodes):
+                problems.append(f"finetune[{label!r}]: curve_episodes must be in [1, eval_episodes="
+                                f"{self.eval_episodes}], got {tune.curve_episodes}")
+        unknown = sorted(set(self.source_env_kwargs) - set(self.transfer_agents))
+        if unknown:
+            problems.append(f"source_env_kwargs for {unknown}, which are not transfer agents")
+        return problems
+
+    # -- what a label runs ------------------------------------------------------
+    def agent_of(self, label: str) -> str:
+        """The registered agent a label of ``agents`` runs (itself unless a variant or fine-tuning)."""
+        if label in self.finetune:
+            return self.agent_of(self.finetune[label].source)
+        if label in self.variants:
+            return self.variants[label].agent
+        return label
+
+    def options(self, label: str) -> Dict[str, Any]:
+        """``make_agent`` options of a label: the agent's ``agent_kwargs``, then the variant's
+        options, then ``agent_kwargs`` of the label itself (a fine-tuning: its source's)."""
+        if label in self.finetune:
+            return self.options(self.finetune[label].source)
+        base = self.agent_of(label)
+        out = dict(self.agent_kwargs.get(base, {}))
+        if label in self.variants:
+            out.update(self.variants[label].options)
+        if label != base:
+            out.update(self.agent_kwargs.get(label, {}))
+        return out
+
+    def task_kwargs(self, label: str, task_id: str) -> Dict[str, Any]:
+        """``gym.make`` kwargs of ``task_id`` for the entries of ``label``."""
+        out = dict(self.env_kwargs.get(task_id, {}))
+        if label in self.variants:
+            out.update(self.variants[label].env_kwargs)
+        return out
+
+    def common(self, label: str) -> bool:
+        """Whether ``label``'s entries see their tasks through CommonStiffness."""
+        if label in self.finetune:
+            return self.common(self.finetune[label].source)
+        return label in self.common_agents
+
+    def source_kwargs(self, label: str) -> Dict[str, Any]:
+        """``gym.make`` kwargs of the transfer source env of the transfer agent ``label``."""
+        if label in self.source_env_kwargs:
+            return dict(self.source_env_kwargs[label])
+        return dict(self.transfer_env_kwargs)
 
     def with_overrides(
         self,
@@ -179,17 +301,23 @@ class Profile:
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
     def runs(self, agent: str, task: str) -> bool:
-        """Whether ``agent`` runs on ``task`` (see ``agent_tasks``)."""
+        """Whether ``agent`` runs on ``task`` (see ``agent_tasks``; a fine-tuning runs on
+        every task but the transfer source)."""
+        if agent in self.finetune and task == self.transfer_source:
+            return False
         return agent not in self.agent_tasks or task in self.agent_tasks[agent]
 
     def budget(self, agent: str) -> int:
-        """Training budget (env steps) of ``agent`` on each (task, seed) - or, for a transfer
-        agent, on the transfer source once per seed."""
+        """Training budget of ``agent`` on each (task, seed) - or, for a transfer agent, on the
+        transfer source once per seed; a fine-tuning's budget per task. It counts env steps,
+        or episodes for an agent whose options say ``budget_unit="episodes"``."""
+        if agent in self.finetune:
+            return int(self.finetune[agent].budget)
         return int(self.agent_budgets.get(agent, self.train_budget))
 
     def cpus(self, agent: str) -> int:
         """CPUs each entry of ``agent`` asks for (its torch / BLAS threads)."""
-        return int(self.agent_cpus.get(agent, 1))
+        return int(self.agent_cpus.get(agent, self.agent_cpus.get(self.agent_of(agent), 1)))
 
     def eval_seeds(self, seed: int) -> Tuple[int, ...]:
         """Env reset seeds of the evaluation episodes of training seed ``seed``."""
@@ -230,20 +358,6 @@ PROFILES: Dict[str, Profile] = {
         agent_kwargs={**QUICK_AGENT_KWARGS, "sac": {"learning_starts": 100, "eval_freq": 200, "n_eval_episodes": 2}},
         **TRANSFER,
     ),
-    "thesis": Profile(
-        name="thesis",
-        description="the thesis's budgets: SAC 500k, PETS and MPVIC 100k steps, PILCO 15 episodes; 5 seeds x 20 "
-                    "episodes (days on 2 cores; resumable, with training checkpoints)",
-        tasks=BASELINE_TASKS,
-        agents=BASELINE_AGENTS + QUICK_LEARNERS + ("pets",),
-        seeds=(0, 1, 2, 3, 4),
-        eval_episodes=20,
-        train_budget=100_000,
-        agent_budgets=THESIS_BUDGETS,
-        agent_tasks=DEVILC_TASKS,
-        checkpoints=True,
-        **TRANSFER,
-    ),
     "parity": Profile(
         name="parity",
         description="cross-simulator parity: every task x the fixed-stiffness and adaptive baselines on robosuite "
@@ -266,6 +380,77 @@ PROFILES: Dict[str, Profile] = {
         train_budget=100_000,
     ),
 }
+
+
+# -- the thesis's three experiments (ch. 9, 10, 11), as profile groups ------------------
+CH9_TASKS: Tuple[str, ...] = ("vilc/SweepForceTracking-v0", "vilc/SweepForceTracking-HFMC-v0")
+CH10_TASKS: Tuple[str, ...] = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0",
+                               "vilc/WaterPouring-v0")
+#: ch. 11's tasks: a = CartesianCompliance (evaluation pushes), b = FallingObject in its ch. 11
+#: form (four objects, one every 2 s), c = Push; DrawerOpening joins as d
+CH11_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0",
+                               "vilc/DrawerOpening-v0")
+CH11_ENV: Dict[str, Dict[str, Any]] = {"vilc/FallingObject-v0": {"variant": "sequence"}}
+FIXED_BASELINES: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled")
+#: ch. 9: hand-set gains (the controller's own adaptive law) against PILCO's, held per episode
+#: ("pilco") or chosen from the state at every step ("pilco-feedback"); 1 random + 14 learnt
+#: episodes (the thesis's 14 learning iterations)
+CH9_VARIANTS = {"pilco-feedback": Variant("pilco", {"param_mode": "step"}, {"param_mode": "step"})}
+CH9_KWARGS = {"pilco": {"budget_unit": "episodes"}}
+#: ch. 11: MPVIC's model learnt on task a's training mode (a new random push U(-20, 20) N and
+#: goal offset U(-10, 10) cm at every control step); SAC and PETS learnt on task a itself
+#: through CommonStiffness, run on b-d with no retraining, then fine-tuned on each
+CH11_TRANSFER = dict(
+    transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic", "sac", "pets"),
+    transfer_env_kwargs={"force_profile": "train"}, common_agents=("sac", "pets"),
+    source_env_kwargs={"sac": {}, "pets": {}},
+)
+
+
+def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], seeds11: Tuple[int, ...],
+              finetune: Mapping[str, FineTune], kwargs11: Mapping[str, Mapping[str, Any]], note: str) -> Dict[str, Profile]:
+    """The three experiments' profiles ``<prefix>-ch9`` / ``-ch10`` / ``-ch11`` at ``budgets``."""
+    return {
+        f"{prefix}-ch9": Profile(
+            name=f"{prefix}-ch9", description=f"ch. 9 force tracking: hand-set vs PILCO gains, VIC-force and HFMC, "
+                                              f"{len(seeds9)} seeds x 20 trials ({note})",
+            tasks=CH9_TASKS, agents=("adaptive", "pilco", "pilco-feedback"), seeds=seeds9, eval_episodes=20,
+            train_budget=0, agent_budgets={"pilco": budgets["pilco"], "pilco-feedback": budgets["pilco"]},
+            agent_kwargs=CH9_KWARGS, variants=CH9_VARIANTS),
+        f"{prefix}-ch10": Profile(
+            name=f"{prefix}-ch10", description=f"ch. 10 DEVILC (10 learnt episodes) vs fixed stiffness on its four "
+                                               f"tasks, {len(seeds9)} seeds x 20 trials ({note})",
+            tasks=CH10_TASKS, agents=FIXED_BASELINES + ("devilc",), seeds=seeds9, eval_episodes=20, train_budget=0,
+            agent_budgets={"devilc": budgets["devilc"]}, agent_kwargs={"devilc": {"budget_unit": "episodes"}}),
+        f"{prefix}-ch11": Profile(
+            name=f"{prefix}-ch11", description=f"ch. 11 MPVIC vs SAC and PETS on tasks a-d: performance, transfer "
+                                               f"and fine-tuning, {len(seeds11)} seeds x 20 trials ({note})",
+            tasks=CH11_TASKS, agents=FIXED_BASELINES + ("mpvic", "sac", "pets") + tuple(finetune), seeds=seeds11,
+            eval_episodes=20, train_budget=0, env_kwargs=CH11_ENV,
+            agent_budgets={a: budgets[a] for a in ("mpvic", "sac", "pets")}, agent_kwargs=kwargs11,
+            finetune=finetune, checkpoints=True, **CH11_TRANSFER),
+    }
+
+
+#: budgets that fit these machines (every entry within 2 process-hours, the whole group about
+#: 30): PILCO and DEVILC as the thesis; MPVIC and PETS 20k samples with the fast planner, SAC 100k
+#: on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task
+REFERENCE = _chapters(
+    "reference", {"pilco": 15, "devilc": 12, "mpvic": 20_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
+    (0, 1, 2),
+    {"sac-finetune": FineTune("sac", 50_000, 10_000), "pets-finetune": FineTune("pets", 20_000, 5_000)},
+    {"mpvic": {"preset": "fast"}, "pets": {"preset": "fast"}, "sac": {"eval_freq": 0}}, "reference budgets")
+#: the thesis's budgets (SAC 500k, PETS and MPVIC 100k, 20 trials), thesis planner settings
+THESIS = _chapters(
+    "thesis", {"pilco": 15, "devilc": 12, "mpvic": 100_000, "pets": 100_000, "sac": 500_000}, (0, 1, 2, 3, 4),
+    (0, 1, 2, 3, 4),
+    {"sac-finetune": FineTune("sac", 500_000, 50_000), "pets-finetune": FineTune("pets", 100_000, 10_000)},
+    {"sac": {"eval_freq": 0}}, "the thesis's budgets")
+PROFILES.update(REFERENCE)
+PROFILES.update(THESIS)
+#: a group runs its profiles one after another, each into its own subfolder of the output
+#: folder; ``leaderboard/<group>/`` by default
+GROUPS: Dict[str, Tuple[str, ...]] = {"reference": tuple(REFERENCE), "thesis": tuple(THESIS)}
 
 
 def profile_names() -> Tuple[str, ...]:

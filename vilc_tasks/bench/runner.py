@@ -18,6 +18,7 @@ import json
 import math
 import os
 import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -31,6 +32,7 @@ from tqdm.auto import tqdm
 import vilc_tasks  # noqa: F401  (registers the tasks)
 from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_agent
 from vilc_tasks.bench.profiles import Profile
+from vilc_tasks.wrappers import CommonStiffness
 
 RESULTS_FILE = "results.jsonl"
 MODEL_DIR = "models"  # learnt files of the transfer agents, one per (agent, seed)
@@ -73,13 +75,18 @@ def task_label_of(task_id: str) -> str:
     return task_id.split("/")[-1]
 
 
-def make_task_env(task: str, profile: Profile) -> gym.Env:
-    """The env of an entry task (see :func:`entry_task`) with the profile's kwargs."""
+def make_task_env(task: str, profile: Profile, agent: Optional[str] = None) -> gym.Env:
+    """The env of an entry task (see :func:`entry_task`) with the profile's kwargs for the
+    entries of ``agent`` (a label of the profile; None: the task's own kwargs), seen through
+    CommonStiffness where the profile says so."""
     task_id, backend = split_entry_task(task)
-    kwargs = dict(profile.env_kwargs.get(task_id, {}))
-    if backend != DEFAULT_BACKEND:
-        kwargs["backend"] = backend
-    return gym.make(task_id, **kwargs)
+    kwargs = profile.env_kwargs.get(task_id, {}) if agent is None else profile.task_kwargs(agent, task_id)
+    return _make(task_id, backend, kwargs, common=agent is not None and profile.common(agent))
+
+
+def _make(task_id: str, backend: str, kwargs: Mapping[str, Any], common: bool) -> gym.Env:
+    env = gym.make(task_id, **kwargs, **({} if backend == DEFAULT_BACKEND else {"backend": backend}))
+    return CommonStiffness(env) if common else env
 
 
 # -- tasks --------------------------------------------------------------------------
@@ -120,12 +127,12 @@ def validate_profile(profile: Profile) -> Profile:
             if key in profile.tasks:
                 raise
     for name in profile.agents:
-        agent_class(name)
-        make_agent(name, **profile.agent_kwargs.get(name, {}))
+        agent_class(profile.agent_of(name))
+        make_agent(profile.agent_of(name), **profile.options(name))
     source = resolve_task_id(profile.transfer_source) if profile.transfer_source else None
     agent_tasks = {a: tuple(resolve_task_id(t) for t in ts) for a, ts in profile.agent_tasks.items()}
     for name in profile.transfer_agents:
-        if not callable(getattr(agent_class(name), "from_model", None)):
+        if not callable(getattr(agent_class(profile.agent_of(name)), "from_model", None)):
             raise ValueError(f"transfer agent {name!r} cannot reuse a learnt file on other tasks "
                              "(its class has no from_model(path, **options))")
     return dataclasses.replace(profile, tasks=tasks, env_kwargs=env_kwargs, transfer_source=source,
@@ -150,14 +157,13 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
     """
     path = model_path(agent_name, seed, model_dir, backend)
     stats_path = path.with_suffix(".json")
-    options = dict(profile.agent_kwargs.get(agent_name, {}))
+    base, options = profile.agent_of(agent_name), profile.options(agent_name)
     if not path.exists():
-        env = gym.make(profile.transfer_source, **profile.transfer_env_kwargs,
-                       **({} if backend == DEFAULT_BACKEND else {"backend": backend}))
+        env = _make(profile.transfer_source, backend, profile.source_kwargs(agent_name), profile.common(agent_name))
         checkpoint = _checkpoint_path(agent_name, entry_task(profile.transfer_source, backend), seed, profile,
                                       Path(model_dir).parent / CHECKPOINT_DIR)
         try:
-            learner = make_agent(agent_name, **options, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
+            learner = make_agent(base, **options, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
             stats = learner.train(env, profile.budget(agent_name), seed)
         finally:
             env.close()
@@ -171,7 +177,7 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
         os.replace(tmp, path)
         _remove(checkpoint)
     source_samples = int(json.loads(stats_path.read_text())["samples"]) if stats_path.exists() else 0
-    return agent_class(agent_name).from_model(str(path), **options), source_samples
+    return agent_class(base).from_model(str(path), **options), source_samples
 
 
 # -- results file -------------------------------------------------------------------
@@ -323,20 +329,27 @@ def run_entry(
     ``checkpoint`` trains with one there (resuming an interrupted entry), deleted at the end.
     """
     started = time.perf_counter()
-    agent_kwargs = dict(profile.agent_kwargs.get(agent_name, {}))
+    agent_kwargs = profile.options(agent_name)
     base_id, backend = split_entry_task(task_id)
     trained_on, source_samples, checkpoint = task_id, 0, None
-    if agent_name in profile.transfer_agents:
+    source = profile.finetune[agent_name].source if agent_name in profile.finetune else agent_name
+    if source in profile.transfer_agents:
         if model_dir is None:
-            raise ValueError(f"transfer agent {agent_name!r} needs a model_dir for its learnt files")
-        agent, source_samples = pretrained_agent(agent_name, seed, profile, model_dir, backend)
+            raise ValueError(f"transfer agent {source!r} needs a model_dir for its learnt files")
+        agent, source_samples = pretrained_agent(source, seed, profile, model_dir, backend)
         trained_on = entry_task(profile.transfer_source, backend)
         budget = 0
     else:
         checkpoint = _checkpoint_path(agent_name, task_id, seed, profile, checkpoint_dir)
-        agent = make_agent(agent_name, **agent_kwargs, **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
+        agent = make_agent(profile.agent_of(agent_name), **agent_kwargs,
+                           **({} if checkpoint is None else {"checkpoint": str(checkpoint)}))
         budget = profile.budget(agent_name)
-    train_stats = agent.train(env, budget, seed)
+    if agent_name in profile.finetune:
+        budget = profile.budget(agent_name)
+        folder = checkpoint_dir / _slug(f"{agent_name}-{task_id}-seed{seed}") if checkpoint_dir is not None else None
+        agent, train_stats = fine_tune(agent, env, agent_name, seed, profile, folder)
+    else:
+        train_stats = agent.train(env, budget, seed)
     _remove(checkpoint)  # the entry is done: its record replaces the checkpoint
     if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
         raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
@@ -362,11 +375,13 @@ def run_entry(
         "backend": backend,
         "seed": seed,
         "agent_kwargs": agent_kwargs,
-        "env_kwargs": dict(profile.env_kwargs.get(base_id, {})),
+        "env_kwargs": profile.task_kwargs(agent_name, base_id),
         "budget": budget,
         "samples": samples,
         "trained_on": trained_on,
         "transferred": agent_name in profile.transfer_agents,
+        "fine_tuned_from": source if agent_name in profile.finetune else None,
+        "common_stiffness": profile.common(agent_name),
         "source_samples": source_samples,
         "train_stats": _jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
         "adapted_dofs": list(agent.binding.adapted_dofs) if agent.binding else [],
@@ -383,17 +398,83 @@ def run_entry(
     }
 
 
+def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profile,
+              folder: Optional[Path] = None) -> Tuple[Agent, Dict[str, Any]]:
+    """Train a transferred ``agent`` further on ``env`` as the profile's fine-tuning ``label``
+    says (:class:`~vilc_tasks.bench.profiles.FineTune`), evaluating it before and after every
+    chunk of ``eval_every`` env steps on the entry's first ``curve_episodes`` evaluation seeds.
+
+    Between chunks the agent is written to ``folder`` and read back with ``from_model`` (a
+    PETS agent keeps its transitions: ``save_data``), so a killed entry resumes from its last
+    chunk (with no ``folder``, a temporary one); chunk ``c`` trains with seed
+    ``seed + 1000 * (c + 1)``. The replay buffer of an agent whose file does not hold one
+    (SAC) restarts at every chunk.
+
+    Returns:
+        The fine-tuned agent and its training stats: ``samples`` (fine-tuning env steps),
+        ``curve`` (one point per evaluation: ``samples`` and ``return_mean`` over the curve
+        episodes; the first, at 0 samples, is the transferred agent's) and ``chunks`` (each
+        chunk's own stats).
+    """
+    tune = profile.finetune[label]
+    cls = agent_class(profile.agent_of(label))
+    options = profile.options(label)
+    if "save_data" in {f.name for f in dataclasses.fields(cls.Config)}:
+        options["save_data"] = True
+    seeds = profile.eval_seeds(seed)[: tune.curve_episodes]
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(folder) if folder is not None else Path(scratch)
+        agent_file, state_file = folder / "agent.npz", folder / "state.json"
+
+        def reload() -> Agent:
+            fresh = cls.from_model(str(agent_file), **options)
+            fresh.train(env, 0, seed)
+            return fresh
+
+        def evaluate(who: Agent) -> None:
+            returns = [run_episode(who, env, s, max_steps=profile.max_episode_steps)[0]["return"] for s in seeds]
+            state["curve"].append({"samples": state["samples"], "return_mean": float(np.mean(returns))})
+
+        if state_file.exists() and agent_file.exists():  # resume after the last finished chunk
+            state = json.loads(state_file.read_text())
+            agent = reload()
+        else:
+            state = {"samples": 0, "curve": [], "chunks": []}
+            agent.train(env, 0, seed)  # bind the transferred agent to this task
+            evaluate(agent)
+        while state["samples"] < tune.budget:
+            chunk = len(state["chunks"])
+            stats = agent.train(env, min(tune.eval_every, tune.budget - state["samples"]), seed + 1000 * (chunk + 1))
+            state["samples"] += int(stats["samples"])
+            state["chunks"].append(_jsonable({k: v for k, v in stats.items() if k != "samples"}))
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = folder / f"agent.{os.getpid()}.tmp.npz"
+            agent.save(tmp)
+            os.replace(tmp, agent_file)
+            agent = reload()  # go on from the file, exactly as a resumed entry does
+            evaluate(agent)
+            tmp = folder / f"state.{os.getpid()}.tmp"
+            tmp.write_text(json.dumps(state))
+            os.replace(tmp, state_file)
+        if folder != Path(scratch):
+            _remove(folder)
+    return agent, {"samples": state["samples"], "curve": state["curve"], "chunks": state["chunks"]}
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
+
+
 def _checkpoint_path(agent_name: str, task: str, seed: int, profile: Profile,
                      checkpoint_dir: Optional[Path]) -> Optional[Path]:
     """Where the entry's training checkpoint goes, or None (no checkpoints, or the agent takes none)."""
     if not profile.checkpoints or checkpoint_dir is None:
         return None
-    fields = {f.name for f in dataclasses.fields(agent_class(agent_name).Config)}
+    fields = {f.name for f in dataclasses.fields(agent_class(profile.agent_of(agent_name)).Config)}
     if "checkpoint" not in fields:
         return None
-    slug = "".join(c if c.isalnum() or c in "-_." else "_" for c in task)
     Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
-    return Path(checkpoint_dir) / f"{agent_name}-{slug}-seed{seed}"
+    return Path(checkpoint_dir) / f"{_slug(agent_name)}-{_slug(task)}-seed{seed}"
 
 
 def _remove(checkpoint: Optional[Path]) -> None:
@@ -571,19 +652,20 @@ def run_benchmark(
             models: List[Job] = []
             ready: List[Job] = []
             for job in queue:
-                if job.agent not in profile.transfer_agents:
+                learner = profile.finetune[job.agent].source if job.agent in profile.finetune else job.agent
+                if learner not in profile.transfer_agents:
                     ready.append(job)
                     continue
                 backend = split_entry_task(job.task)[1]
-                if model_path(job.agent, job.seed, model_dir, backend).exists():
+                if model_path(learner, job.seed, model_dir, backend).exists():
                     ready.append(job)
                     continue
                 source = entry_task(profile.transfer_source, backend)
-                model_key = (job.agent, source, job.seed)
+                model_key = (learner, source, job.seed)
                 if model_key not in waiting:
                     waiting[model_key] = []
-                    models.append(Job(MODEL, job.agent, source, job.seed, profile, str(out_dir),
-                                      cpus=profile.cpus(job.agent)))
+                    models.append(Job(MODEL, learner, source, job.seed, profile, str(out_dir),
+                                      cpus=profile.cpus(learner)))
                 waiting[model_key].append(job)
             if models:
                 log(f"learning {len(models)} transfer model(s) first: "
