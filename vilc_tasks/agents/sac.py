@@ -347,7 +347,8 @@ class SACAgent(Agent):
 
         Args:
             env: the task env; it is reset with ``seed`` and then stepped by SAC.
-            budget: env steps (agent decisions) to train for, >= 1.
+            budget: env steps (agent decisions) to train for; 0 only binds ``env`` to the held or
+                ``init_from`` policy (a transferred agent).
             seed: seed of SAC (networks, replay sampling, exploration) and of both envs' resets.
 
         Returns:
@@ -362,8 +363,10 @@ class SACAgent(Agent):
                 env whose dimensions, contract or action bounds differ from the policy's.
             ImportError: if ``tensorboard_log`` is set but ``tensorboard`` is not installed.
         """
-        if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
-            raise ValueError(f"budget must be a positive number of env steps, got {budget!r}")
+        if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
+            raise ValueError(f"budget must be a non-negative number of env steps, got {budget!r}")
+        if budget == 0:
+            return self._bind_held(env)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         cfg = self.config
@@ -435,6 +438,28 @@ class SACAgent(Agent):
             "fine_tuned": start is not None,
             "eval": [] if evaluator is None else evaluator.records,
         }
+
+    def _bind_held(self, env: gym.Env) -> Dict[str, Any]:
+        """A budget of 0: bind ``env`` to the held (or ``init_from``) policy without training."""
+        try:
+            binding = _binding_of(env)
+        except ValueError as exc:
+            raise ValueError(f"agent {self.name!r} cannot run on {_env_name(env)}: {exc}") from None
+        if self._actor is None and self.config.init_from is None:
+            raise ValueError("a budget of 0 env steps only binds a held or init_from policy; this agent has neither")
+        if self._actor is None:
+            source = SACAgent.load(self.config.init_from)
+            self.binding, self._actor = source.binding, source._actor
+            self._critic_state, self._log_ent_coef = source._critic_state, source._log_ent_coef
+        self._start_policy(env, binding)  # refuses an env the policy does not fit
+        self.binding = binding
+        return {"samples": 0, "episodes": 0, "gradient_steps": 0, "fine_tuned": True, "eval": []}
+
+    @classmethod
+    def from_model(cls, path: str, **options: Any) -> "SACAgent":
+        """An agent that starts from the SAC file ``path``: ``train(env, 0, seed)`` binds ``env``
+        to its policy (transfer), a positive budget fine-tunes it."""
+        return cls(init_from=str(path), **options)
 
     def _start_policy(self, env: gym.Env, binding: EnvBinding) -> Optional[Tuple[Any, ...]]:
         """(actor state, critic state or None, log entropy coefficient or None) to start from: the

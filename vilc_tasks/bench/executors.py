@@ -127,7 +127,7 @@ def execute(job: Job, executor: str, *, catch: bool = True) -> Dict[str, Any]:
             if job.kind == MODEL:
                 record = _learn_model(job)
             else:
-                env = runner.make_task_env(job.task, job.profile)
+                env = runner.make_task_env(job.task, job.profile, job.agent)
                 stage = "run"
                 try:
                     record = _run_entry_on(job, env)
@@ -150,7 +150,7 @@ def _run_entry_on(job: Job, env: Any) -> Dict[str, Any]:
     from vilc_tasks.agents.base import why_not_applicable
     from vilc_tasks.bench import runner
 
-    reason = why_not_applicable(job.agent, env)
+    reason = why_not_applicable(job.profile.agent_of(job.agent), env)
     if reason is not None:
         return runner._status_record("not_applicable", job.agent, job.task, job.seed, job.profile, reason=reason)
     out = Path(job.out_dir)
