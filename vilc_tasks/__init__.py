@@ -11,29 +11,7 @@ No simulator is started.
 """
 from __future__ import annotations
 
-import gymnasium as gym
-
-from vilc_tasks.specs.tasks import SPEC_VARIANTS, SPECS
-
 __version__ = "0.1.0"
-
-
-def _task_ids() -> dict:
-    """Gymnasium id -> make kwargs: the default variant of every task, then the other controllers."""
-    ids = {f"vilc/{name}-v0": {"task": name} for name in SPECS}
-    for name, variants in SPEC_VARIANTS.items():
-        for controller, spec in variants.items():
-            if spec is not SPECS[name]:
-                ids[f"vilc/{name}-{controller.upper()}-v0"] = {"task": name, "controller": controller}
-    return ids
-
-
-_IDS = _task_ids()
-TASK_IDS = tuple(_IDS)
-
-for _id, _kwargs in _IDS.items():
-    if _id not in gym.registry:
-        gym.register(id=_id, entry_point="vilc_tasks.envs:make_env", kwargs=_kwargs)
 
 import vilc_tasks.robosuite  # noqa: F401,E402  (registers tasks, controller and gripper with robosuite)
 
@@ -45,6 +23,11 @@ else:
     import vilc_tasks.maniskill  # noqa: F401,E402  (control modes, agents and VILC-<Task>-v1 envs)
 
     MANISKILL = True
+
+from vilc_tasks.envs import register_gym_envs  # noqa: E402
+
+#: the gymnasium ids of every registered task (:func:`vilc_tasks.envs.registered_task_ids`)
+TASK_IDS = register_gym_envs()
 
 from vilc_tasks.wrappers import CommonStiffness  # noqa: E402
 

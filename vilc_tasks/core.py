@@ -8,7 +8,7 @@ the external push.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -160,6 +160,98 @@ class TaskCoreBase:
             "push": self.push.copy(),
             "orientation_error": float(np.linalg.norm(orientation_error(arm.goal_ori, st.rot))),
         }
+
+
+class TaskHooks:
+    """The task side every backend's base env shares: the parameters taken from the keyword
+    arguments, and the hooks a task fills in, in the order they run.
+
+    Construction: :meth:`_take_params` (called first by the backend's ``__init__``) stores
+    ``params`` (an instance of the task's ``PARAMS``), sets their :meth:`~TaskParams.attributes`
+    on the env, starts the task clock ``_t`` and calls :meth:`_configure`.
+
+    Episode start, after the backend's own reset: :meth:`_init_objects` (objects placed),
+    the push cleared, :meth:`_settle` (the stiff pre-episode move), ``_t = 0``,
+    :meth:`_episode_start`. Every policy step: :meth:`_law_action`, the core's action, then
+    :meth:`_pre_step`. Every physics substep: :meth:`_substep_hook` (robosuite: before the
+    controller's update; ManiSkill: after it), then the clock advances.
+    """
+
+    PARAMS: type
+    core: Any
+    params: Any
+    _t: float
+    #: the pre-episode settle: its duration (s), target (m, world; None: stay) and tool yaw (rad)
+    SETTLE_SECONDS = 0.6
+    SETTLE_TARGET: Optional[Sequence[float]] = None
+    SETTLE_YAW = 0.0
+
+    def _take_params(self, kwargs: Dict[str, Any]) -> Any:
+        """Take the task's parameters out of ``kwargs`` (see the class docstring); returns them."""
+        self.params = self.PARAMS.from_kwargs(kwargs, owner=type(self).__name__)
+        for name, value in self.params.attributes().items():
+            setattr(self, name, value)
+        self._t = 0.0
+        self._configure()
+        return self.params
+
+    def _controller_overrides(self, extra: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+        """The law config fields the parameters imply, updated by the caller's ``controller_overrides``."""
+        return {**self.params.controller_defaults(), **(extra or {})}
+
+    # --- hooks, in the order they run -------------------------------------------------------------
+    def _configure(self) -> None:
+        """Task state derived from the parameters, before the simulator is built (hook)."""
+
+    def _init_objects(self, options: dict) -> None:
+        """Place the task's objects at the start of an episode, before the settle (hook)."""
+
+    def settle_target(self) -> Optional[np.ndarray]:
+        """Where the settle moves the end-effector before t = 0 (m, world; None: stay)."""
+        return None if self.SETTLE_TARGET is None else np.asarray(self.SETTLE_TARGET, dtype=float)
+
+    def _settle(self) -> None:
+        """The pre-episode settle (hook): level the tool and move it stiffly to :meth:`settle_target`
+        for ``SETTLE_SECONDS``, turned by ``SETTLE_YAW``; the pose reached is home."""
+        self.core.settle(self.SETTLE_SECONDS, target=self.settle_target(), yaw=self.SETTLE_YAW)
+
+    def _begin_task_episode(self) -> None:
+        """What follows the backend's reset and :meth:`_init_objects`: no push, the settle, the
+        clock at 0, the task's start."""
+        self.core.apply_push(np.zeros(3))
+        self._settle()
+        self._t = 0.0
+        self._episode_start()
+
+    def _episode_start(self) -> None:
+        """Task state at t = 0, after the settle (hook)."""
+
+    def _law_action(self, action: np.ndarray) -> np.ndarray:
+        """The action the law gets this policy step (hook; default: ``action`` itself)."""
+        return action
+
+    def _pre_step(self, action: np.ndarray) -> None:
+        """Task logic at the start of a policy step, after the core took the action (hook)."""
+
+    def _substep_hook(self) -> None:
+        """Task logic every physics substep at time ``_t`` (hook), e.g. a reference or a push."""
+
+    # --- the vilc interface's defaults ------------------------------------------------------------
+    def task_info(self) -> Dict[str, Any]:
+        """Per-step info: the core's step info (recorded into the episode statistics)."""
+        return self.core.record(self.core.step_info())
+
+    def vilc_observation(self) -> np.ndarray:
+        return self.core.observation()
+
+    def episode_metrics(self) -> Dict[str, float]:
+        return self.core.episode_metrics()
+
+    def terminated(self) -> bool:
+        return False
+
+    def _check_success(self) -> bool:
+        return False
 
 
 FORCE_PROFILES = ("train", "sinusoid", "constant", "none")

@@ -9,14 +9,14 @@ themselves, so a planner using the pure function optimises exactly the env rewar
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
 
 from vilc_tasks.contract import SpecEnvContract
 from vilc_tasks.specs.base import TaskSpec
-from vilc_tasks.specs.tasks import SPECS
+from vilc_tasks.specs.registry import gym_id_kwargs, registered_task_ids, task_classes, task_params
 
 BACKENDS = ("robosuite", "maniskill")
 
@@ -25,7 +25,7 @@ class VilcEnv(SpecEnvContract, gym.Env):
     """One task on one backend behind the gymnasium interface.
 
     Args:
-        task: task name (a key of :data:`vilc_tasks.specs.SPECS`).
+        task: task name (a task registered on some backend, see :func:`registered_task_ids`).
         backend: simulator backend: "robosuite" (MuJoCo) or "maniskill" (SAPIEN, CPU; needs the
             ``maniskill`` extra and a Vulkan driver).
         **task_kwargs: keyword arguments of the task class (alpha_Q, alpha_R, task options, and
@@ -35,8 +35,9 @@ class VilcEnv(SpecEnvContract, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str, backend: str = "robosuite", render_mode: Optional[str] = None, **task_kwargs: Any):
-        if task not in SPECS:
-            raise ValueError(f"unknown task {task!r}; valid tasks are {sorted(SPECS)}")
+        names = sorted({kwargs["task"] for kwargs in gym_id_kwargs().values()})
+        if task not in names:
+            raise ValueError(f"unknown task {task!r}; valid tasks are {names}")
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; valid backends are {list(BACKENDS)}")
         if render_mode not in (None, "rgb_array"):
@@ -106,9 +107,10 @@ def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict
     """The task's simulator env on ``backend``."""
     if backend == "maniskill":
         try:
-            from vilc_tasks.maniskill.tasks import TASKS
+            import vilc_tasks.maniskill.tasks  # noqa: F401  (registers the ManiSkill tasks)
         except ImportError as e:
             raise ImportError(f"backend='maniskill' needs mani-skill: pip install 'vilc-tasks[maniskill]' ({e})") from e
+        TASKS = task_classes("maniskill")
         if task not in TASKS:
             raise ValueError(f"{task} has no ManiSkill version yet; ManiSkill tasks are {sorted(TASKS)}")
         kwargs.setdefault("obs_mode", "none")  # this wrapper builds the observation and reward itself
@@ -116,8 +118,9 @@ def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict
         if render_mode == "rgb_array":
             kwargs.setdefault("render_mode", "rgb_array")
         return TASKS[task](**kwargs)
-    from vilc_tasks.robosuite.tasks import TASKS
+    import vilc_tasks.robosuite.tasks  # noqa: F401  (registers the robosuite tasks)
 
+    TASKS = task_classes("robosuite")
     if "robot" in kwargs:
         kwargs["robots"] = kwargs.pop("robot")
     if render_mode == "rgb_array":
@@ -128,3 +131,15 @@ def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict
 def make_env(task: str, **kwargs: Any) -> VilcEnv:
     """Entry point used by the gymnasium registry."""
     return VilcEnv(task, **kwargs)
+
+
+def register_gym_envs() -> Tuple[str, ...]:
+    """Register ``vilc/<Task>-v0`` (and ``vilc/<Task>-<CONTROLLER>-v0`` per other controller) with
+    gymnasium for every task registered on a backend; returns :func:`registered_task_ids`."""
+    for gym_id, kwargs in gym_id_kwargs().items():
+        if gym_id not in gym.registry:
+            gym.register(id=gym_id, entry_point="vilc_tasks.envs:make_env", kwargs=kwargs)
+    return registered_task_ids()
+
+
+__all__ = ["BACKENDS", "VilcEnv", "make_env", "register_gym_envs", "registered_task_ids", "task_params"]

@@ -22,14 +22,16 @@ import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.building.ground import build_ground
+from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from vilc_tasks.controllers.config import ConfigError
 from vilc_tasks.controllers.laws import rng_words, set_rng_words
-from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation
+from vilc_tasks.core import TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation
 from vilc_tasks.maniskill.agents import Panda, task_agent
 from vilc_tasks.maniskill.state import from_tensors, to_tensors, unflatten_state
 from vilc_tasks.specs.base import TaskSpec
+from vilc_tasks.specs.registry import SpecOf, register_task, variant_suffixes  # noqa: F401 (register_task for the task files)
 
 def _get(obj: Any, path: str) -> Any:
     for name in path.split("."):
@@ -123,58 +125,83 @@ class ManiSkillTaskCore(TaskCoreBase):
         self.push = np.asarray(force, dtype=float).copy()
 
 
-class VilcManiSkillEnv(BaseEnv):
-    """Base of our ManiSkill tasks. A task sets ``SPEC``, ``AGENT`` (agent class),
-    ``CONTROLLER`` (control mode) and implements the hooks ``_load_objects``,
-    ``_init_objects``, ``_episode_start`` (after the settle), ``_pre_step`` (per env step),
-    ``_substep_hook`` (per physics substep), ``vilc_observation`` and ``episode_metrics``.
+class VilcManiSkillEnv(TaskHooks, BaseEnv):
+    """Base of our ManiSkill tasks. A task is registered with ``@register_task(<Task>Params)``
+    (which registers ``VILC-<Task>-v1`` and its controller variants with ManiSkill), sets
+    ``AGENT`` (agent class), builds its scene (``_load_objects``, ``_init_objects``) and fills in
+    the hooks of :class:`~vilc_tasks.core.TaskHooks` (``_episode_start`` after the settle,
+    ``_pre_step`` per env step, ``_substep_hook`` per physics substep after the controller's
+    update, ``vilc_observation``, ``episode_metrics``). The control mode is the parameters'
+    ``control_law``.
 
     Args:
         alpha_Q, alpha_R: cost scale factors (None: the spec's).
         q_mode: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation
             (:data:`vilc_tasks.specs.base.Q_MODES`).
         controller_overrides: extra fields of the control law's config.
-        horizon: episode length in agent steps (default: the spec's).
-        sim_freq: physics rate (Hz); the control rate is the spec's 10 Hz.
+        horizon: episode length in agent steps (default: the parameters').
+        sim_freq: physics rate (Hz; default ``SIM_FREQ``); the control rate is the spec's 10 Hz.
+        contact_offset: PhysX contact offset (m, > 0) of a task whose ``CONTACT_OFFSET`` is set
+            (its default).
+        The task's parameters (the fields of its ``PARAMS``), by keyword.
         Other keyword arguments are ManiSkill's (``obs_mode``, ``reward_mode``, ``render_mode``, ...).
     """
 
+    BACKEND = "maniskill"
     SUPPORTED_ROBOTS = ["panda", "vilc_panda_cup", "vilc_panda_sweep"]
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
-    SPEC: TaskSpec
+    SPEC = SpecOf()
     AGENT: type = Panda
-    CONTROLLER = "vic"
     GRIPPER_COMMAND = 0.0  # robosuite convention: -1 open, 1 closed
-    SETTLE_TARGET: Optional[Sequence[float]] = None
-    SETTLE_YAW = 0.0
+    SIM_FREQ = SIM_FREQ
+    #: default PhysX contact offset (m) of a task that takes ``contact_offset``; None: ManiSkill's, fixed
+    CONTACT_OFFSET: Optional[float] = None
+    #: ManiSkill's ``reconfiguration_freq`` default (None: ManiSkill's)
+    RECONFIGURATION_FREQ: Optional[int] = None
     #: the task's attributes (dotted paths from the env: numbers, bools, fixed-shape arrays) that
     #: join the state dict besides the base's (:meth:`task_snapshot`)
     TASK_STATE: Tuple[str, ...] = ()
     _BASE_STATE = ("_t", "_steps", "core.push", "core.goal_pos", "core.home_pos", "core._last_action")
 
+    @classmethod
+    def _register_backend(cls) -> None:
+        """Register ``VILC-<Task>-v1`` (and ``VILC-<Task>-<CONTROLLER>-v1`` per other controller) with ManiSkill."""
+        spec = cls.PARAMS.SPEC
+        for suffix, kwargs in variant_suffixes(cls.PARAMS).items():
+            register_env(f"VILC-{spec.name}{suffix}-v1", max_episode_steps=spec.horizon, **kwargs)(cls)
+
     def __init__(self, *args: Any, alpha_Q: Optional[float] = None, alpha_R: Optional[float] = None,
-                 q_mode: Optional[str] = None, controller_overrides: Optional[Dict[str, Any]] = None, horizon: Optional[int] = None,
-                 sim_freq: int = SIM_FREQ, robot_uids: Any = None, control_mode: Optional[str] = None,
-                 sim_config: Any = None, **kwargs: Any) -> None:
-        spec = self.task_spec()
-        control_mode = control_mode or self.CONTROLLER
-        if control_mode != self.CONTROLLER:
-            raise ValueError(f"{type(self).__name__} runs control mode {self.CONTROLLER!r}, got {control_mode!r}")
+                 q_mode: Optional[str] = None, controller_overrides: Optional[Dict[str, Any]] = None,
+                 horizon: Optional[int] = None, sim_freq: Optional[int] = None, robot_uids: Any = None,
+                 control_mode: Optional[str] = None, sim_config: Any = None, **kwargs: Any) -> None:
+        if self.CONTACT_OFFSET is not None:
+            contact_offset = kwargs.pop("contact_offset", self.CONTACT_OFFSET)
+            if not contact_offset > 0:
+                raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
+            self.contact_offset = float(contact_offset)
+        params = self._take_params(kwargs)
+        spec, law = self.SPEC, params.control_law
+        control_mode = control_mode or law
+        if control_mode != law:
+            raise ValueError(f"{type(self).__name__} runs control mode {law!r}, got {control_mode!r}")
         if robot_uids not in (None, self.AGENT.uid):
             raise ValueError(f"{type(self).__name__} uses robot {self.AGENT.uid!r}, got {robot_uids!r}")
+        sim_freq = self.SIM_FREQ if sim_freq is None else sim_freq
         control_freq = int(spec.control_freq)
         if sim_freq % control_freq:
             raise ConfigError(f"sim_freq ({sim_freq} Hz) must be a multiple of the control rate {control_freq} Hz")
         self.core = ManiSkillTaskCore(self, spec, alpha_Q, alpha_R, q_mode)
-        self.horizon = int(horizon or spec.horizon)
+        self.horizon = int(horizon or params.default_horizon(spec.control_freq))
         self._push_link = None
-        self._t = 0.0
         self._steps = 0
-        agent = task_agent(self.AGENT, {self.CONTROLLER: law_overrides(spec, self.CONTROLLER, controller_overrides)})
+        overrides = law_overrides(spec, law, self._controller_overrides(controller_overrides))
+        agent = task_agent(self.AGENT, {law: overrides})
         self.SUPPORTED_ROBOTS = [agent]
         sim = sim_config or SimConfig(sim_freq=sim_freq, control_freq=control_freq, scene_config=self._scene_config())
         kwargs.setdefault("obs_mode", "state")
         kwargs.setdefault("reward_mode", "dense")
+        if self.RECONFIGURATION_FREQ is not None:
+            kwargs.setdefault("reconfiguration_freq", self.RECONFIGURATION_FREQ)
         super().__init__(*args, robot_uids=agent, control_mode=control_mode, sim_config=sim, **kwargs)
 
     # --- configuration hooks --------------------------------------------------------------------
@@ -182,6 +209,8 @@ class VilcManiSkillEnv(BaseEnv):
         return self.SPEC
 
     def _scene_config(self) -> SceneConfig:
+        if self.CONTACT_OFFSET is not None:
+            return SceneConfig(contact_offset=self.contact_offset)
         return SceneConfig()
 
     @property
@@ -221,9 +250,6 @@ class VilcManiSkillEnv(BaseEnv):
         robot.set_qvel(torch.zeros_like(robot.get_qvel()))
         self._init_objects(options)
 
-    def _init_objects(self, options: dict) -> None:
-        """Place the task's objects at the start of an episode (hook)."""
-
     def reset(self, seed: Any = None, options: Optional[dict] = None):
         if seed is not None:
             self.core.seed(int(seed if np.isscalar(seed) else seed[0]))
@@ -234,11 +260,8 @@ class VilcManiSkillEnv(BaseEnv):
         if "gripper" in parts:  # the gripper's drive target would otherwise persist from the last episode
             parts["gripper"].reset()
             parts["gripper"].set_action(torch.tensor([[-self.GRIPPER_COMMAND]], dtype=torch.float32))
-        self.core.apply_push(np.zeros(3))
-        self.core.settle(target=self.settle_target(), yaw=self.SETTLE_YAW)
-        self._t = 0.0
         self._steps = 0
-        self._episode_start()
+        self._begin_task_episode()
         reconfigured = info.get("reconfigure", False)
         info = self.get_info()
         info["reconfigure"] = reconfigured  # as ManiSkill's reset reports it (RecordEpisode reads it)
@@ -258,33 +281,21 @@ class VilcManiSkillEnv(BaseEnv):
                 obs = self._last_obs = self.get_obs(info)
         return obs, info
 
-    def settle_target(self) -> Optional[np.ndarray]:
-        """Where the settle moves the end-effector before t = 0 (m, world; None: stay)."""
-        return None if self.SETTLE_TARGET is None else np.asarray(self.SETTLE_TARGET, dtype=float)
-
-    def _episode_start(self) -> None:
-        """Task state at t = 0, after the settle (hook)."""
-
     # --- stepping -------------------------------------------------------------------------------
     def step(self, action: Any):
         a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action, dtype=float)
         a = a.reshape(-1)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
-        self.core.set_action(a[: self.task_spec().n_adapted])
-        self._pre_step(a)
-        return super().step(action)
-
-    def _pre_step(self, action: np.ndarray) -> None:
-        """Task logic before an env step's physics (hook)."""
+        law = self._law_action(a)
+        self.core.set_action(law[: self.task_spec().n_adapted])
+        self._pre_step(law)
+        return super().step(action if law is a else law)
 
     def _before_simulation_step(self) -> None:
         self._substep_hook()
         self.apply_push_now()
         self._t += 1.0 / self.sim_freq
-
-    def _substep_hook(self) -> None:
-        """Task logic before every physics substep (hook), e.g. a time-varying push."""
 
     def apply_push_now(self) -> None:
         """Apply the core's push at the end-effector for the coming substep (PhysX clears it)."""
@@ -347,10 +358,6 @@ class VilcManiSkillEnv(BaseEnv):
         self.set_state_dict(unflatten_state(state, self._init_raw_state), env_idx)
 
     # --- vilc interface -------------------------------------------------------------------------
-    def task_info(self) -> Dict[str, Any]:
-        """Per-step info: the core's step info (recorded into the episode statistics)."""
-        return self.core.record(self.core.step_info())
-
     def gripper_action(self) -> np.ndarray:
         """The constant gripper part of the action (ManiSkill's sign: +1 open)."""
         n = self.agent.action_space.shape[-1] - self.core.arm.ctrl.control_dim
@@ -368,18 +375,6 @@ class VilcManiSkillEnv(BaseEnv):
         full = np.concatenate([np.asarray(action, dtype=float), self.gripper_action()])
         self.step(full.astype(np.float32))
         return self._steps >= self.horizon, self._info
-
-    def terminated(self) -> bool:
-        return False
-
-    def _check_success(self) -> bool:
-        return False
-
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation()
-
-    def episode_metrics(self) -> Dict[str, float]:
-        return self.core.episode_metrics()
 
     def evaluate(self) -> dict:
         out = {"is_success": torch.tensor([bool(self._check_success())])}

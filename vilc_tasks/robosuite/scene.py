@@ -16,8 +16,10 @@ from robosuite.utils.observables import Observable, sensor
 
 from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
 from vilc_tasks.controllers.vic import cross3
-from vilc_tasks.core import TABLE_TOP, TaskCoreBase, law_overrides, level_orientation, scale_weights  # noqa: F401 (TABLE_TOP re-exported)
+from vilc_tasks.core import (  # noqa: F401 (TABLE_TOP re-exported)
+    TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation, scale_weights)
 from vilc_tasks.specs.base import TaskSpec, check_kwargs
+from vilc_tasks.specs.registry import SpecOf, register_task  # noqa: F401 (register_task for the task files)
 
 
 #: robosuite keyword arguments every task accepts and forwards unchanged
@@ -82,12 +84,14 @@ def setup_task(
     horizon: Optional[int],
     gripper_types: Any = "default",
     controller: str = "vic",
+    task_kwargs: Sequence[str] = (),
 ) -> Dict[str, Any]:
     """Validate a task's extra keyword arguments and robot, store robosuite's task-level settings
     (:data:`TASK_LEVEL_DEFAULTS`) on ``env``, attach its :class:`TaskCore` as ``env.core`` and
-    return the keyword arguments for ``ManipulationEnv.__init__``."""
+    return the keyword arguments for ``ManipulationEnv.__init__``. ``task_kwargs`` (the task's
+    own keyword arguments, already taken) are named among the valid ones in the error."""
     own = {k: kwargs.pop(k, v) for k, v in VILC_TASK_KWARGS.items()}
-    check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS + tuple(VILC_TASK_KWARGS))
+    check_kwargs(type(env).__name__, kwargs, ROBOSUITE_KWARGS + tuple(VILC_TASK_KWARGS) + tuple(task_kwargs))
     robot = check_robots(robots)
     settings = {k: kwargs.get(k, v) for k, v in TASK_LEVEL_DEFAULTS.items()}
     if not settings["reward_shaping"]:
@@ -117,10 +121,14 @@ def table_model(env: Any, objects: Sequence[Any] = (), friction: float = 1.0) ->
                             mujoco_objects=list(objects))
 
 
-class VilcTask:
-    """The robosuite-side task interface every task shares; mixed in before ``ManipulationEnv``
-    (``class Push(VilcTask, ManipulationEnv)``). A task sets ``GRIPPER_COMMAND`` and extends
-    :meth:`task_info`; it defines ``vilc_observation`` and ``episode_metrics`` itself.
+class VilcTask(TaskHooks):
+    """The robosuite-side task every task shares; mixed in before ``ManipulationEnv``
+    (``@register_task(PushParams) class Push(PushTaskMixin, VilcTask, ManipulationEnv)``).
+
+    A task sets ``GRIPPER_TYPES`` and ``GRIPPER_COMMAND``, builds its scene (``_load_model``,
+    ``_setup_references``) and fills in the hooks of :class:`~vilc_tasks.core.TaskHooks`; this
+    class takes the task's parameters (its ``PARAMS`` fields, by keyword) and robosuite's keyword
+    arguments, and does the bookkeeping: the core's action, the task clock, the episode start.
 
     robosuite's conventions, as its own tasks follow them:
       - ``robots``: one of :data:`~vilc_tasks.controllers.SINGLE_ARM_ROBOTS` (Panda, Sawyer, UR5e,
@@ -138,7 +146,37 @@ class VilcTask:
         ``robot0_proprio-state``.
     """
 
+    BACKEND = "robosuite"
+    SPEC = SpecOf()
     GRIPPER_COMMAND = 0.0  # constant command of the gripper part (-1 open, 1 closed; none for the cup)
+    #: the gripper the task mounts; a task whose ``GRIPPER_CHOICE`` is True also takes ``gripper_types``
+    GRIPPER_TYPES: Any = "default"
+    GRIPPER_CHOICE = False
+    #: whether robosuite's ``set_goal`` takes the law's part of the action on a policy step (a task
+    #: that applies its action itself sets False)
+    ROBOT_SETS_GOAL = True
+
+    def __init__(
+        self,
+        robots: Any = "Panda",
+        *,
+        alpha_Q: Optional[float] = None,
+        alpha_R: Optional[float] = None,
+        controller_overrides: Optional[Dict[str, Any]] = None,
+        controller_configs: Optional[dict] = None,
+        control_freq: float = 10.0,
+        horizon: Optional[int] = None,
+        **kwargs: Any,
+    ) -> None:
+        gripper_types = kwargs.pop("gripper_types", self.GRIPPER_TYPES) if self.GRIPPER_CHOICE else self.GRIPPER_TYPES
+        params = self._take_params(kwargs)
+        super().__init__(**setup_task(
+            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
+            controller_overrides=self._controller_overrides(controller_overrides),
+            controller_configs=controller_configs, control_freq=control_freq,
+            horizon=horizon or params.default_horizon(control_freq), gripper_types=gripper_types,
+            controller=params.control_law, task_kwargs=params.field_names(),
+        ))
 
     def reward(self, action: Optional[np.ndarray] = None) -> float:
         """-C, times ``reward_scale`` when that is set (the core's cost weights carry the scale)."""
@@ -159,6 +197,26 @@ class VilcTask:
         grip = robot.part_controllers.get("right_gripper")
         if grip is not None and robot.gripper["right"].dof > 0:
             grip.set_goal(np.zeros(grip.control_dim))
+        self._init_objects({})
+        self._begin_task_episode()
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        if policy_step:
+            law = self._law_action(action)
+            self.core.set_action(law[: self.SPEC.n_adapted])
+            self._pre_step(law)
+        self._substep_hook()
+        super()._pre_action(action, policy_step and self.ROBOT_SETS_GOAL)
+        self._t += self.model_timestep
+        self._post_control_hook()
+
+    def _post_control_hook(self) -> None:
+        """Task logic after the controller's update of a physics substep, the clock advanced (hook)."""
+
+    def close_gripper(self) -> None:
+        """Command the gripper part closed (the fingers close over the next substeps)."""
+        gripper = self.robots[0].gripper["right"]
+        self.robots[0].part_controllers["right_gripper"].set_goal(gripper.format_action(np.ones(gripper.dof)))
 
     def _setup_observables(self):
         observables = super()._setup_observables()
@@ -175,18 +233,8 @@ class VilcTask:
         info.update(self.task_info())
         return reward, done, info
 
-    def task_info(self) -> Dict[str, Any]:
-        """Per-step info: the core's step info (recorded into the episode statistics)."""
-        return self.core.record(self.core.step_info())
-
-    def _check_success(self) -> bool:
-        return False
-
     def gripper_action(self) -> np.ndarray:
         return self.core.gripper_action(self.GRIPPER_COMMAND)
-
-    def terminated(self) -> bool:
-        return False
 
     def vilc_reset(self, seed: int) -> Dict[str, Any]:
         """Reset with our core seeded by ``seed`` (and robosuite's own generator, which draws the

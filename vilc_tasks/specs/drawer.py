@@ -7,9 +7,22 @@ and the scene building. No simulator is imported here.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Dict, Tuple
 
 import numpy as np
+
+from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.registry import TaskParams
+
+DRAWER_OPENING = TaskSpec(
+    name="DrawerOpening",
+    adapted_dofs=("x",),
+    fixed_stiffness=(20.0, 1000.0, 1000.0),
+    horizon=50,
+    extras=(("drawer_opening", 1),),
+    cost=CostWeights(alpha_R=0.1),
+)
 
 CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 SLIDE_TRAVEL = 0.25  # m, how far the drawer slide can open
@@ -20,28 +33,34 @@ INSIDE_OFFSET = np.array([0.024, 0.0, 0.0])
 APPROACH_OFFSET = np.array([0.0, 0.0, 0.12])
 
 
-def drawer_params(distance: float, t_command: float, ramp_time: float,
-                  friction_range: Tuple[float, float]) -> Tuple[float, float, float, Tuple[float, float]]:
-    """Check and convert the task parameters.
+@dataclass(frozen=True)
+class DrawerOpeningParams(TaskParams):
+    """Parameters of DrawerOpening (see the task cards)."""
 
-    Args:
-        distance: how far the reference pulls (m), in (0, ``SLIDE_TRAVEL``].
-        t_command: when the pull starts (s).
-        ramp_time: duration of the linear pull (s); clamped to at least 1e-6 s.
-        friction_range: (low, high) of the slide's dry friction (N), 0 <= low <= high.
+    SPEC = DRAWER_OPENING
 
-    Returns:
-        (distance, t_command, ramp_time, (low, high)) as floats.
+    distance: float = 0.15
+    """how far the reference pulls (m), in (0, ``SLIDE_TRAVEL``]."""
+    t_command: float = 0.5
+    """when the pull starts (s)."""
+    ramp_time: float = 1.5
+    """duration of the linear pull (s); at least 1e-6 s."""
+    friction_range: Tuple[float, float] = (6.0, 10.0)
+    """the slide's dry friction ~ U(low, high) (N), 0 <= low <= high."""
+    damping: float = 10.0
+    """the slide's viscous damping (N s/m), >= 0."""
 
-    Raises:
-        ValueError: on a distance outside the slide's travel or a bad friction range.
-    """
-    if not 0 < distance <= SLIDE_TRAVEL:
-        raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {distance}")
-    lo, hi = (float(f) for f in friction_range)
-    if not 0 <= lo <= hi:
-        raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {friction_range}")
-    return float(distance), float(t_command), max(float(ramp_time), 1e-6), (lo, hi)
+    def __post_init__(self) -> None:
+        if not 0 < self.distance <= SLIDE_TRAVEL:
+            raise ValueError(f"distance must be in (0, 0.25] m (the slide's travel), got {self.distance}")
+        lo, hi = (float(f) for f in self.friction_range)
+        if not 0 <= lo <= hi:
+            raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {self.friction_range}")
+        if not (np.isfinite(self.damping) and self.damping >= 0):
+            raise ValueError(f"damping must be >= 0 N s/m, got {self.damping}")
+        self._normalise(distance=float(self.distance), t_command=float(self.t_command),
+                        ramp_time=max(float(self.ramp_time), 1e-6), friction_range=(lo, hi),
+                        damping=float(self.damping))
 
 
 def pull_reference(t: float, start_pos: np.ndarray, distance: float, t_command: float,
@@ -56,7 +75,7 @@ class DrawerTaskMixin:
     """DrawerOpening's methods over a few accessors; put it first in a task's bases.
 
     The task provides ``opening()`` (m), ``distance`` (m), ``t_command`` (s), ``ramp_time``
-    (s), ``start_pos`` (m, world) and ``core`` (the backend's task core).
+    (s), ``start_pos`` (m, world; set at the episode start) and ``core`` (the backend's task core).
     """
 
     distance: float
@@ -64,6 +83,10 @@ class DrawerTaskMixin:
     ramp_time: float
     start_pos: np.ndarray
     core: Any
+
+    def _configure(self) -> None:
+        super()._configure()
+        self.start_pos = np.zeros(3)
 
     def opening(self) -> float:
         """How far the drawer is open (m); read from the simulator by the backend."""

@@ -5,9 +5,22 @@ Both backends mix in :class:`FallingObjectMixin` and keep the simulator reads
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
+from dataclasses import dataclass
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
+
+from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.registry import TaskParams
+
+FALLING_OBJECT = TaskSpec(
+    name="FallingObject",
+    adapted_dofs=("z",),
+    fixed_stiffness=(1000.0, 1000.0, 20.0),
+    horizon=30,
+    extras=(("object_pos", 3),),
+    cost=CostWeights(alpha_R=0.1),
+)
 
 VARIANTS = ("single", "sequence")
 BALL_RADIUS = 0.03  # m
@@ -23,37 +36,65 @@ def default_masses(variant: str) -> tuple:
     return (0.5,) if variant == "single" else (0.25, 0.5, 0.75, 1.0)
 
 
-class FallingObjectMixin:
-    """FallingObject's parameters, drop schedule and methods over a few accessors; put it first in
-    a task's bases. The task provides ``ball_pos(i)`` (m, world), ``_place(i, p)`` (ball ``i`` at
-    rest at ``p``), ``_park(i)`` (ball ``i`` out of play), ``SPEC`` and ``core``."""
+@dataclass(frozen=True)
+class FallingObjectParams(TaskParams):
+    """Parameters of FallingObject (see the task cards)."""
 
-    SPEC: Any
-    core: Any
+    SPEC = FALLING_OBJECT
 
-    def _set_drop_params(self, variant: str, masses: Optional[Sequence[float]], height_range: Sequence[float],
-                         drop_period: float, first_drop: float, hold_time: float) -> None:
-        """Check and store the parameters (see the task cards); raises ValueError naming the bad one."""
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        self.masses = tuple(float(m) for m in (masses if masses is not None else default_masses(variant)))
-        if not self.masses or min(self.masses) <= 0:
-            raise ValueError(f"masses must be positive (kg), got {self.masses}")
-        lo, hi = (float(h) for h in height_range)
+    variant: str = "single"
+    """"single" (one ball, removed after its hold) or "sequence" (balls stay in the cup)."""
+    masses: Optional[Tuple[float, ...]] = None
+    """ball masses (kg); None: :func:`default_masses` of the variant."""
+    height_range: Tuple[float, float] = (0.5, 1.0)
+    """drop heights above the cup ~ U(low, high) (m)."""
+    drop_period: float = 2.0
+    """time between drops (s)."""
+    first_drop: float = 0.5
+    """time of the first drop (s)."""
+    hold_time: float = 1.0
+    """"single": time the ball stays in play after landing (s)."""
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        masses = tuple(float(m) for m in (self.masses if self.masses is not None else default_masses(self.variant)))
+        if not masses or min(masses) <= 0:
+            raise ValueError(f"masses must be positive (kg), got {masses}")
+        lo, hi = (float(h) for h in self.height_range)
         if not 0 < lo <= hi:
-            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {height_range}")
-        self.variant, self.height_range = variant, (lo, hi)
-        self.drop_period, self.first_drop, self.hold_time = float(drop_period), float(first_drop), float(hold_time)
+            raise ValueError(f"height_range must satisfy 0 < low <= high (m), got {self.height_range}")
+        self._normalise(masses=masses, height_range=(lo, hi), drop_period=float(self.drop_period),
+                        first_drop=float(self.first_drop), hold_time=float(self.hold_time))
+
+    def default_horizon(self, control_freq: float) -> int:
+        """Agent steps of an episode: the spec's for "single", the whole sequence plus 0.5 s otherwise."""
+        if self.variant == "single":
+            return self.spec.horizon
+        return int(round((self.first_drop + self.drop_period * len(self.masses) + 0.5) * control_freq))
+
+
+class FallingObjectMixin:
+    """FallingObject's drop schedule, hooks and methods over a few accessors; put it first in
+    a task's bases. The task provides ``ball_pos(i)`` (m, world), ``_place(i, p)`` (ball ``i`` at
+    rest at ``p``), ``_park(i)`` (ball ``i`` out of play), the parameters' attributes and ``core``."""
+
+    masses: Tuple[float, ...]
+    core: Any
+    _t: float
+
+    def _configure(self) -> None:
+        super()._configure()
         n = len(self.masses)
         self.drop_times, self.remove_times = np.full(n, np.inf), np.full(n, np.inf)
         self.drop_heights, self.drop_offsets = np.zeros(n), np.zeros((n, 2))
         self._dropped, self._removed = np.zeros(n, bool), np.zeros(n, bool)
 
-    def default_horizon(self, control_freq: float) -> int:
-        """Agent steps of an episode: the spec's for "single", the whole sequence plus 0.5 s otherwise."""
-        if self.variant == "single":
-            return self.SPEC.horizon
-        return int(round((self.first_drop + self.drop_period * len(self.masses) + 0.5) * control_freq))
+    def _episode_start(self) -> None:
+        self._draw_drops()
+
+    def _substep_hook(self) -> None:
+        self._update_drops(self._t)
 
     def _draw_drops(self) -> None:
         """The episode's drop times, heights and offsets (from the core's generator), at t = 0."""

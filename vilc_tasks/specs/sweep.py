@@ -8,15 +8,40 @@ simulator is imported here.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, List, Mapping, Optional
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from vilc_tasks.controllers.config import HFMCConfig, VICForceConfig
 from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.specs.base import TaskSpec, force_tracking_cost
-from vilc_tasks.specs.tasks import SPEC_VARIANTS
+from vilc_tasks.specs.registry import TaskParams
 
-CONTROLLERS = tuple(SPEC_VARIANTS["SweepForceTracking"])
+_VIC_FORCE, _HFMC = VICForceConfig(), HFMCConfig()
+
+#: SweepForceTracking with the VIC force-tracking controller: the action sets the adaptive law's
+#: gamma_P (m^2 s) and gamma_D (m^2/s), log-uniformly over the bounds of ``VICForceConfig``.
+SWEEP_VIC_FORCE = TaskSpec(
+    name="SweepForceTracking",
+    adapted_dofs=("gamma_p", "gamma_d"),
+    fixed_stiffness=(1000.0, 1000.0, 50.0),
+    horizon=50,
+    extras=(("f_desired", 1), ("phase", 1)),
+    action_kind="force_gains",
+    action_bounds=(_VIC_FORCE.gamma_p_bounds, _VIC_FORCE.gamma_d_bounds),
+    action_map="log",
+)
+
+#: SweepForceTracking with HFMC: the action sets the force PD gains K_lambda (1/s^2) and
+#: D_lambda (1/s), log-uniformly over the bounds of ``HFMCConfig``.
+SWEEP_HFMC = dataclasses.replace(SWEEP_VIC_FORCE, adapted_dofs=("k_lambda", "d_lambda"),
+                                 action_bounds=(_HFMC.k_lambda_bounds, _HFMC.d_lambda_bounds))
+
+#: controller -> spec, the default first
+SWEEP_SPECS = {"vic_force": SWEEP_VIC_FORCE, "hfmc": SWEEP_HFMC}
+CONTROLLERS = tuple(SWEEP_SPECS)
 PARAM_MODES = ("episode", "step")
 #: hand-set gamma_P of the adaptive law on this task (m^2 s): reaches 3 N in about 1.1 s on the
 #: default surface (the controller's generic default, 3e-4, needs about 2.5 s)
@@ -105,14 +130,80 @@ def force_tracking_metrics(t: np.ndarray, f: np.ndarray, phase: np.ndarray, err_
     return out
 
 
+@dataclass(frozen=True)
+class SweepForceTrackingParams(TaskParams):
+    """Parameters of SweepForceTracking (see the task cards)."""
+
+    SPEC = SWEEP_VIC_FORCE
+    VARIANTS = SWEEP_SPECS
+
+    controller: str = "vic_force"
+    """"vic_force" (VIC with the adaptive law on z) or "hfmc" (hybrid force/motion control)."""
+    param_mode: str = "episode"
+    """"episode" holds the first action's gains for the episode; "step" applies every action."""
+    desired_force: float = 3.0
+    """f_d along z (N), > 0."""
+    surface_stiffness: float = 1000.0
+    """the plate's spring (N/m), > 0."""
+    surface_damping: float = 5.0
+    """the plate's damper (N s/m), >= 0."""
+    friction: float = 0.1
+    """Coulomb friction of tip and plate, >= 0."""
+    force_noise_var: float = 0.015
+    """variance of the noise on each sensed force component (N^2), >= 0."""
+    approach_gap: float = 0.005
+    """gap between the tip and the resting plate at t = 0 (m), >= 0."""
+    reference_depth: float = 0.02
+    """the z reference below the resting surface (m), >= 0."""
+    contact_time: float = 2.0
+    """end of phase 1, start of the sweep (s), > 0."""
+    sweep_length: float = 0.05
+    """sweep along +x (m), >= 0."""
+    sweep_time: float = 2.5
+    """duration of the sweep (s), > 0."""
+    steady_band: float = 0.3
+    """steady-state tolerance on |F - f_d| (N), > 0."""
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.param_mode not in PARAM_MODES:
+            raise ValueError(f"param_mode must be one of {PARAM_MODES}, got {self.param_mode!r}")
+        positive = ("desired_force", "surface_stiffness", "contact_time", "sweep_time", "steady_band")
+        non_negative = ("surface_damping", "friction", "force_noise_var", "approach_gap", "reference_depth",
+                        "sweep_length")
+        for name in positive:
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in non_negative:
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
+        self._normalise(**{name: float(getattr(self, name)) for name in positive + non_negative})
+
+    def controller_defaults(self) -> Dict[str, Any]:
+        """The desired force, and ``SWEEP_GAMMA_P`` (VIC-force) or the surface stiffness (HFMC)."""
+        out: Dict[str, Any] = dict(desired_force=self.desired_force)
+        if self.controller == "vic_force":
+            out["gamma_p"] = SWEEP_GAMMA_P
+        else:
+            out["env_stiffness"] = self.surface_stiffness
+        return out
+
+    def attributes(self) -> Dict[str, Any]:
+        """The fields plus ``controller_name`` and ``force_noise_std`` (N)."""
+        return {**super().attributes(), "controller_name": self.controller,
+                "force_noise_std": float(np.sqrt(self.force_noise_var))}
+
+
 class SweepTaskMixin:
     """SweepForceTracking's methods over a few accessors; put it first in a task's bases.
 
-    :meth:`_configure_sweep` sets the parameters. The task provides ``core`` (the backend's
-    task core: ``arm`` with ``state``, ``law`` / ``hfmc``; ``goal_pos``, ``weights``,
-    ``observation``, ``step_info``), ``_controller_config()``, ``start_pos``, ``surface_top``,
-    ``tip_radius`` (m), the episode time ``_t`` (s), and resets ``_log`` (:func:`new_log`) and
-    ``_params_fixed`` at every episode start.
+    The task provides ``core`` (the backend's task core: ``arm`` with ``state``, ``law`` /
+    ``hfmc``; ``goal_pos``, ``weights``, ``observation``, ``step_info``), ``_controller_config()``,
+    ``_set_gains(a)``, ``surface_top``, ``tip_radius`` (m), the parameters' attributes and the
+    episode time ``_t`` (s).
     """
 
     SPEC: TaskSpec
@@ -120,53 +211,18 @@ class SweepTaskMixin:
     _t: float
     _log: Dict[str, List[float]]
     _params_fixed: bool
+    _held: np.ndarray
     start_pos: np.ndarray
     surface_top: float
     tip_radius: float
 
-    def _configure_sweep(self, controller: str, param_mode: str, desired_force: float, surface_stiffness: float,
-                         surface_damping: float, friction: float, force_noise_var: float, approach_gap: float,
-                         reference_depth: float, contact_time: float, sweep_length: float, sweep_time: float,
-                         steady_band: float, controller_overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
-        """Check and set the task parameters (forces N, stiffness N/m, damping N s/m, noise variance
-        N^2, lengths m, times s) and the spec of ``controller``.
-
-        Returns:
-            the control law's config overrides: the desired force, ``SWEEP_GAMMA_P`` (VIC-force) or
-            the surface stiffness (HFMC), then ``controller_overrides``.
-
-        Raises:
-            ValueError: on an unknown controller / param mode or a parameter out of range.
-        """
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-        if param_mode not in PARAM_MODES:
-            raise ValueError(f"param_mode must be one of {PARAM_MODES}, got {param_mode!r}")
-        positive = dict(desired_force=desired_force, surface_stiffness=surface_stiffness,
-                        contact_time=contact_time, sweep_time=sweep_time, steady_band=steady_band)
-        non_negative = dict(surface_damping=surface_damping, friction=friction, force_noise_var=force_noise_var,
-                            approach_gap=approach_gap, reference_depth=reference_depth, sweep_length=sweep_length)
-        for name, v in positive.items():
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
-        for name, v in non_negative.items():
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        self.SPEC = SPEC_VARIANTS["SweepForceTracking"][controller]
-        self.controller_name, self.param_mode = controller, param_mode
-        self.desired_force = float(desired_force)
-        self.surface_stiffness, self.surface_damping = float(surface_stiffness), float(surface_damping)
-        self.friction, self.force_noise_std = float(friction), float(np.sqrt(force_noise_var))
-        self.approach_gap, self.reference_depth = float(approach_gap), float(reference_depth)
-        self.contact_time, self.sweep_length, self.sweep_time = float(contact_time), float(sweep_length), float(sweep_time)
-        self.steady_band = float(steady_band)
-        overrides: Dict[str, Any] = dict(desired_force=self.desired_force)
-        if controller == "vic_force":
-            overrides["gamma_p"] = SWEEP_GAMMA_P
-        else:
-            overrides["env_stiffness"] = self.surface_stiffness
-        overrides.update(controller_overrides or {})
-        return overrides
+    def _configure(self) -> None:
+        super()._configure()
+        self._params_fixed = False
+        self._held = np.zeros(self.SPEC.n_adapted)
+        self._log = new_log()
+        self.surface_top = 0.0
+        self.start_pos = np.zeros(3)
 
     # --- actions --------------------------------------------------------------------------------
     def _controller_config(self) -> Any:
@@ -187,9 +243,16 @@ class SweepTaskMixin:
             return np.array([arm.law.gamma_p, arm.law.gamma_d], dtype=float)
         return np.array([arm.hfmc.k_lambda, arm.hfmc.d_lambda], dtype=float)
 
-    def _apply_params(self, a: np.ndarray) -> None:
-        """Apply the normalised gain action ``a`` to the controller and the core; backend write."""
+    def _set_gains(self, a: np.ndarray) -> None:
+        """Give the controller the normalised gain action ``a``; backend write."""
         raise NotImplementedError
+
+    def _apply_params(self, a: np.ndarray) -> None:
+        """Apply the normalised gain action ``a`` to the controller and the core, and hold it."""
+        a = np.asarray(a, dtype=float)
+        self._set_gains(a)
+        self.core.set_action(a)
+        self._held = a.copy()
 
     def _begin_episode(self) -> None:
         """Episode start, once the arm holds its start pose above the placed surface: force

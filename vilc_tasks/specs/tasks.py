@@ -1,89 +1,54 @@
-"""Specs of the robosuite tasks: adapted axes, stiffness bounds, horizon, cost defaults.
+"""The table of task specs, read from the declared tasks (one module per task in this package).
 
-One entry per task; the backend files import their spec from here, so the
-observation layout, bounds and reward are identical on every backend.
+Every module of :mod:`vilc_tasks.specs` other than ``base``, ``registry`` and this one declares
+one or more tasks (a :class:`~vilc_tasks.specs.registry.TaskParams` subclass with its
+``TaskSpec``); the names here are filled in when first read, so importing this module loads no
+task module.
 """
 from __future__ import annotations
 
-import dataclasses
+import importlib
+import pkgutil
+from typing import Any, Dict
 
-from vilc_tasks.controllers.config import HFMCConfig, VICForceConfig
-from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.registry import task_params
 
-_VIC_FORCE, _HFMC = VICForceConfig(), HFMCConfig()
+_NOT_TASKS = ("base", "registry", "tasks")
+#: the spec constants, by name, and the task module that holds each
+_CONSTANTS = {
+    "CARTESIAN_COMPLIANCE": "cartesian_compliance", "FALLING_OBJECT": "falling_object", "PUSH": "push",
+    "DRAWER_OPENING": "drawer", "WATER_FILLING": "water", "WATER_POURING": "water",
+    "SWEEP_VIC_FORCE": "sweep", "SWEEP_HFMC": "sweep",
+}
 
-CARTESIAN_COMPLIANCE = TaskSpec(
-    name="CartesianCompliance",
-    adapted_dofs=("x", "y", "z"),
-    fixed_stiffness=(20.0, 20.0, 20.0),
-    horizon=100,
-    cost=CostWeights(alpha_R=0.1),
-)
 
-FALLING_OBJECT = TaskSpec(
-    name="FallingObject",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 20.0),
-    horizon=30,
-    extras=(("object_pos", 3),),
-    cost=CostWeights(alpha_R=0.1),
-)
+def load_task_modules() -> None:
+    """Import every task module of this package (each declares its tasks)."""
+    import vilc_tasks.specs as package
 
-PUSH = TaskSpec(
-    name="Push",
-    adapted_dofs=("x", "y"),
-    fixed_stiffness=(20.0, 20.0, 1000.0),
-    horizon=40,
-    extras=(("cube_pos", 3), ("cube_target", 3)),
-    cost=CostWeights(alpha_R=0.1),
-)
+    for module in pkgutil.iter_modules(package.__path__):
+        if module.name not in _NOT_TASKS:
+            importlib.import_module(f"{package.__name__}.{module.name}")
 
-DRAWER_OPENING = TaskSpec(
-    name="DrawerOpening",
-    adapted_dofs=("x",),
-    fixed_stiffness=(20.0, 1000.0, 1000.0),
-    horizon=50,
-    extras=(("drawer_opening", 1),),
-    cost=CostWeights(alpha_R=0.1),
-)
 
-WATER_FILLING = TaskSpec(
-    name="WaterFilling",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 20.0),
-    horizon=60,
-    extras=(("water_mass", 1),),
-    cost=CostWeights(alpha_R=0.1),
-)
+def specs() -> Dict[str, Any]:
+    """Task name -> default spec of every declared task, alphabetical."""
+    load_task_modules()
+    return {name: params.SPEC for name, params in task_params().items()}
 
-WATER_POURING = TaskSpec(
-    name="WaterPouring",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 300.0),
-    horizon=60,
-    extras=(("water_mass", 1), ("tilt", 1)),
-    cost=CostWeights(alpha_R=0.1),
-)
 
-#: SweepForceTracking with the VIC force-tracking controller: the action sets the adaptive law's
-#: gamma_P (m^2 s) and gamma_D (m^2/s), log-uniformly over the bounds of ``VICForceConfig``.
-SWEEP_VIC_FORCE = TaskSpec(
-    name="SweepForceTracking",
-    adapted_dofs=("gamma_p", "gamma_d"),
-    fixed_stiffness=(1000.0, 1000.0, 50.0),
-    horizon=50,
-    extras=(("f_desired", 1), ("phase", 1)),
-    action_kind="force_gains",
-    action_bounds=(_VIC_FORCE.gamma_p_bounds, _VIC_FORCE.gamma_d_bounds),
-    action_map="log",
-)
+def spec_variants() -> Dict[str, Dict[str, Any]]:
+    """Task name -> (controller -> spec) of the tasks with a controller choice."""
+    load_task_modules()
+    return {name: dict(params.VARIANTS) for name, params in task_params().items() if params.VARIANTS}
 
-#: SweepForceTracking with HFMC: the action sets the force PD gains K_lambda (1/s^2) and
-#: D_lambda (1/s), log-uniformly over the bounds of ``HFMCConfig``.
-SWEEP_HFMC = dataclasses.replace(SWEEP_VIC_FORCE, adapted_dofs=("k_lambda", "d_lambda"),
-                                 action_bounds=(_HFMC.k_lambda_bounds, _HFMC.d_lambda_bounds))
 
-#: one spec per task name; tasks with a controller choice list the alternatives in ``SPEC_VARIANTS``
-SPECS = {s.name: s for s in (CARTESIAN_COMPLIANCE, FALLING_OBJECT, PUSH, DRAWER_OPENING, WATER_FILLING,
-                              WATER_POURING, SWEEP_VIC_FORCE)}
-SPEC_VARIANTS = {"SweepForceTracking": {"vic_force": SWEEP_VIC_FORCE, "hfmc": SWEEP_HFMC}}
+def __getattr__(name: str) -> Any:
+    # SPECS, SPEC_VARIANTS and the spec constants, read when first asked for
+    if name == "SPECS":
+        return specs()
+    if name == "SPEC_VARIANTS":
+        return spec_variants()
+    if name in _CONSTANTS:
+        return getattr(importlib.import_module(f"vilc_tasks.specs.{_CONSTANTS[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -9,11 +9,32 @@ providing ``positions()`` and ``release()``), reading the cup's geometry (a subc
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
 from vilc_tasks.core import TABLE_TOP
+from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.registry import TaskParams
+
+WATER_FILLING = TaskSpec(
+    name="WaterFilling",
+    adapted_dofs=("z",),
+    fixed_stiffness=(1000.0, 1000.0, 20.0),
+    horizon=60,
+    extras=(("water_mass", 1),),
+    cost=CostWeights(alpha_R=0.1),
+)
+
+WATER_POURING = TaskSpec(
+    name="WaterPouring",
+    adapted_dofs=("z",),
+    fixed_stiffness=(1000.0, 1000.0, 300.0),
+    horizon=60,
+    extras=(("water_mass", 1), ("tilt", 1)),
+    cost=CostWeights(alpha_R=0.1),
+)
 
 #: collision bit of the water: spheres touch each other and the surfaces given this bit, never robot links
 WATER_BIT = 2
@@ -59,6 +80,17 @@ def park_position(i: int, n: int, radius: float) -> np.ndarray:
     return PARK_ORIGIN + 3 * radius * np.array([i % side, i // side, 0.0])
 
 
+def check_particles(n_particles: int, radius: float, density: float = 1000.0) -> None:
+    """Raise ValueError unless ``n_particles`` is a positive integer, ``radius`` in [0.001, 0.02] m
+    and ``density`` > 0 kg/m^3."""
+    if int(n_particles) != n_particles or n_particles < 1:
+        raise ValueError(f"n_particles must be a positive integer, got {n_particles}")
+    if not 0.001 <= radius <= 0.02:
+        raise ValueError(f"particle_radius must be in [0.001, 0.02] m, got {radius}")
+    if not density > 0:
+        raise ValueError(f"density must be > 0 kg/m^3, got {density}")
+
+
 class ParticleWaterBase:
     """Water as ``n_particles`` free spheres of radius ``radius`` (m) and density ``density`` (kg/m^3);
     the simulator part (bodies, ``positions()``, ``release()``, ``park_all()``) is the backend's.
@@ -74,12 +106,7 @@ class ParticleWaterBase:
     """
 
     def __init__(self, n_particles: int, radius: float, density: float = 1000.0, friction: float = 0.3) -> None:
-        if int(n_particles) != n_particles or n_particles < 1:
-            raise ValueError(f"n_particles must be a positive integer, got {n_particles}")
-        if not 0.001 <= radius <= 0.02:
-            raise ValueError(f"particle_radius must be in [0.001, 0.02] m, got {radius}")
-        if not density > 0:
-            raise ValueError(f"density must be > 0 kg/m^3, got {density}")
+        check_particles(n_particles, radius, density)
         self.n = int(n_particles)
         self.radius = float(radius)
         self.density = float(density)
@@ -243,6 +270,100 @@ def check_spout_height(spout_height: float, cup_depth: float, radius: float) -> 
                          f"by a particle diameter, got {spout_height} m")
 
 
+@dataclass(frozen=True)
+class WaterParams(TaskParams):
+    """What both water tasks' parameters share: the particles."""
+
+    n_particles: int = 100
+    """number of water spheres."""
+    particle_radius: float = 0.005
+    """sphere radius (m), in [0.001, 0.02]; 1000 kg/m^3."""
+
+    def __post_init__(self) -> None:
+        check_particles(self.n_particles, self.particle_radius)
+
+
+@dataclass(frozen=True)
+class WaterFillingParams(WaterParams):
+    """Parameters of WaterFilling (see the task cards)."""
+
+    SPEC = WATER_FILLING
+
+    flow_rate: float = 25.0
+    """particles per second from the spout, > 0."""
+    pour_start: float = 0.5
+    """when the flow starts (s), >= 0."""
+    spout_height: float = 0.15
+    """spout above the cup floor (m); must clear the rim by a particle diameter."""
+    spout_speed: float = 1.0
+    """downward exit speed (m/s), > 0; spout_speed / flow_rate >= 2.5 particle radii."""
+    spout_jitter: float = 0.01
+    """half-width of the horizontal release offset (m), in [0, 0.04]."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.flow_rate > 0:
+            raise ValueError(f"flow_rate must be > 0 particles/s, got {self.flow_rate}")
+        if not self.spout_speed > 0:
+            raise ValueError(f"spout_speed must be > 0 m/s, got {self.spout_speed}")
+        if self.spout_speed / self.flow_rate < 2.5 * self.particle_radius:
+            raise ValueError(f"flow_rate {self.flow_rate} particles/s is too high for spout_speed "
+                             f"{self.spout_speed} m/s: consecutive particles would overlap "
+                             f"(need spout_speed / flow_rate >= 5 r)")
+        if self.pour_start < 0:
+            raise ValueError(f"pour_start must be >= 0 s, got {self.pour_start}")
+        if not 0 <= self.spout_jitter <= 0.04:
+            raise ValueError(f"spout_jitter must be in [0, 0.04] m, got {self.spout_jitter}")
+        self._normalise(flow_rate=float(self.flow_rate), pour_start=float(self.pour_start),
+                        spout_height=float(self.spout_height), spout_speed=float(self.spout_speed),
+                        spout_jitter=float(self.spout_jitter))
+
+
+@dataclass(frozen=True)
+class WaterPouringParams(WaterParams):
+    """Parameters of WaterPouring (see the task cards)."""
+
+    SPEC = WATER_POURING
+
+    tilt_angle: float = float(np.radians(120.0))
+    """final tilt about world x (rad), in (0, pi]."""
+    tilt_start: float = 0.5
+    """when the tilt starts (s), >= 0."""
+    tilt_duration: float = 3.5
+    """duration of the cosine-blended tilt (s), > 0."""
+    pour_height: float = 0.2
+    """cup floor above the table (m), in (target height + 0.02, 0.5)."""
+    target_offset: float = 0.1
+    """target cup's centre along the pour (-y) from ``POUR_XY`` (m)."""
+    target_size: Tuple[float, float, float] = (0.12, 0.14, 0.06)
+    """target cup's inner x, y, height (m), positive."""
+    settle_time: float = 1.0
+    """settling of the water in the cup before t = 0 (s), >= 0."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0 < self.tilt_angle <= np.pi:
+            raise ValueError(f"tilt_angle must be in (0, pi] rad, got {self.tilt_angle}")
+        if self.tilt_start < 0 or not self.tilt_duration > 0:
+            raise ValueError(f"need tilt_start >= 0 s and tilt_duration > 0 s, got {self.tilt_start}, "
+                             f"{self.tilt_duration}")
+        size = tuple(float(v) for v in self.target_size)
+        if len(size) != 3 or min(size) <= 0:
+            raise ValueError(f"target_size must be 3 positive lengths (m), got {self.target_size}")
+        if not size[2] + 0.02 < self.pour_height < 0.5:
+            raise ValueError(f"pour_height must be in (target height + 0.02, 0.5) m, got {self.pour_height}")
+        if self.settle_time < 0:
+            raise ValueError(f"settle_time must be >= 0 s, got {self.settle_time}")
+        self._normalise(tilt_angle=float(self.tilt_angle), tilt_start=float(self.tilt_start),
+                        tilt_duration=float(self.tilt_duration), pour_height=float(self.pour_height),
+                        target_offset=float(self.target_offset), target_size=size,
+                        settle_time=float(self.settle_time))
+
+    def controller_defaults(self) -> Dict[str, Any]:
+        """The orientation stiffness ``POUR_ORI_STIFFNESS`` (N m/rad)."""
+        return {"ori_stiffness": POUR_ORI_STIFFNESS}
+
+
 class WaterTaskMixin:
     """What both water tasks share over ``water`` (a :class:`ParticleWaterBase`), ``accounting``
     (:class:`WaterAccounting`) and ``core`` (the backend's task core); put it first in the bases."""
@@ -250,6 +371,12 @@ class WaterTaskMixin:
     water: ParticleWaterBase
     accounting: WaterAccounting
     core: Any
+    #: the backend's particle class (a :class:`ParticleWaterBase`)
+    PARTICLES: type
+
+    def _configure(self) -> None:
+        super()._configure()
+        self.water = self.PARTICLES(self.n_particles, self.particle_radius)
 
     def water_metrics(self) -> Dict[str, float]:
         """Particle counts per place (see :class:`WaterAccounting`) and the held water mass (kg)."""
@@ -272,30 +399,11 @@ class WaterFillingMixin(WaterTaskMixin):
     cup: CupGeometry
     _t: float
 
-    def _configure_filling(self, flow_rate: float, pour_start: float, spout_height: float, spout_speed: float,
-                           spout_jitter: float) -> None:
-        """Check and set the spout: ``flow_rate`` (particles/s), ``pour_start`` (s),
-        ``spout_height`` above the cup floor (m), ``spout_speed`` downward exit speed (m/s),
-        ``spout_jitter`` half-width of the horizontal release offset (m). The spout height is
-        checked against the cup separately (:func:`check_spout_height`).
+    def _episode_start(self) -> None:
+        self._start_flow()
 
-        Raises:
-            ValueError: on a parameter out of range or a flow too fast for the spout speed.
-        """
-        water = self.water
-        if not flow_rate > 0:
-            raise ValueError(f"flow_rate must be > 0 particles/s, got {flow_rate}")
-        if not spout_speed > 0:
-            raise ValueError(f"spout_speed must be > 0 m/s, got {spout_speed}")
-        if spout_speed / flow_rate < 2.5 * water.radius:
-            raise ValueError(f"flow_rate {flow_rate} particles/s is too high for spout_speed {spout_speed} m/s: "
-                             f"consecutive particles would overlap (need spout_speed / flow_rate >= 5 r)")
-        if pour_start < 0:
-            raise ValueError(f"pour_start must be >= 0 s, got {pour_start}")
-        if not 0 <= spout_jitter <= 0.04:
-            raise ValueError(f"spout_jitter must be in [0, 0.04] m, got {spout_jitter}")
-        self.flow_rate, self.pour_start = float(flow_rate), float(pour_start)
-        self.spout_height, self.spout_speed, self.spout_jitter = float(spout_height), float(spout_speed), float(spout_jitter)
+    def _substep_hook(self) -> None:
+        self._release_due()
 
     def _start_flow(self) -> None:
         """Episode start: release times (s) and horizontal offsets (m) of every particle, from the core's rng."""
@@ -331,29 +439,11 @@ class WaterPouringMixin(WaterTaskMixin):
     _t: float
     start_ori: np.ndarray
 
-    def _configure_pouring(self, tilt_angle: float, tilt_start: float, tilt_duration: float, pour_height: float,
-                           target_offset: float, target_size: Sequence[float], settle_time: float) -> None:
-        """Check and set ``tilt_angle`` (rad, (0, pi]), ``tilt_start`` / ``tilt_duration`` (s),
-        ``pour_height`` (cup floor above the table, m), ``target_offset`` (m, along the pour),
-        ``target_size`` (inner x, y, height; m) and ``settle_time`` (s).
+    def _episode_start(self) -> None:
+        self._fill_cup()
 
-        Raises:
-            ValueError: on a parameter out of range.
-        """
-        if not 0 < tilt_angle <= np.pi:
-            raise ValueError(f"tilt_angle must be in (0, pi] rad, got {tilt_angle}")
-        if tilt_start < 0 or not tilt_duration > 0:
-            raise ValueError(f"need tilt_start >= 0 s and tilt_duration > 0 s, got {tilt_start}, {tilt_duration}")
-        size = tuple(float(v) for v in target_size)
-        if len(size) != 3 or min(size) <= 0:
-            raise ValueError(f"target_size must be 3 positive lengths (m), got {target_size}")
-        if not size[2] + 0.02 < pour_height < 0.5:
-            raise ValueError(f"pour_height must be in (target height + 0.02, 0.5) m, got {pour_height}")
-        if settle_time < 0:
-            raise ValueError(f"settle_time must be >= 0 s, got {settle_time}")
-        self.tilt_angle, self.tilt_start, self.tilt_duration = float(tilt_angle), float(tilt_start), float(tilt_duration)
-        self.pour_height, self.target_offset, self.target_size = float(pour_height), float(target_offset), size
-        self.settle_time = float(settle_time)
+    def _substep_hook(self) -> None:
+        self._set_tilt_reference()
 
     def _target_center(self) -> np.ndarray:
         """Floor centre of the target cup (m, world): ``target_offset`` along -y from ``POUR_XY``."""

@@ -1,21 +1,18 @@
-"""The ManiSkill tasks (``VILC-<Task>-v1``), by task name; importing registers them."""
+"""The ManiSkill tasks (``VILC-<Task>-v1``), by task name: every module here defines task
+classes registered with :func:`~vilc_tasks.specs.registry.register_task`, which registers
+their ManiSkill ids."""
 from __future__ import annotations
 
-from vilc_tasks.maniskill.tasks.cartesian_compliance import CartesianComplianceEnv
-from vilc_tasks.maniskill.tasks.drawer_opening import DrawerOpeningEnv
-from vilc_tasks.maniskill.tasks.falling_object import FallingObjectEnv
-from vilc_tasks.maniskill.tasks.push import PushEnv
-from vilc_tasks.maniskill.tasks.sweep_force_tracking import SweepForceTrackingEnv
-from vilc_tasks.maniskill.tasks.water import WaterFillingEnv, WaterPouringEnv
+import importlib
+import pkgutil
 
-TASKS = {
-    "CartesianCompliance": CartesianComplianceEnv,
-    "FallingObject": FallingObjectEnv,
-    "Push": PushEnv,
-    "DrawerOpening": DrawerOpeningEnv,
-    "WaterFilling": WaterFillingEnv,
-    "WaterPouring": WaterPouringEnv,
-    "SweepForceTracking": SweepForceTrackingEnv,
-}
+from vilc_tasks.specs.registry import task_classes
 
-__all__ = ["TASKS"]
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")
+
+#: task name -> ManiSkill task class
+TASKS = task_classes("maniskill")
+globals().update({cls.__name__: cls for cls in TASKS.values()})
+
+__all__ = ["TASKS", *(cls.__name__ for cls in TASKS.values())]

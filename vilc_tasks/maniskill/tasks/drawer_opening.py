@@ -6,12 +6,10 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
 
 from vilc_tasks.core import TABLE_TOP
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerTaskMixin, drawer_params
-from vilc_tasks.specs.tasks import DRAWER_OPENING
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
 #: the drawer of ``drawer.xml``: slider origin above the cabinet origin (m), travel (m), mass
 #: (kg), principal inertia (kg m^2), slide armature (kg)
 SLIDER_Z = 0.08
@@ -52,7 +50,7 @@ def _color(rgba: Any) -> sapien.render.RenderMaterial:
     return sapien.render.RenderMaterial(base_color=list(rgba))
 
 
-@register_env("VILC-DrawerOpening-v1", max_episode_steps=DRAWER_OPENING.horizon)
+@register_task(DrawerOpeningParams)
 class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
     """**Task card - DrawerOpening** (thesis ch. 11 task e; ManiSkill / SAPIEN)
 
@@ -85,20 +83,12 @@ class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
     0.4 - 1.2 mm (the fingertips start 7 mm from the bar); about 60 env steps/s.
     """
 
-    SPEC = DRAWER_OPENING
     GRIPPER_COMMAND = 1.0
     TASK_STATE = ("slide_friction", "start_pos")
 
-    def __init__(self, *args: Any, distance: float = 0.15, t_command: float = 0.5, ramp_time: float = 1.5,
-                 friction_range: tuple = (6.0, 10.0), damping: float = 10.0, **kwargs: Any) -> None:
-        self.distance, self.t_command, self.ramp_time, self.friction_range = drawer_params(
-            distance, t_command, ramp_time, friction_range)
-        if not (np.isfinite(damping) and damping >= 0):
-            raise ValueError(f"damping must be >= 0 N s/m, got {damping}")
-        self.damping = float(damping)
+    def _configure(self) -> None:
+        super()._configure()
         self.slide_friction = self.friction_range[0]
-        self.start_pos = np.zeros(3)
-        super().__init__(*args, **kwargs)
 
     # --- scene ----------------------------------------------------------------------------------
     def _load_objects(self, options: dict) -> None:
@@ -178,7 +168,6 @@ class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
         core.settle(0.6, target=self._inside())
         self._reset_drawer()
         self.start_pos = core.home_pos.copy()
-        self._t = 0.0
 
     # --- stepping -------------------------------------------------------------------------------
     def _substep_hook(self) -> None:

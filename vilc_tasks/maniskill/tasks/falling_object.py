@@ -1,23 +1,20 @@
 """FallingObject on ManiSkill: catch balls dropped into a cup held compliantly."""
 from __future__ import annotations
 
-from typing import Any, List, Optional, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
-from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.maniskill.agents import PandaCup
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin
-from vilc_tasks.specs.tasks import FALLING_OBJECT
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin, FallingObjectParams
 
 BALL_FRICTION = 0.8
 
 
-@register_env("VILC-FallingObject-v1", max_episode_steps=FALLING_OBJECT.horizon)
+@register_task(FallingObjectParams)
 class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b; ManiSkill / SAPIEN)
 
@@ -55,25 +52,10 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
     """
 
-    SPEC = FALLING_OBJECT
     AGENT = PandaCup
-    CONTROLLER = "vic"
+    CONTACT_OFFSET = 0.005  # m
     TASK_STATE = ("drop_times", "remove_times", "drop_heights", "drop_offsets", "_dropped", "_removed")
-
-    def __init__(self, *args: Any, variant: str = "single", masses: Optional[Sequence[float]] = None,
-                 height_range: Sequence[float] = (0.5, 1.0), drop_period: float = 2.0, first_drop: float = 0.5,
-                 hold_time: float = 1.0, contact_offset: float = 0.005, horizon: Optional[int] = None,
-                 **kwargs: Any) -> None:
-        self._set_drop_params(variant, masses, height_range, drop_period, first_drop, hold_time)
-        if not contact_offset > 0:
-            raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
-        self.contact_offset = float(contact_offset)
-        horizon = horizon or self.default_horizon(self.SPEC.control_freq)
-        self.balls: List[Any] = []
-        super().__init__(*args, horizon=horizon, **kwargs)
-
-    def _scene_config(self) -> SceneConfig:
-        return SceneConfig(contact_offset=self.contact_offset)
+    balls: Sequence[Any] = ()
 
     # --- scene ----------------------------------------------------------------------------------
     def _load_objects(self, options: dict) -> None:
@@ -105,12 +87,6 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
         for i in range(len(self.balls)):
             self._park(i)
 
-    def _episode_start(self) -> None:
-        self._draw_drops()
-
-    def _substep_hook(self) -> None:
-        self._update_drops(self._t)
-
     # --- readings -------------------------------------------------------------------------------
     def ball_pos(self, i: int) -> np.ndarray:
         """Centre of ball ``i`` (m, world)."""
@@ -119,5 +95,3 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
     def ball_masses(self) -> np.ndarray:
         """The simulated ball masses (kg)."""
         return np.array([float(b.get_mass()[0]) for b in self.balls])
-
-

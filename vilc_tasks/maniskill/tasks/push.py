@@ -6,17 +6,12 @@ from typing import Any, Sequence
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
-from mani_skill.utils.structs.types import SceneConfig
 
-from vilc_tasks.core import TABLE_TOP
+from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.agents import Panda
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, build_box
-from vilc_tasks.specs.push import SUCCESS_RADIUS, PushTaskMixin  # noqa: F401 (SUCCESS_RADIUS re-exported)
-from vilc_tasks.specs.tasks import PUSH
-
-CUBE_HALF = 0.025  # m, as on robosuite
-CUBE_START = (0.0, -0.05, TABLE_TOP + CUBE_HALF)  # m, world
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, build_box, register_task
+from vilc_tasks.specs.push import (  # noqa: F401 (SUCCESS_RADIUS re-exported)
+    CUBE_HALF, CUBE_START, SUCCESS_RADIUS, PushParams, PushTaskMixin, push_heading)
 #: Where the closed fingers start, behind the cube face they push (m). ManiSkill's Panda fingers
 #: (``panda_v2.urdf``) are flat in front from 9.5 mm below the TCP to 28.6 mm above it and
 #: 8.8 mm deep along the push, and 11 mm deep from 24 mm above the TCP. With the TCP at
@@ -28,7 +23,7 @@ TCP_STANDOFF = 0.0095  # TCP behind the cube face, along the push
 PARK = (0.6, 0.6, CUBE_HALF)  # m: on the ground beside the table while the gripper moves into place
 
 
-@register_env("VILC-Push-v1", max_episode_steps=PUSH.horizon)
+@register_task(PushParams)
 class PushEnv(PushTaskMixin, VilcManiSkillEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c; ManiSkill / SAPIEN)
 
@@ -54,39 +49,12 @@ class PushEnv(PushTaskMixin, VilcManiSkillEnv):
     reference.
     """
 
-    SPEC = PUSH
     AGENT = Panda
-    CONTROLLER = "vic"
     GRIPPER_COMMAND = 1.0  # closed
+    CONTACT_OFFSET = 0.005  # m
     TCP_HEIGHT = TCP_HEIGHT
     TCP_STANDOFF = TCP_STANDOFF
     TASK_STATE = ("cube_mass", "cube_target", "start_pos")
-
-    def __init__(self, *args: Any, mass_range: Sequence[float] = (0.5, 3.0), offset: Sequence[float] = (0.1, 0.1),
-                 t_command: float = 0.5, ramp_time: float = 1.0, table_friction: float = 0.4,
-                 contact_offset: float = 0.005, **kwargs: Any) -> None:
-        lo, hi = (float(m) for m in mass_range)
-        if not 0 < lo <= hi:
-            raise ValueError(f"mass_range must satisfy 0 < low <= high (kg), got {mass_range}")
-        self.mass_range = (lo, hi)
-        off = np.asarray(offset, dtype=float).reshape(-1)
-        if off.shape != (2,) or not np.all(np.isfinite(off)) or not np.linalg.norm(off) > 0:
-            raise ValueError(f"offset must be a non-zero (dx, dy) in m, got {offset}")
-        self.offset = np.array([*off, 0.0])
-        self.t_command, self.ramp_time = float(t_command), max(float(ramp_time), 1e-6)
-        if not table_friction >= 0:
-            raise ValueError(f"table_friction must be >= 0, got {table_friction}")
-        self.table_friction = float(table_friction)
-        if not contact_offset > 0:
-            raise ValueError(f"contact_offset must be positive (m), got {contact_offset}")
-        self.contact_offset = float(contact_offset)
-        self.cube_mass = float(lo)
-        self.cube_target = np.array(CUBE_START) + self.offset
-        self.start_pos = np.zeros(3)
-        super().__init__(*args, **kwargs)
-
-    def _scene_config(self) -> SceneConfig:
-        return SceneConfig(contact_offset=self.contact_offset)
 
     # --- scene ----------------------------------------------------------------------------------
     def _material(self) -> Any:
@@ -125,25 +93,14 @@ class PushEnv(PushTaskMixin, VilcManiSkillEnv):
         core = self.core
         self._set_cube_mass(float(core.rng.uniform(*self.mass_range)))
         # fingers closed (the base's reset set the gripper target): move above the contact point,
-        # the hand turned to face the push (45 deg, robosuite's 0.785, for the default offset;
-        # the settle before left it heading along world x), then down to it
-        u = self.offset / np.linalg.norm(self.offset)
-        heading = float(np.arctan2(u[1], u[0]))
-        cube_start = np.array(CUBE_START)
-        contact = cube_start - (CUBE_HALF + self.TCP_STANDOFF) * u
-        contact[2] = TABLE_TOP + self.TCP_HEIGHT
-        above = contact + [0.0, 0.0, 0.1]
-        core.settle(0.8, target=above, yaw=heading)
+        # the hand turned to face the push (the settle before left it heading along world x), then down to it
+        heading = push_heading(self.offset)
+        contact = self.contact_point()
+        core.settle(0.8, target=contact + [0.0, 0.0, 0.1], yaw=heading)
         core.settle(0.6, target=contact)
-        self._place_cube(cube_start, yaw=heading)
-        self.cube_target = cube_start + self.offset
+        self._place_cube(CUBE_START, yaw=heading)
+        self.cube_target = np.array(CUBE_START) + self.offset
         self.start_pos = core.home_pos.copy()
-
-    def _substep_hook(self) -> None:
-        core = self.core
-        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
-        core.goal_pos = self.start_pos + s * self.offset
-        core.arm.set_reference(core.goal_pos)
 
     # --- readings -------------------------------------------------------------------------------
     def cube_pos(self) -> np.ndarray:

@@ -1,20 +1,17 @@
 """SweepForceTracking on ManiSkill: press a spherical tip on a compliant surface with 3 N, then sweep 5 cm."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict
 
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.maniskill.agents import PandaSweepTip
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.base import TaskSpec
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
-    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepTaskMixin, new_log, steady_state_time)
-from vilc_tasks.specs.tasks import SWEEP_VIC_FORCE
+    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
 #: the spring-mounted plate (``spring_surface.xml``): half sizes (m), mass (kg), principal inertia
 #: (kg m^2), joint range of the vertical slide (m, positive up), stand half sizes (visual only)
 PLATE_HALF = (0.15, 0.15, 0.005)
@@ -36,7 +33,7 @@ _X_TO_Z = sapien.Pose(q=[np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0])
 _NO_TABLE_BIT = 27
 
 
-@register_env("VILC-SweepForceTracking-v1", max_episode_steps=SWEEP_VIC_FORCE.horizon)
+@register_task(SweepForceTrackingParams)
 class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9; ManiSkill / SAPIEN)
 
@@ -86,29 +83,7 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     """
 
     AGENT = PandaSweepTip
-    CONTROLLER = "vic_force"
-    SPEC: TaskSpec = SWEEP_VIC_FORCE
     TASK_STATE = ("_params_fixed", "_held", "surface_top", "start_pos")
-
-    def __init__(self, *args: Any, controller: str = "vic_force", param_mode: str = "episode",
-                 desired_force: float = 3.0, surface_stiffness: float = 1000.0, surface_damping: float = 5.0,
-                 friction: float = 0.1, force_noise_var: float = 0.015, approach_gap: float = 0.005,
-                 reference_depth: float = 0.02, contact_time: float = 2.0, sweep_length: float = 0.05,
-                 sweep_time: float = 2.5, steady_band: float = 0.3,
-                 controller_overrides: Optional[Dict[str, Any]] = None, **kwargs: Any) -> None:
-        overrides = self._configure_sweep(
-            controller, param_mode, desired_force, surface_stiffness, surface_damping, friction, force_noise_var,
-            approach_gap, reference_depth, contact_time, sweep_length, sweep_time, steady_band, controller_overrides)
-        self.CONTROLLER = controller
-        self._params_fixed = False
-        self._held = np.zeros(self.SPEC.n_adapted)
-        self._log: Dict[str, list] = new_log()
-        self.surface_top = 0.0
-        self.start_pos = np.zeros(3)
-        super().__init__(*args, controller_overrides=overrides, **kwargs)
-
-    def task_spec(self) -> TaskSpec:
-        return self.SPEC
 
     # --- scene ----------------------------------------------------------------------------------
     def _scene_config(self) -> SceneConfig:
@@ -183,13 +158,9 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
         self._init_objects({})
         self.surface_top = float(top)
 
-    def reset(self, seed: Any = None, options: Optional[dict] = None):
-        # robosuite's task starts from the initial joints without the leveling settle: the
-        # settle is replaced by holding the start pose (and, with HFMC, a settle would press down)
-        self.core.settle = self._hold_start
-        return super().reset(seed=seed, options=options)
-
-    def _hold_start(self, seconds: float = 0.0, target: Any = None, yaw: float = 0.0) -> None:
+    def _settle(self) -> None:
+        # robosuite's task starts from the initial joints without the leveling settle: hold the
+        # start pose instead (with HFMC a settle would press down)
         self.core.take_home()
 
     def _episode_start(self) -> None:
@@ -215,23 +186,17 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     def _controller_config(self) -> Any:
         return self.core.arm.ctrl.config
 
-    def _apply_params(self, a: np.ndarray) -> None:
-        a = np.asarray(a, dtype=float)
+    def _set_gains(self, a: np.ndarray) -> None:
         self.core.arm.set_action(a)
-        self.core.set_action(a)
-        self._held = a.copy()
 
-    def step(self, action: Any):
-        a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action, dtype=float)
-        a = np.array(a, dtype=np.float32).reshape(-1)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}")
+    def _law_action(self, action: np.ndarray) -> np.ndarray:
+        a = np.array(action, dtype=np.float32)
         n = self.SPEC.n_adapted
         if self._accept_params():
             self._held = a[:n].astype(float)
         else:
             a[:n] = self._held  # "episode" mode: the first action's gains stay
-        return super().step(a)
+        return a
 
     def _substep_hook(self) -> None:
         # the controller has just sensed and acted with the reference of time _t; log as robosuite
@@ -244,6 +209,3 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     def compute_dense_reward(self, obs: Any, action: Any, info: dict) -> torch.Tensor:
         return torch.tensor([self.reward()], dtype=torch.float32)
 
-
-register_env("VILC-SweepForceTracking-HFMC-v1", max_episode_steps=SWEEP_VIC_FORCE.horizon,
-             controller="hfmc")(SweepForceTrackingEnv)

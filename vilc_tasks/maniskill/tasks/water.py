@@ -27,17 +27,16 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import sapien
-from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.agents import PandaCup
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv
-from vilc_tasks.specs.tasks import WATER_FILLING, WATER_POURING
+from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
     FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
-    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterPouringMixin, WaterTaskMixin, check_spout_height,
-    cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box, tilt_rotation)
+    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,
+    WaterTaskMixin, check_spout_height, cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box,
+    tilt_rotation)
 
 #: physics rate of the water tasks (Hz); the cup's sag under the water matches W / K at it
 SIM_FREQ_WATER = 200
@@ -172,16 +171,14 @@ class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
     """What both water tasks share: the cup agent, the PhysX settings, the water and its metrics."""
 
     AGENT = PandaCup
-    CONTROLLER = "vic"
+    SIM_FREQ = SIM_FREQ_WATER
+    PARTICLES = ParticleWater
+    # PhysX keeps history across resets (contact caches, pair order): the same seed gives the
+    # same episode only in a fresh scene, so the scene is rebuilt at every reset (~0.2-0.4 s)
+    RECONFIGURATION_FREQ = 1
 
     water: ParticleWater
     accounting: WaterAccounting
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        # PhysX keeps history across resets (contact caches, pair order): the same seed gives the
-        # same episode only in a fresh scene, so the scene is rebuilt at every reset (~0.2-0.4 s)
-        kwargs.setdefault("reconfiguration_freq", 1)
-        super().__init__(*args, **kwargs)
 
     def _scene_config(self) -> SceneConfig:
         return SceneConfig(contact_offset=CONTACT_OFFSET, solver_position_iterations=SOLVER_POSITION_ITERATIONS,
@@ -204,7 +201,7 @@ class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
         self.water.set_released(self.water.released)
 
 
-@register_env("VILC-WaterFilling-v1", max_episode_steps=WATER_FILLING.horizon)
+@register_task(WaterFillingParams)
 class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c; ManiSkill / SAPIEN)
 
@@ -248,28 +245,17 @@ class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
     the same run); reset about 0.25 s.
     """
 
-    SPEC = WATER_FILLING
     TASK_STATE = ("_next", "release_times", "release_offsets", "water.released")
 
-    def __init__(self, *args: Any, n_particles: int = 100, particle_radius: float = 0.005,
-                 flow_rate: float = 25.0, pour_start: float = 0.5, spout_height: float = 0.15,
-                 spout_speed: float = 1.0, spout_jitter: float = 0.01, sim_freq: int = SIM_FREQ_WATER,
-                 **kwargs: Any) -> None:
-        self.water = water = ParticleWater(n_particles, particle_radius)
-        self._configure_filling(flow_rate, pour_start, spout_height, spout_speed, spout_jitter)
+    def _configure(self) -> None:
+        super()._configure()
+        water = self.water
         self.cup = HeldCup()
-        check_spout_height(spout_height, self.cup.depth, water.radius)
+        check_spout_height(self.spout_height, self.cup.depth, water.radius)
         self.accounting = WaterAccounting(water, self.cup)
         self.release_times = self.pour_start + np.arange(water.n) / self.flow_rate
         self.release_offsets = np.zeros((water.n, 2))
         self._next = 0
-        super().__init__(*args, sim_freq=sim_freq, **kwargs)
-
-    def _episode_start(self) -> None:
-        self._start_flow()
-
-    def _substep_hook(self) -> None:
-        self._release_due()
 
 
 class TargetCup:
@@ -302,7 +288,7 @@ class TargetCup:
         return target_inner_box(self.center, self.inner)
 
 
-@register_env("VILC-WaterPouring-v1", max_episode_steps=WATER_POURING.horizon)
+@register_task(WaterPouringParams)
 class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d; ManiSkill / SAPIEN)
 
@@ -346,31 +332,15 @@ class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
     0.4-0.5 s.
     """
 
-    SPEC = WATER_POURING
     TASK_STATE = ("start_ori", "water.released")
 
-    def __init__(self, *args: Any, n_particles: int = 100, particle_radius: float = 0.005,
-                 tilt_angle: float = np.radians(120.0), tilt_start: float = 0.5, tilt_duration: float = 3.5,
-                 pour_height: float = 0.2, target_offset: float = 0.1,
-                 target_size: Sequence[float] = (0.12, 0.14, 0.06), settle_time: float = 1.0,
-                 controller_overrides: Optional[Dict[str, Any]] = None, sim_freq: int = SIM_FREQ_WATER,
-                 **kwargs: Any) -> None:
-        self.water = ParticleWater(n_particles, particle_radius)
-        self._configure_pouring(tilt_angle, tilt_start, tilt_duration, pour_height, target_offset, target_size,
-                                settle_time)
+    def _configure(self) -> None:
+        super()._configure()
         self.cup = HeldCup()
         self.lattice = self._lattice()
         self.target = TargetCup(self._target_center(), self.target_size)
         self.accounting = WaterAccounting(self.water, self.cup, self.target.inner_box())
         self.start_ori = np.eye(3)
-        overrides = {"ori_stiffness": POUR_ORI_STIFFNESS, **(controller_overrides or {})}
-        super().__init__(*args, controller_overrides=overrides, sim_freq=sim_freq, **kwargs)
 
     def _load_task_objects(self) -> None:
         self.target_cup = self.target.build(self.scene)
-
-    def _episode_start(self) -> None:
-        self._fill_cup()
-
-    def _substep_hook(self) -> None:
-        self._set_tilt_reference()

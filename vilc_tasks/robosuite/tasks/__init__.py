@@ -1,20 +1,15 @@
-"""robosuite task environments, registered by class name on import."""
-from vilc_tasks.robosuite.tasks.cartesian_compliance import CartesianCompliance
-from vilc_tasks.robosuite.tasks.drawer_opening import DrawerOpening
-from vilc_tasks.robosuite.tasks.falling_object import FallingObject
-from vilc_tasks.robosuite.tasks.push import Push
-from vilc_tasks.robosuite.tasks.sweep_force_tracking import SweepForceTracking
-from vilc_tasks.robosuite.tasks.water import WaterFilling, WaterPouring
+"""robosuite task environments: every module here defines task classes registered with
+:func:`~vilc_tasks.specs.registry.register_task` (and, by class name, with robosuite)."""
+import importlib
+import pkgutil
 
-TASKS = {
-    "CartesianCompliance": CartesianCompliance,
-    "FallingObject": FallingObject,
-    "Push": Push,
-    "DrawerOpening": DrawerOpening,
-    "WaterFilling": WaterFilling,
-    "WaterPouring": WaterPouring,
-    "SweepForceTracking": SweepForceTracking,
-}
+from vilc_tasks.specs.registry import task_classes
 
-__all__ = ["TASKS", "CartesianCompliance", "DrawerOpening", "FallingObject", "Push", "SweepForceTracking",
-           "WaterFilling", "WaterPouring"]
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")
+
+#: task name -> robosuite task class
+TASKS = task_classes("robosuite")
+globals().update({cls.__name__: cls for cls in TASKS.values()})
+
+__all__ = ["TASKS", *(cls.__name__ for cls in TASKS.values())]

@@ -1,18 +1,15 @@
 """CartesianCompliance: hold a pose while external forces push the end-effector."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
-
-import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
-from vilc_tasks.core import FORCE_PROFILES, PushProfile  # noqa: F401 (FORCE_PROFILES re-exported)
-from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
-from vilc_tasks.specs.tasks import CARTESIAN_COMPLIANCE
+from vilc_tasks.core import FORCE_PROFILES, PushProfile  # noqa: F401 (FORCE_PROFILES, PushProfile re-exported)
+from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
+from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
 
-
-class CartesianCompliance(VilcTask, ManipulationEnv):
+@register_task(CartesianComplianceParams)
+class CartesianCompliance(CartesianComplianceMixin, VilcTask, ManipulationEnv):
     """**Task card - CartesianCompliance** (thesis ch. 11, task a)
 
     **Overview**: a Panda arm under force-based VIC holds its end-effector at a
@@ -30,6 +27,10 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
       - ``"constant"``: the constant ``force=(fx, fy, fz)`` (N) from t = 0;
       - ``"none"``: no external force.
 
+    **Parameters**: :class:`~vilc_tasks.specs.cartesian_compliance.CartesianComplianceParams`
+    (``force_profile``, ``force``, ``amplitude``, ``frequency``, ``noise``, ``resample_period``,
+    ``force_range``, ``goal_range``), by keyword; also ``gripper_types``.
+
     **Randomisation**: the train forces and goals and the sinusoid noise, from the reset seed.
 
     **Episode**: 10 s at 10 Hz (100 steps). **Metrics**: deviation (m), max/mean deviation,
@@ -42,67 +43,10 @@ class CartesianCompliance(VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    SPEC = CARTESIAN_COMPLIANCE
     GRIPPER_COMMAND = -1.0
+    GRIPPER_CHOICE = True
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        force_profile: str = "sinusoid",
-        force: Sequence[float] = (0.0, 0.0, 0.0),
-        amplitude: float = 10.0,
-        frequency: float = 0.25,
-        noise: float = 5.0,
-        resample_period: Optional[float] = None,
-        force_range: float = 20.0,
-        goal_range: float = 0.1,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        gripper_types: Any = "default",
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        self.profile = PushProfile(force_profile, force, amplitude, frequency, noise, resample_period,
-                                   force_range, goal_range)
-        self.force_profile = force_profile
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides=controller_overrides, controller_configs=controller_configs,
-            control_freq=control_freq, horizon=horizon, gripper_types=gripper_types,
-        ))
-
-    # --- robosuite hooks, in their usual order ------------------------------------------------
+    # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
         self.model = table_model(self)
-
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
-        self.core.settle()
-        self._t = 0.0
-        self.profile.reset()
-        self.core.apply_push(np.zeros(3))
-
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        core = self.core
-        if policy_step:
-            core.set_action(action[: self.SPEC.n_adapted])
-            self.profile.begin_step(core)
-        core.apply_push(self.profile.substep(self._t, core))
-        super()._pre_action(action, policy_step)
-        self._t += self.model_timestep
-
-    def external_force(self, t: float) -> np.ndarray:
-        """External force (N, world) of the current profile at time t (s)."""
-        return self.profile.force(t)
-
-    # --- vilc interface ---------------------------------------------------------------------
-    def vilc_observation(self) -> np.ndarray:
-        return self.core.observation()
-
-    def episode_metrics(self) -> Dict[str, float]:
-        return self.core.episode_metrics()

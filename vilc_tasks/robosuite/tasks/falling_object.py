@@ -1,18 +1,16 @@
 """FallingObject: catch objects dropped into a cup held compliantly."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
-
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
-from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
-from vilc_tasks.specs.falling_object import BALL_RADIUS, VARIANTS, FallingObjectMixin  # noqa: F401 (re-exported)
-from vilc_tasks.specs.tasks import FALLING_OBJECT
+from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
+from vilc_tasks.specs.falling_object import (  # noqa: F401 (BALL_RADIUS, VARIANTS re-exported)
+    BALL_RADIUS, VARIANTS, FallingObjectMixin, FallingObjectParams)
 
 
-
+@register_task(FallingObjectParams)
 class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b)
 
@@ -28,6 +26,9 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
       - ``"sequence"``: four balls of 0.25, 0.5, 0.75, 1.0 kg dropped every 2 s from
         U(0.5, 1.0) m, they stay in the cup (90 steps).
 
+    **Parameters**: :class:`~vilc_tasks.specs.falling_object.FallingObjectParams` (``variant``,
+    ``masses``, ``height_range``, ``drop_period``, ``first_drop``, ``hold_time``), by keyword.
+
     **Randomisation**: drop heights and a +-1 cm horizontal offset of each drop.
 
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
@@ -39,34 +40,9 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    SPEC = FALLING_OBJECT
+    GRIPPER_TYPES = "CupGripper"
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        variant: str = "single",
-        masses: Optional[Sequence[float]] = None,
-        height_range: Sequence[float] = (0.5, 1.0),
-        drop_period: float = 2.0,
-        first_drop: float = 0.5,
-        hold_time: float = 1.0,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        self._set_drop_params(variant, masses, height_range, drop_period, first_drop, hold_time)
-        horizon = horizon or self.default_horizon(control_freq)
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides=controller_overrides, controller_configs=controller_configs,
-            control_freq=control_freq, horizon=horizon, gripper_types="CupGripper",
-        ))
-
+    # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
         self.balls = [
@@ -99,20 +75,9 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
         d.qpos[a : a + 7] = [2.0 + 0.2 * i, 2.0, BALL_RADIUS, 1, 0, 0, 0]
         d.qvel[v : v + 6] = 0.0
 
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
+    def _init_objects(self, options: dict) -> None:
         for i in range(len(self.balls)):
             self._park(i)
-        self.core.settle()
-        self._draw_drops()
-        self._t = 0.0
-
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        if policy_step:
-            self.core.set_action(action[: self.SPEC.n_adapted])
-        self._update_drops(self._t)
-        super()._pre_action(action, policy_step)
-        self._t += self.model_timestep
 
     def ball_pos(self, i: int) -> np.ndarray:
         """Centre of ball ``i`` (m, world)."""

@@ -1,19 +1,18 @@
 """Push: push a cube over a surface with friction to a target 10 cm away in x and y."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
-
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BoxObject
 
-from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model
-from vilc_tasks.specs.push import SUCCESS_RADIUS, PushTaskMixin  # noqa: F401 (SUCCESS_RADIUS re-exported)
-from vilc_tasks.specs.tasks import PUSH
+from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, register_task, table_model
+from vilc_tasks.specs.push import (  # noqa: F401 (CUBE_HALF, SUCCESS_RADIUS re-exported)
+    CUBE_HALF, CUBE_START, SUCCESS_RADIUS, PushParams, PushTaskMixin, push_heading)
 
-CUBE_HALF = 0.025  # m
+PARK = (0.6, 0.6, TABLE_TOP + CUBE_HALF)  # m, world: the cube waits here while the gripper moves into place
 
 
+@register_task(PushParams)
 class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c)
 
@@ -24,6 +23,9 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     x and y must rise to overcome the cube's inertia and friction, then fall.
 
     **Adapted stiffness**: K_x, K_y in [20, 2000] N/m; K_z fixed at 1000 N/m.
+
+    **Parameters**: :class:`~vilc_tasks.specs.push.PushParams` (``mass_range``, ``offset``,
+    ``t_command``, ``ramp_time``, ``table_friction``), by keyword.
 
     **Randomisation**: cube mass ~ U(``mass_range``) kg (default 0.5-3.0, thesis ch. 11;
     ch. 10 used 0.5-1.0).
@@ -38,41 +40,11 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    SPEC = PUSH
     GRIPPER_COMMAND = 1.0
+    TCP_STANDOFF = 0.012  # m, see PushTaskMixin.contact_point
+    TCP_HEIGHT = 0.025  # m, the cube's mid-height
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        mass_range: Sequence[float] = (0.5, 3.0),
-        offset: Sequence[float] = (0.1, 0.1),
-        t_command: float = 0.5,
-        ramp_time: float = 1.0,
-        table_friction: float = 0.4,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        lo, hi = (float(m) for m in mass_range)
-        if not 0 < lo <= hi:
-            raise ValueError(f"mass_range must satisfy 0 < low <= high (kg), got {mass_range}")
-        self.mass_range = (lo, hi)
-        self.offset = np.array([*offset, 0.0], dtype=float)
-        if self.offset.shape != (3,):
-            raise ValueError(f"offset must be (dx, dy) in m, got {offset}")
-        self.t_command, self.ramp_time = float(t_command), max(float(ramp_time), 1e-6)
-        self.table_friction = float(table_friction)
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides=controller_overrides, controller_configs=controller_configs,
-            control_freq=control_freq, horizon=horizon, gripper_types="default",
-        ))
-
+    # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
         self.cube = BoxObject(name="cube", size=[CUBE_HALF] * 3, rgba=[0.8, 0.2, 0.2, 1], density=1000.0,
@@ -88,45 +60,35 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
         self._base_mass = float(m.body_mass[self.cube_body])
         self._base_inertia = m.body_inertia[self.cube_body].copy()
 
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
-        core = self.core
-        m, d = self.sim.model, self.sim.data
-        mass = core.rng.uniform(*self.mass_range)
+    def _place_cube(self, p: np.ndarray, yaw: float = 0.0) -> None:
+        d = self.sim.data
+        a, v = self.cube_qpos, self.cube_qvel
+        d.qpos[a : a + 7] = [*p, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        d.qvel[v : v + 6] = 0.0
+
+    def _init_objects(self, options: dict) -> None:
+        m = self.sim.model
+        mass = self.core.rng.uniform(*self.mass_range)
         m.body_mass[self.cube_body] = mass
         m.body_inertia[self.cube_body] = self._base_inertia * mass / self._base_mass
         self.cube_mass = mass
-        # park the cube while the gripper moves into place behind it
-        a, v = self.cube_qpos, self.cube_qvel
-        d.qpos[a : a + 7] = [0.6, 0.6, TABLE_TOP + CUBE_HALF, 1, 0, 0, 0]
-        d.qvel[v : v + 6] = 0.0
-        gripper = self.robots[0].gripper["right"]
-        self.robots[0].part_controllers["right_gripper"].set_goal(gripper.format_action(np.ones(gripper.dof)))
-        arm = core.arm
-        u = self.offset / np.linalg.norm(self.offset)
-        cube_start = np.array([0.0, -0.05, TABLE_TOP + CUBE_HALF])
-        contact = cube_start - (CUBE_HALF + 0.012) * u
-        contact[2] = TABLE_TOP + 0.025
-        arm.set_reference(contact + [0, 0, 0.1])
-        core.settle(0.8, target=contact + [0, 0, 0.1], yaw=0.785)
-        core.settle(0.6, target=contact)
-        yaw = np.arctan2(u[1], u[0])
-        d.qpos[a : a + 7] = [*cube_start, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
-        d.qvel[v : v + 6] = 0.0
-        self.sim.forward()
-        self.cube_target = cube_start + self.offset
-        self.start_pos = core.home_pos.copy()
-        self._t = 0.0
+        self._place_cube(PARK)
+        self.close_gripper()
 
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+    # --- episode ------------------------------------------------------------------------------
+    def _settle(self) -> None:
+        # above the contact point, the hand turned to face the push
+        above = self.contact_point() + [0, 0, 0.1]
+        self.core.arm.set_reference(above)
+        self.core.settle(0.8, target=above, yaw=0.785)
+
+    def _episode_start(self) -> None:
         core = self.core
-        if policy_step:
-            core.set_action(action[: self.SPEC.n_adapted])
-        s = np.clip((self._t - self.t_command) / self.ramp_time, 0.0, 1.0)
-        core.goal_pos = self.start_pos + s * self.offset
-        core.arm.set_reference(core.goal_pos)
-        super()._pre_action(action, policy_step)
-        self._t += self.model_timestep
+        core.settle(0.6, target=self.contact_point())
+        self._place_cube(np.array(CUBE_START), yaw=push_heading(self.offset))
+        self.sim.forward()
+        self.cube_target = np.array(CUBE_START) + self.offset
+        self.start_pos = core.home_pos.copy()
 
     def cube_pos(self) -> np.ndarray:
         return self.sim.data.xpos[self.cube_body].copy()

@@ -1,21 +1,23 @@
 """SweepForceTracking: press a spherical tip on a compliant surface with 3 N, then sweep 5 cm."""
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
 from vilc_tasks.robosuite.models import SpringSurfaceObject
-from vilc_tasks.robosuite.scene import VilcTask, setup_task, table_model
+from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
 from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
-    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepTaskMixin, steady_state_time)
+    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
+
 #: contact of the tip with the plate: MuJoCo's default critically damped soft contact (time constant
 #: 0.02 s), much stiffer than the spring; stiffer settings made the light plate chatter while sliding
 TIP_SOLREF = (0.02, 1.0)
 
 
+@register_task(SweepForceTrackingParams)
 class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9)
 
@@ -40,6 +42,11 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
         gains K_lambda = 100 1/s^2, D_lambda = 20 1/s;
         the action sets (K_lambda, D_lambda), log-uniformly over [1, 2000] 1/s^2 x [0.5, 200] 1/s.
 
+    **Parameters**: :class:`~vilc_tasks.specs.sweep.SweepForceTrackingParams` (``controller``,
+    ``param_mode``, ``desired_force``, ``surface_stiffness``, ``surface_damping``, ``friction``,
+    ``force_noise_var``, ``approach_gap``, ``reference_depth``, ``contact_time``, ``sweep_length``,
+    ``sweep_time``, ``steady_band``), by keyword.
+
     **Parameter mode** (``param_mode=``): ``"episode"`` holds the first action of the
     episode for its whole length (what PILCO-style agents learn); ``"step"`` applies
     every action.
@@ -62,39 +69,9 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        controller: str = "vic_force",
-        param_mode: str = "episode",
-        desired_force: float = 3.0,
-        surface_stiffness: float = 1000.0,
-        surface_damping: float = 5.0,
-        friction: float = 0.1,
-        force_noise_var: float = 0.015,
-        approach_gap: float = 0.005,
-        reference_depth: float = 0.02,
-        contact_time: float = 2.0,
-        sweep_length: float = 0.05,
-        sweep_time: float = 2.5,
-        steady_band: float = 0.3,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        overrides = self._configure_sweep(
-            controller, param_mode, desired_force, surface_stiffness, surface_damping, friction, force_noise_var,
-            approach_gap, reference_depth, contact_time, sweep_length, sweep_time, steady_band, controller_overrides)
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides=overrides, controller_configs=controller_configs,
-            control_freq=control_freq, horizon=horizon, gripper_types="SweepTipGripper", controller=controller,
-        ))
+    GRIPPER_TYPES = "SweepTipGripper"
+    # the task sets the gains (held in "episode" mode) and the pose reference itself
+    ROBOT_SETS_GOAL = False
 
     # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
@@ -131,8 +108,11 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
         self.surface_top = top
         self.sim.forward()
 
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
+    # --- episode ------------------------------------------------------------------------------
+    def _settle(self) -> None:
+        """No settle: the episode starts from the initial joints."""
+
+    def _episode_start(self) -> None:
         self._place_surface()
         self.core.arm.reset_goal()
         self._begin_episode()
@@ -141,17 +121,20 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     def _controller_config(self) -> Any:
         return self.core.arm.config
 
-    def _apply_params(self, a: np.ndarray) -> None:
-        self.core.arm.set_goal(np.asarray(a, dtype=float))
-        self.core.set_action(a)
+    def _set_gains(self, a: np.ndarray) -> None:
+        self.core.arm.set_goal(a)
 
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        if policy_step:
-            self.core.arm.state.reset_peak()
-            if self._accept_params():
-                self._apply_params(action[: self.SPEC.n_adapted])
+    def _law_action(self, action: np.ndarray) -> np.ndarray:
+        n = self.SPEC.n_adapted
+        if self._accept_params():
+            self._apply_params(action[:n])
+        return np.concatenate([self._held, action[n:]])
+
+    def _pre_step(self, action: np.ndarray) -> None:
+        self.core.arm.state.reset_peak()
+
+    def _substep_hook(self) -> None:
         self._set_reference()
-        # the gains are set above and the pose reference here, so the robot's own goal update is skipped
-        super()._pre_action(action, policy_step=False)
-        self._t += self.model_timestep
+
+    def _post_control_hook(self) -> None:
         self._log_sample(self._t)

@@ -9,19 +9,18 @@ condim 3, timestep 0.002 s.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import find_elements
 
-from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, setup_task, table_model  # noqa: F401 (TABLE_TOP re-exported)
-from vilc_tasks.specs.tasks import WATER_FILLING, WATER_POURING
+from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, register_task, table_model  # noqa: F401 (TABLE_TOP re-exported)
 from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
     FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
-    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterPouringMixin, check_spout_height, cup_dimensions,
-    in_box, smooth_ramp, target_cup_parts, target_inner_box, tilt_rotation)
+    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,
+    check_spout_height, cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box, tilt_rotation)
 
 #: MuJoCo options for a stable sphere pile (values as ``<option>`` attributes)
 SOLVER_OPTIONS = {
@@ -135,6 +134,7 @@ class HeldCup(CupGeometry):
         super().__init__(*cup_dimensions(floor.pos, floor.size, wall.pos, wall.size, site_z))
 
 
+@register_task(WaterFillingParams)
 class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c)
 
@@ -170,35 +170,10 @@ class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    SPEC = WATER_FILLING
+    GRIPPER_TYPES = "CupGripper"
+    PARTICLES = ParticleWater
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        n_particles: int = 100,
-        particle_radius: float = 0.005,
-        flow_rate: float = 25.0,
-        pour_start: float = 0.5,
-        spout_height: float = 0.15,
-        spout_speed: float = 1.0,
-        spout_jitter: float = 0.01,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        self.water = ParticleWater(n_particles, particle_radius)
-        self._configure_filling(flow_rate, pour_start, spout_height, spout_speed, spout_jitter)
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides=controller_overrides, controller_configs=controller_configs,
-            control_freq=control_freq, horizon=horizon, gripper_types="CupGripper",
-        ))
-
+    # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
         self.model = table_model(self)
@@ -212,19 +187,8 @@ class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
         check_spout_height(self.spout_height, self.cup.depth, self.water.radius)
         self.accounting = WaterAccounting(self.water, self.cup)
 
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
+    def _init_objects(self, options: dict) -> None:
         self.water.park_all()
-        self.core.settle()
-        self._start_flow()
-        self._t = 0.0
-
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        if policy_step:
-            self.core.set_action(action[: self.SPEC.n_adapted])
-        self._release_due()
-        super()._pre_action(action, policy_step)
-        self._t += self.model_timestep
 
 
 def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET.Element:
@@ -240,6 +204,7 @@ def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET
     return body
 
 
+@register_task(WaterPouringParams)
 class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d)
 
@@ -279,39 +244,10 @@ class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    SPEC = WATER_POURING
+    GRIPPER_TYPES = "CupGripper"
+    PARTICLES = ParticleWater
 
-    def __init__(
-        self,
-        robots: Any = "Panda",
-        n_particles: int = 100,
-        particle_radius: float = 0.005,
-        tilt_angle: float = np.radians(120.0),
-        tilt_start: float = 0.5,
-        tilt_duration: float = 3.5,
-        pour_height: float = 0.2,
-        target_offset: float = 0.1,
-        target_size: Sequence[float] = (0.12, 0.14, 0.06),
-        settle_time: float = 1.0,
-        alpha_Q: Optional[float] = None,
-        alpha_R: Optional[float] = None,
-        controller_overrides: Optional[Dict[str, Any]] = None,
-        controller_configs: Optional[dict] = None,
-        control_freq: float = 10.0,
-        horizon: Optional[int] = None,
-        **kwargs: Any,
-    ) -> None:
-        self.water = ParticleWater(n_particles, particle_radius)
-        self._configure_pouring(tilt_angle, tilt_start, tilt_duration, pour_height, target_offset, target_size,
-                                settle_time)
-        self._t = 0.0
-        super().__init__(**setup_task(
-            self, self.SPEC, robots, kwargs, alpha_Q=alpha_Q, alpha_R=alpha_R,
-            controller_overrides={"ori_stiffness": POUR_ORI_STIFFNESS, **(controller_overrides or {})},
-            controller_configs=controller_configs, control_freq=control_freq, horizon=horizon,
-            gripper_types="CupGripper",
-        ))
-
+    # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
         self.model = table_model(self)
@@ -327,15 +263,8 @@ class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
         box = target_inner_box(self._target_center(), self.target_size)
         self.accounting = WaterAccounting(self.water, self.cup, box)
 
-    def _reset_internal(self) -> None:
-        super()._reset_internal()
+    def _init_objects(self, options: dict) -> None:
         self.water.park_all()
-        self._fill_cup()
-        self._t = 0.0
 
-    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        if policy_step:
-            self.core.set_action(action[: self.SPEC.n_adapted])
-        self._set_tilt_reference()
-        super()._pre_action(action, policy_step)
-        self._t += self.model_timestep
+    def _settle(self) -> None:
+        """No level settle: the episode start moves the cup to the pouring pose and fills it (``_fill_cup``)."""
