@@ -16,13 +16,8 @@ from vilc_tasks.core import PushProfile
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
-CARTESIAN_COMPLIANCE = TaskSpec(
-    name="CartesianCompliance",
-    adapted_dofs=("x", "y", "z"),
-    fixed_stiffness=(20.0, 20.0, 20.0),
-    horizon=100,
-    cost=CostWeights(alpha_R=0.1),
-)
+CARTESIAN_COMPLIANCE = TaskSpec(name="CartesianCompliance", adapted_dofs=("x", "y", "z"),
+                                fixed_stiffness=(20.0, 20.0, 20.0), horizon=100, cost=CostWeights(alpha_R=0.1))
 
 
 @dataclass(frozen=True)

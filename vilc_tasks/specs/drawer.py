@@ -15,14 +15,8 @@ import numpy as np
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
-DRAWER_OPENING = TaskSpec(
-    name="DrawerOpening",
-    adapted_dofs=("x",),
-    fixed_stiffness=(20.0, 1000.0, 1000.0),
-    horizon=50,
-    extras=(("drawer_opening", 1),),
-    cost=CostWeights(alpha_R=0.1),
-)
+DRAWER_OPENING = TaskSpec(name="DrawerOpening", adapted_dofs=("x",), fixed_stiffness=(20.0, 1000.0, 1000.0),
+                          horizon=50, extras=(("drawer_opening", 1),), cost=CostWeights(alpha_R=0.1))
 
 CABINET_X = 0.15  # m, cabinet centre; the drawer front faces the robot (-x)
 SLIDE_TRAVEL = 0.25  # m, how far the drawer slide can open

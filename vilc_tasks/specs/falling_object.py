@@ -13,14 +13,8 @@ import numpy as np
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
-FALLING_OBJECT = TaskSpec(
-    name="FallingObject",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 20.0),
-    horizon=30,
-    extras=(("object_pos", 3),),
-    cost=CostWeights(alpha_R=0.1),
-)
+FALLING_OBJECT = TaskSpec(name="FallingObject", adapted_dofs=("z",), fixed_stiffness=(1000.0, 1000.0, 20.0),
+                          horizon=30, extras=(("object_pos", 3),), cost=CostWeights(alpha_R=0.1))
 
 VARIANTS = ("single", "sequence")
 BALL_RADIUS = 0.03  # m

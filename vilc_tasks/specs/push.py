@@ -16,14 +16,8 @@ from vilc_tasks.core import TABLE_TOP
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
-PUSH = TaskSpec(
-    name="Push",
-    adapted_dofs=("x", "y"),
-    fixed_stiffness=(20.0, 20.0, 1000.0),
-    horizon=40,
-    extras=(("cube_pos", 3), ("cube_target", 3)),
-    cost=CostWeights(alpha_R=0.1),
-)
+PUSH = TaskSpec(name="Push", adapted_dofs=("x", "y"), fixed_stiffness=(20.0, 20.0, 1000.0), horizon=40,
+                extras=(("cube_pos", 3), ("cube_target", 3)), cost=CostWeights(alpha_R=0.1))
 
 SUCCESS_RADIUS = 0.01  # m, success: the cube's centre ends within this of its target (horizontally)
 CUBE_HALF = 0.025  # m, half the cube's edge

@@ -23,16 +23,10 @@ _VIC_FORCE, _HFMC = VICForceConfig(), HFMCConfig()
 
 #: SweepForceTracking with the VIC force-tracking controller: the action sets the adaptive law's
 #: gamma_P (m^2 s) and gamma_D (m^2/s), log-uniformly over the bounds of ``VICForceConfig``.
-SWEEP_VIC_FORCE = TaskSpec(
-    name="SweepForceTracking",
-    adapted_dofs=("gamma_p", "gamma_d"),
-    fixed_stiffness=(1000.0, 1000.0, 50.0),
-    horizon=50,
-    extras=(("f_desired", 1), ("phase", 1)),
-    action_kind="force_gains",
-    action_bounds=(_VIC_FORCE.gamma_p_bounds, _VIC_FORCE.gamma_d_bounds),
-    action_map="log",
-)
+SWEEP_VIC_FORCE = TaskSpec(name="SweepForceTracking", adapted_dofs=("gamma_p", "gamma_d"),
+                           fixed_stiffness=(1000.0, 1000.0, 50.0), horizon=50,
+                           extras=(("f_desired", 1), ("phase", 1)), action_kind="force_gains",
+                           action_bounds=(_VIC_FORCE.gamma_p_bounds, _VIC_FORCE.gamma_d_bounds), action_map="log")
 
 #: SweepForceTracking with HFMC: the action sets the force PD gains K_lambda (1/s^2) and
 #: D_lambda (1/s), log-uniformly over the bounds of ``HFMCConfig``.

@@ -18,23 +18,11 @@ from vilc_tasks.core import TABLE_TOP
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
-WATER_FILLING = TaskSpec(
-    name="WaterFilling",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 20.0),
-    horizon=60,
-    extras=(("water_mass", 1),),
-    cost=CostWeights(alpha_R=0.1),
-)
+WATER_FILLING = TaskSpec(name="WaterFilling", adapted_dofs=("z",), fixed_stiffness=(1000.0, 1000.0, 20.0), horizon=60,
+                         extras=(("water_mass", 1),), cost=CostWeights(alpha_R=0.1))
 
-WATER_POURING = TaskSpec(
-    name="WaterPouring",
-    adapted_dofs=("z",),
-    fixed_stiffness=(1000.0, 1000.0, 300.0),
-    horizon=60,
-    extras=(("water_mass", 1), ("tilt", 1)),
-    cost=CostWeights(alpha_R=0.1),
-)
+WATER_POURING = TaskSpec(name="WaterPouring", adapted_dofs=("z",), fixed_stiffness=(1000.0, 1000.0, 300.0),
+                         horizon=60, extras=(("water_mass", 1), ("tilt", 1)), cost=CostWeights(alpha_R=0.1))
 
 #: collision bit of the water: spheres touch each other and the surfaces given this bit, never robot links
 WATER_BIT = 2

@@ -134,8 +134,34 @@ class HeldCup(CupGeometry):
         super().__init__(*cup_dimensions(floor.pos, floor.size, wall.pos, wall.size, site_z))
 
 
+class HeldWaterScene:
+    """What both robosuite water tasks share: the cup gripper, the particles in the table scene
+    (``_load_task_objects`` adds a task's own) and the held cup's geometry; put it before ``VilcTask``."""
+
+    GRIPPER_TYPES = "CupGripper"
+    PARTICLES = ParticleWater
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        self.model = table_model(self)
+        self._load_task_objects()
+        wet = [HeldCup.PREFIX + g for g in CUP_GEOMS] + ["table_collision", "floor"]
+        self.water.build(self.model, wet)
+
+    def _load_task_objects(self) -> None:
+        """Extra objects of the task's model (hook)."""
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        self.water.bind(self.sim)
+        self.cup = HeldCup(self.sim)
+
+    def _init_objects(self, options: dict) -> None:
+        self.water.park_all()
+
+
 @register_task(WaterFillingParams)
-class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
+class WaterFilling(WaterFillingMixin, HeldWaterScene, VilcTask, ManipulationEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c)
 
     **Overview**: the arm holds an empty cup (``CupGripper``, inner 0.118 m square, rim 0.079 m
@@ -170,25 +196,10 @@ class WaterFilling(WaterFillingMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    GRIPPER_TYPES = "CupGripper"
-    PARTICLES = ParticleWater
-
-    # --- scene --------------------------------------------------------------------------------
-    def _load_model(self) -> None:
-        super()._load_model()
-        self.model = table_model(self)
-        wet = [HeldCup.PREFIX + g for g in CUP_GEOMS] + ["table_collision", "floor"]
-        self.water.build(self.model, wet)
-
     def _setup_references(self) -> None:
         super()._setup_references()
-        self.water.bind(self.sim)
-        self.cup = HeldCup(self.sim)
         check_spout_height(self.spout_height, self.cup.depth, self.water.radius)
         self.accounting = WaterAccounting(self.water, self.cup)
-
-    def _init_objects(self, options: dict) -> None:
-        self.water.park_all()
 
 
 def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET.Element:
@@ -205,7 +216,7 @@ def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET
 
 
 @register_task(WaterPouringParams)
-class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
+class WaterPouring(WaterPouringMixin, HeldWaterScene, VilcTask, ManipulationEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d)
 
     **Overview**: the arm holds a cup (``CupGripper``) full of water (``n_particles`` spheres,
@@ -244,27 +255,14 @@ class WaterPouring(WaterPouringMixin, VilcTask, ManipulationEnv):
     flat observation as ``task_obs`` / ``object-state``.
     """
 
-    GRIPPER_TYPES = "CupGripper"
-    PARTICLES = ParticleWater
-
-    # --- scene --------------------------------------------------------------------------------
-    def _load_model(self) -> None:
-        super()._load_model()
-        self.model = table_model(self)
+    def _load_task_objects(self) -> None:
         self.model.worldbody.append(target_cup_body("target_cup", self._target_center(), self.target_size))
-        wet = [HeldCup.PREFIX + g for g in CUP_GEOMS] + ["table_collision", "floor"]
-        self.water.build(self.model, wet)
 
     def _setup_references(self) -> None:
         super()._setup_references()
-        self.water.bind(self.sim)
-        self.cup = HeldCup(self.sim)
         self.lattice = self._lattice()
         box = target_inner_box(self._target_center(), self.target_size)
         self.accounting = WaterAccounting(self.water, self.cup, box)
-
-    def _init_objects(self, options: dict) -> None:
-        self.water.park_all()
 
     def _settle(self) -> None:
         """No level settle: the episode start moves the cup to the pouring pose and fills it (``_fill_cup``)."""
