@@ -80,7 +80,7 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
         # above the contact point, the hand turned to face the push
         above = self.contact_point() + [0, 0, 0.1]
         self.core.arm.set_reference(above)
-        self.core.settle(0.8, target=above, yaw=0.785)
+        self.core.settle(0.8, target=above, yaw=push_heading(self.offset))
 
     def _episode_start(self) -> None:
         core = self.core
