@@ -45,7 +45,7 @@ def test_quick_and_full_profiles() -> None:
     assert quick.tasks == BASELINE_TASKS and len(quick.tasks) == 8
     assert quick.agents[:4] == BASELINE_AGENTS == ("compliant", "stiff", "force_scheduled", "adaptive")
     assert {"sac", "pilco"} <= set(quick.agents)
-    thesis = get_profile("thesis")
+    thesis = get_profile("thesis-ch11")
     # learning agents get small budgets in "quick", the thesis's in "thesis"; baselines use none
     assert quick.budget("sac") < thesis.budget("sac") == 500_000
     assert len(quick.seeds) == 2 and 1 <= quick.eval_episodes <= 5
@@ -53,6 +53,49 @@ def test_quick_and_full_profiles() -> None:
     # Evaluation resets: same for every agent, distinct across seeds and episodes.
     assert set(quick.eval_seeds(0)).isdisjoint(quick.eval_seeds(1))
     assert len(set(full.eval_seeds(3))) == full.eval_episodes
+
+
+def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
+    from vilc_tasks.bench.profiles import GROUPS
+
+    for group, budgets in (("reference", (20_000, 100_000)), ("thesis", (100_000, 500_000))):
+        ch9, ch10, ch11 = (get_profile(name) for name in GROUPS[group])
+        assert ch9.tasks == ("vilc/SweepForceTracking-v0", "vilc/SweepForceTracking-HFMC-v0")
+        # PILCO twice: gains held per episode, and state feedback on an env taking gains every step
+        assert ch9.agent_of("pilco-feedback") == "pilco" and ch9.options("pilco-feedback")["param_mode"] == "step"
+        assert ch9.task_kwargs("pilco-feedback", ch9.tasks[0]) == {"param_mode": "step"}
+        assert ch9.task_kwargs("pilco", ch9.tasks[0]) == {}
+        assert ch9.options("pilco")["budget_unit"] == "episodes" and ch9.budget("pilco") == 15
+        assert ch10.budget("devilc") == 12 and ch10.options("devilc") == {"budget_unit": "episodes"}
+        assert set(ch10.tasks) == {"vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0",
+                                   "vilc/WaterPouring-v0"}
+        assert ch11.env_kwargs["vilc/FallingObject-v0"] == {"variant": "sequence"}
+        assert (ch11.budget("pets"), ch11.budget("sac")) == budgets
+        assert ch11.common("sac-finetune") and not ch11.common("mpvic")
+        # fine-tunings start from the transfer agent's file and skip its source task
+        assert ch11.agent_of("sac-finetune") == "sac" and not ch11.runs("sac-finetune", ch11.transfer_source)
+        assert ch11.source_kwargs("sac") == {} and ch11.source_kwargs("mpvic")["force_profile"] == "train"
+        assert ch9.eval_episodes == ch10.eval_episodes == ch11.eval_episodes == 20
+    assert len(get_profile("reference-ch11").seeds) == 3 and len(get_profile("reference-ch9").seeds) == 5
+
+
+def test_profile_refuses_bad_variants_and_finetunings() -> None:
+    from vilc_tasks.bench.profiles import FineTune, Variant
+
+    with pytest.raises(ValueError, match="not a transfer agent"):
+        toy_profile(finetune={"ft": FineTune("sac", 100, 10)})
+    with pytest.raises(ValueError, match="eval_every"):
+        toy_profile(transfer_source=TOY_ID, transfer_agents=("sac",), finetune={"ft": FineTune("sac", 100, 0)})
+    with pytest.raises(ValueError, match="curve_episodes"):
+        toy_profile(transfer_source=TOY_ID, transfer_agents=("sac",), finetune={"ft": FineTune("sac", 100, 10, 3)})
+    with pytest.raises(ValueError, match="must be a Variant"):
+        toy_profile(variants={"v": ("sac", {})})
+    with pytest.raises(ValueError, match="not transfer agents"):
+        toy_profile(source_env_kwargs={"sac": {}})
+    with pytest.raises(UnknownNameError, match="sacc"):
+        from vilc_tasks.bench.runner import validate_profile
+
+        validate_profile(toy_profile(agents=("v",), variants={"v": Variant("sacc")}))
 
 
 def test_unknown_profile_lists_the_valid_ones() -> None:

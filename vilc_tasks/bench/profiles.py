@@ -397,12 +397,12 @@ FIXED_BASELINES: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled")
 #: episodes (the thesis's 14 learning iterations)
 CH9_VARIANTS = {"pilco-feedback": Variant("pilco", {"param_mode": "step"}, {"param_mode": "step"})}
 CH9_KWARGS = {"pilco": {"budget_unit": "episodes"}}
-#: ch. 11: MPVIC's model learnt on task a's training mode (a new random push U(-20, 20) N and
-#: goal offset U(-10, 10) cm at every control step); SAC and PETS learnt on task a itself
+#: ch. 11: MPVIC's model learnt on task a's training mode (random pushes U(-20, 20) N and goal
+#: offsets U(-10, 10) cm, each held 1 s: see TRANSFER); SAC and PETS learnt on task a itself
 #: through CommonStiffness, run on b-d with no retraining, then fine-tuned on each
 CH11_TRANSFER = dict(
     transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic", "sac", "pets"),
-    transfer_env_kwargs={"force_profile": "train"}, common_agents=("sac", "pets"),
+    transfer_env_kwargs=TRANSFER["transfer_env_kwargs"], common_agents=("sac", "pets"),
     source_env_kwargs={"sac": {}, "pets": {}},
 )
 

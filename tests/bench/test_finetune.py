@@ -1,0 +1,53 @@
+"""Ch. 11's protocol on the real sim: SAC and PETS learnt on task a through CommonStiffness,
+transferred to another task with no retraining, then fine-tuned there in evaluated chunks."""
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[2] / ".numba_cache"))
+
+from vilc_tasks.bench.profiles import FineTune, Profile  # noqa: E402
+from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark  # noqa: E402
+
+SOURCE, TARGET = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0"
+ENV = {"horizon": 20, "hard_reset": False}
+
+
+def finetune_profile() -> Profile:
+    return Profile(
+        name="finetune", description="ch. 11 in miniature", tasks=(SOURCE, TARGET),
+        agents=("sac", "pets", "sac-finetune", "pets-finetune"), seeds=(0,), eval_episodes=2, train_budget=0,
+        agent_budgets={"sac": 60, "pets": 40}, env_kwargs={SOURCE: dict(ENV), TARGET: dict(ENV)},
+        agent_kwargs={"sac": {"learning_starts": 40, "eval_freq": 0, "net_arch": (16, 16), "batch_size": 16},
+                      "pets": {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5,
+                               "max_epochs": 2}},
+        transfer_source=SOURCE, transfer_agents=("sac", "pets"), common_agents=("sac", "pets"),
+        source_env_kwargs={"sac": dict(ENV), "pets": dict(ENV)},
+        finetune={"sac-finetune": FineTune("sac", 40, 20, curve_episodes=1),
+                  "pets-finetune": FineTune("pets", 40, 20, curve_episodes=1)},
+        checkpoints=True,
+    )
+
+
+def test_transfer_then_finetune_on_another_task(tmp_path) -> None:
+    summary = run_benchmark(finetune_profile(), tmp_path, progress=False, log=lambda m: None)
+    assert not summary.failed, summary.failed
+    records = {(r["agent"], r["task"]): r for r in read_records(tmp_path / RESULTS_FILE)}
+    # fine-tunings run on the other task only; each source model was learnt once and kept
+    assert set(records) == {(a, t) for a in ("sac", "pets") for t in (SOURCE, TARGET)} | {
+        ("sac-finetune", TARGET), ("pets-finetune", TARGET)}
+    for agent in ("sac", "pets"):
+        assert model_path(agent, 0, tmp_path / "models").exists()
+        moved = records[(agent, TARGET)]
+        assert moved["transferred"] and moved["samples"] == 0 and moved["trained_on"] == SOURCE
+        assert moved["common_stiffness"] and moved["adapted_dofs"] == ["x", "y", "z"]
+        tuned = records[(f"{agent}-finetune", TARGET)]
+        assert tuned["fine_tuned_from"] == agent and tuned["samples"] == 40
+        curve = tuned["train_stats"]["curve"]
+        assert [p["samples"] for p in curve] == [0, 20, 40]
+        # the curve's first point is the transferred agent on the first evaluation seed: the
+        # same seed, the same policy, the same return as the transfer entry's first episode
+        assert curve[0]["return_mean"] == moved["episodes"][0]["return"]
+        assert len(tuned["train_stats"]["chunks"]) == 2
+    # nothing of the fine-tunings' chunk files is left once their entries are recorded
+    assert not any((tmp_path / "checkpoints").glob("*finetune*"))
