@@ -37,3 +37,22 @@ def test_cost_trades_deviation_against_stiffness():
 def test_negative_weight_rejected():
     with pytest.raises(ValueError, match="alpha_R"):
         CostWeights(alpha_R=-1.0)
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_task_params_defaults_and_unknown_keys(name):
+    from vilc_tasks.specs.registry import task_params
+
+    params = task_params()[name]
+    assert params().spec is SPECS[name]
+    with pytest.raises(TypeError, match="valid ones"):
+        params.from_kwargs({"not_a_parameter": 1})
+
+
+@pytest.mark.parametrize("kwargs", [dict(offset=(0.0, 0.0)), dict(offset=(0.1, 0.1, 0.0)), dict(table_friction=-0.1),
+                                    dict(mass_range=(2.0, 1.0))])
+def test_push_params_checks_shared_by_both_backends(kwargs):
+    from vilc_tasks.specs.push import PushParams
+
+    with pytest.raises(ValueError):
+        PushParams(**kwargs)
