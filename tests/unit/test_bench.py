@@ -473,3 +473,17 @@ def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None
         assert rec["executor"] == "inprocess" and rec["host"] and rec["cpus"] == 1
     done = [m for m in log if m.startswith("done")]
     assert len(done) == 2 and all("stiff | " + TOY_ID in m and "return" in m and m.endswith(" s") for m in done)
+
+
+def test_rerun_reproduces_a_recorded_entry_and_names_missing_ones(tmp_path) -> None:
+    from vilc_tasks.bench.runner import rerun_entry
+
+    profile = toy_profile(agents=("stiff", "force_scheduled"), seeds=(0, 1))
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    result = rerun_entry(profile, tmp_path, "force_scheduled", TOY_ID, 1)
+    assert result["recorded"]["return_mean"] == result["rerun"]["return_mean"]
+    assert result["difference"]["return_mean"] == 0.0 and result["difference"]["episode_return_max"] == 0.0
+    assert set(result["difference"]["metrics"]) == set(result["recorded"]["metrics"])
+    with pytest.raises(UnknownNameError, match="force_scheduled .* 1") as err:
+        rerun_entry(profile, tmp_path, "stiff", TOY_ID, 7)
+    assert "no finished record of stiff" in str(err.value)

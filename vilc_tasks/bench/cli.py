@@ -11,6 +11,8 @@ Examples::
     vilc-bench --profile quick --jobs 4          # 4 local worker processes
     vilc-bench --profile thesis --executor ray --address head:6379
     vilc-bench --profile thesis --estimate --jobs 16   # entries, process-hours, wall time
+    vilc-bench --profile reference               # the three experiments -> leaderboard/reference/
+    vilc-bench --profile reference --rerun stiff Push 0   # one recorded entry again, and how far it lands
 """
 from __future__ import annotations
 
@@ -89,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop at the first failing entry instead of recording it")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--list", action="store_true", help="list profiles, agents and registered tasks, then exit")
+    parser.add_argument("--rerun", nargs=3, metavar=("AGENT", "TASK", "SEED"),
+                        help="run one recorded entry of the output folder again and report how far it lands "
+                             "from the recorded one (a group's member profile is found from the agent and task)")
     return parser
 
 
@@ -132,6 +137,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.retries < 0:
         print(f"vilc-bench: error: --retries must be >= 0, got {args.retries}", file=sys.stderr)
         return 2
+    if args.rerun is not None:
+        return _rerun(args)
     try:
         if args.profile in GROUPS:
             names, top = GROUPS[args.profile], args.out or Path("leaderboard") / args.profile
@@ -171,6 +178,35 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for report in reports:
         _print_report(report)
     return 1 if failed else 0
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    from vilc_tasks.bench.runner import rerun_entry, resolve_task_id
+
+    agent, task, seed = args.rerun
+    try:
+        names = GROUPS.get(args.profile, (args.profile,))
+        task_id = resolve_task_id(task)
+        fits = [n for n in names if agent in get_profile(n).agents
+                and resolve_task_id(task_id) in {resolve_task_id(t) for t in get_profile(n).tasks}]
+        if not fits:
+            raise ValueError(f"no profile of {args.profile!r} runs {agent} on {task_id} (profiles: {', '.join(names)})")
+        name = fits[0]
+        top = args.out or (Path("leaderboard") / args.profile if args.profile in GROUPS else Path("results") / name)
+        out_dir = top / name if args.profile in GROUPS else top
+        result = rerun_entry(get_profile(name), out_dir, agent, task_id, _seeds([seed])[0])
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        print(f"vilc-bench: error: {exc}", file=sys.stderr)
+        return 2
+    d, rec = result["difference"], result["recorded"]
+    print(f"{agent} | {task_id} | seed {seed} ({name}, {out_dir}):")
+    print(f"  recorded return {rec['return_mean']:.6g} (finished {rec.get('finished_at', '?')} on "
+          f"{rec.get('host', '?')}), rerun {result['rerun']['return_mean']:.6g}")
+    print(f"  difference of the mean return {d['return_mean']:.3g} ({d['return_mean_relative']:.2e} relative); "
+          f"largest episode difference {d['episode_return_max']:.3g}")
+    for metric, value in sorted(d["metrics"].items()):
+        print(f"  {metric}: {value:.3g}")
+    return 0
 
 
 def _print_report(report) -> None:

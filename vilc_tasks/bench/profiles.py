@@ -14,18 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from vilc_tasks.agents.base import UnknownNameError
-from vilc_tasks.envs import BACKENDS
+from vilc_tasks.envs import BACKENDS, registered_task_ids
 
-BASELINE_TASKS: Tuple[str, ...] = (
-    "vilc/CartesianCompliance-v0",
-    "vilc/FallingObject-v0",
-    "vilc/Push-v0",
-    "vilc/DrawerOpening-v0",
-    "vilc/WaterFilling-v0",
-    "vilc/WaterPouring-v0",
-    "vilc/SweepForceTracking-v0",
-    "vilc/SweepForceTracking-HFMC-v0",
-)
+#: every registered task (each task and controller variant registers itself with its spec)
+BASELINE_TASKS: Tuple[str, ...] = registered_task_ids()
 BASELINE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled", "adaptive")
 #: learning agents of the quick profile, with budgets (env steps) and settings sized for minutes
 QUICK_LEARNERS: Tuple[str, ...] = ("sac", "pilco", "mpvic", "devilc")

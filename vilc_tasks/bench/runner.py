@@ -461,6 +461,45 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
     return agent, {"samples": state["samples"], "curve": state["curve"], "chunks": state["chunks"]}
 
 
+def rerun_entry(profile: Profile, out_dir: Path, agent: str, task: str, seed: int) -> Dict[str, Any]:
+    """Run the recorded entry (agent, task, seed) of ``out_dir`` again, in this process and in a
+    scratch folder (a transfer agent reuses the recorded learnt file, copied there), and say how
+    far the new record lands from the recorded one.
+
+    Returns:
+        ``recorded`` and ``rerun`` (the two records) and ``difference``: the absolute and
+        relative difference of the mean return, the largest absolute difference of an episode
+        return, and of each mean metric.
+
+    Raises:
+        KeyError: (an UnknownNameError) if ``out_dir`` holds no finished record of that entry,
+            listing the entries it holds.
+    """
+    from vilc_tasks.bench.executors import ENTRY, Job, execute
+
+    profile = validate_profile(profile)
+    task = entry_task(resolve_task_id(split_entry_task(task)[0]), split_entry_task(task)[1])
+    records = {entry_key(r): r for r in read_records(Path(out_dir) / RESULTS_FILE) if r["status"] == "ok"}
+    recorded = records.get((agent, task, int(seed)))
+    if recorded is None:
+        held = ", ".join(f"{a} {t} {s}" for a, t, s in sorted(records)) or "(none)"
+        raise UnknownNameError(f"{out_dir} has no finished record of {agent} {task} seed {seed}; it holds: {held}")
+    with tempfile.TemporaryDirectory() as scratch:
+        models = Path(out_dir) / MODEL_DIR
+        if models.is_dir():
+            shutil.copytree(models, Path(scratch) / MODEL_DIR)
+        job = Job(ENTRY, agent, task, int(seed), profile, scratch, cpus=profile.cpus(agent),
+                  record_trace=recorded.get("trace") is not None)
+        rerun = execute(job, "inprocess", catch=False)
+    ep_diff = max((abs(a["return"] - b["return"]) for a, b in zip(recorded["episodes"], rerun["episodes"])),
+                  default=math.nan)
+    diff = abs(rerun["return_mean"] - recorded["return_mean"])
+    return {"recorded": recorded, "rerun": rerun, "difference": {
+        "return_mean": diff, "return_mean_relative": diff / max(abs(recorded["return_mean"]), 1e-12),
+        "episode_return_max": ep_diff,
+        "metrics": {m: abs(rerun["metrics"].get(m, math.nan) - v) for m, v in recorded["metrics"].items()}}}
+
+
 def _slug(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
 
