@@ -163,13 +163,16 @@ def test_end_to_end_run_writes_results_and_report(tmp_path) -> None:
     assert len(rows) == 6 * 2 + 2 and "metric:max_deviation_m" in rows[0]
     md = report.markdown_path.read_text()
     assert md == report.markdown
-    assert f"## {TOY_ID}" in md and "| Agent | Return | Normalised" in md and "not applicable" in md
+    assert f"## {TOY_ID}" in md and "| Agent | Return | Cost / ref" in md and "not applicable" in md
     png = report.plot_paths[TOY_ID]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"]({png.relative_to(tmp_path).as_posix()})" in md
 
     table = {s.agent: s for s in summarise(records)[TOY_ID]}
-    scores = [s.normalised for s in table.values() if s.status == "ok"]
-    assert min(scores) == 0.0 and max(scores) == 1.0
+    # Scored against the better of the two fixed-stiffness baselines: it scores 1, the other more.
+    ratios = {a: s.cost_ratio.mean for a, s in table.items() if s.status == "ok"}
+    best = max(("compliant", "stiff"), key=lambda a: table[a].return_mean)
+    assert {s.reference for s in table.values() if s.status == "ok"} == {best}
+    assert ratios[best] == pytest.approx(1.0) and min(ratios.values()) <= 1.0 < max(ratios.values())
     assert table["adaptive"].status == "not_applicable"
     assert table["stiff"].metrics["max_deviation_m"][0] < table["compliant"].metrics["max_deviation_m"][0]
 
@@ -226,7 +229,7 @@ def test_cli_runs_and_prints_the_leaderboard(tmp_path, capsys) -> None:
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert f"leaderboard: {out / 'leaderboard.md'}" in printed
-    assert "| Agent | Return | Normalised" in printed and "force_scheduled" in printed
+    assert "| Agent | Return | Cost / ref" in printed and "force_scheduled" in printed
     assert (out / "results.csv").exists() and list((out / "plots").glob("*.png"))
 
     assert main(["--report-only", "--out", str(out), "--no-plots"]) == 0

@@ -1,0 +1,365 @@
+"""Per-(agent, task) summaries of a results file and the statistics the leaderboard cites.
+
+- Every mean over seeds carries a 95% percentile-bootstrap confidence interval
+  (:func:`bootstrap_ci`, ``scipy.stats.bootstrap`` with a fixed seed, so a report is
+  reproducible); with one seed there is no interval.
+- A task's score is the **cost relative to a fixed reference** that every run has
+  (:func:`reference_agent`): the best of the fixed-stiffness baselines
+  :data:`REFERENCE_AGENTS` that ran on the task, else the hand-set :data:`FALLBACK_REFERENCE`
+  (force-tracking tasks). Rewards are -cost, so an agent's score is its mean episode cost
+  over the reference's: 1 = as good as the reference, < 1 better. Unlike min-max over the
+  agents present, one outlier cannot squash everyone else together.
+- Across tasks, scores are aggregated with a geometric mean and a stratified bootstrap
+  (seeds resampled within each task), as rliable does (:func:`overall_scores`).
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.stats import bootstrap
+
+from vilc_tasks.bench.runner import DEFAULT_BACKEND, DONE_STATUSES, entry_key, split_entry_task
+
+#: fixed-stiffness baselines; the best of those that ran on a task is its reference
+REFERENCE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "fixed")
+#: the reference where no fixed-stiffness baseline ran (the hand-set gains of ch. 9's tasks)
+FALLBACK_REFERENCE = "adaptive"
+CONFIDENCE = 0.95
+BOOTSTRAP_RESAMPLES = 9999
+#: seed of every bootstrap: the same results file always gives the same intervals
+BOOTSTRAP_SEED = 0
+_RNG_ARG = "rng" if "rng" in inspect.signature(bootstrap).parameters else "random_state"
+
+
+# -- records ------------------------------------------------------------------------
+def latest_records(records: Iterable[Mapping[str, Any]]) -> List[Dict[str, Any]]:
+    """One record per (agent, task, seed): the last done one, else the last failure."""
+    chosen: Dict[Tuple[str, str, int], Dict[str, Any]] = {}
+    for record in records:
+        key = entry_key(record)
+        previous = chosen.get(key)
+        if previous is None or record["status"] in DONE_STATUSES or previous["status"] not in DONE_STATUSES:
+            chosen[key] = dict(record)
+    return list(chosen.values())
+
+
+def task_label(task_id: str) -> str:
+    """Short task name: ``"vilc/Push-v0"`` -> ``"Push"``, ``"vilc/Push-v0@maniskill"`` ->
+    ``"Push (maniskill)"``."""
+    task_id, backend = split_entry_task(task_id)
+    name = re.sub(r"-v\d+$", "", task_id.split("/")[-1])
+    return name if backend == DEFAULT_BACKEND else f"{name} ({backend})"
+
+
+def short_task_labels(tasks: Sequence[str]) -> Dict[str, str]:
+    """Column labels for narrow tables: the capitals of each word (``"CartesianCompliance"``
+    -> ``"CC"``, ``"SweepForceTracking-HFMC"`` -> ``"SFT-HFMC"``), ``@ms`` etc. for another
+    backend; a number is added where two tasks would share one."""
+    out: Dict[str, str] = {}
+    for task in tasks:
+        task_id, backend = split_entry_task(task)
+        name = re.sub(r"-v\d+$", "", task_id.split("/")[-1])
+        label = "-".join("".join(c for c in part if c.isupper() or c.isdigit()) or part for part in name.split("-"))
+        if backend != DEFAULT_BACKEND:
+            label += f"@{backend[:2]}"
+        base, i = label, 2
+        while label in out.values():
+            label, i = f"{base}{i}", i + 1
+        out[task] = label
+    return out
+
+
+def slug(task_id: str) -> str:
+    """A file-name-safe form of a task id."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", task_id)
+
+
+# -- statistics ---------------------------------------------------------------------
+class Estimate(NamedTuple):
+    """A mean over seeds and its 95% bootstrap confidence interval (NaN bounds with one seed)."""
+
+    mean: float
+    lo: float = math.nan
+    hi: float = math.nan
+    n: int = 0
+
+    @property
+    def has_interval(self) -> bool:
+        return math.isfinite(self.lo) and math.isfinite(self.hi)
+
+
+NO_ESTIMATE = Estimate(math.nan)
+
+
+def _bootstrap(samples: Sequence[np.ndarray], statistic: Callable[..., np.ndarray]) -> Tuple[float, float]:
+    res = bootstrap(tuple(samples), statistic, n_resamples=BOOTSTRAP_RESAMPLES, vectorized=True, axis=-1,
+                    confidence_level=CONFIDENCE, method="percentile", **{_RNG_ARG: np.random.default_rng(BOOTSTRAP_SEED)})
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def bootstrap_ci(values: Sequence[float]) -> Estimate:
+    """Mean of ``values`` (one per seed) with its 95% percentile-bootstrap interval; no
+    interval for fewer than two finite values. Deterministic (seed :data:`BOOTSTRAP_SEED`)."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return NO_ESTIMATE
+    mean = float(x.mean())
+    if x.size < 2:
+        return Estimate(mean, n=1)
+    if np.all(x == x[0]):
+        return Estimate(mean, mean, mean, x.size)
+    lo, hi = _bootstrap([x], lambda s, axis=-1: np.mean(s, axis=axis))
+    return Estimate(mean, lo, hi, x.size)
+
+
+def pointwise_ci(runs: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Per column of ``runs`` (seeds, points), the 95% bootstrap interval of the mean over seeds."""
+    runs = np.asarray(runs, dtype=float)
+    res = bootstrap((runs,), lambda s, axis=-1: np.mean(s, axis=axis), n_resamples=BOOTSTRAP_RESAMPLES,
+                    vectorized=True, axis=0, confidence_level=CONFIDENCE, method="percentile",
+                    **{_RNG_ARG: np.random.default_rng(BOOTSTRAP_SEED)})
+    lo, hi = np.asarray(res.confidence_interval.low), np.asarray(res.confidence_interval.high)
+    constant = np.all(runs == runs[:1], axis=0)  # no spread: the interval is the value itself
+    mean = runs.mean(0)
+    return np.where(constant, mean, lo), np.where(constant, mean, hi)
+
+
+def geometric_mean_ci(per_task: Sequence[Sequence[float]]) -> Estimate:
+    """Geometric mean over tasks of each task's mean over seeds, with a stratified bootstrap
+    interval: seeds are resampled within each task (scipy resamples each sample on its own),
+    tasks with one seed enter as constants. ``n`` is the number of tasks."""
+    samples = [np.asarray([v for v in s if math.isfinite(v)], dtype=float) for s in per_task]
+    samples = [s for s in samples if s.size]
+    if not samples or any(np.any(s < 0) for s in samples):
+        return NO_ESTIMATE
+    with np.errstate(divide="ignore"):
+        log_means = [float(np.log(s.mean())) for s in samples]
+    mean = float(np.exp(np.mean(log_means)))
+    varying = [i for i, s in enumerate(samples) if s.size >= 2 and not np.all(s == s[0])]
+    if not varying:
+        spread = any(s.size >= 2 for s in samples)
+        return Estimate(mean, mean if spread else math.nan, mean if spread else math.nan, len(samples))
+    fixed = sum(v for i, v in enumerate(log_means) if i not in varying)
+
+    def statistic(*resampled: np.ndarray, axis: int = -1) -> np.ndarray:
+        with np.errstate(divide="ignore"):
+            logs = sum(np.log(np.mean(r, axis=axis)) for r in resampled)
+        return np.exp((logs + fixed) / len(samples))
+
+    lo, hi = _bootstrap([samples[i] for i in varying], statistic)
+    return Estimate(mean, lo, hi, len(samples))
+
+
+# -- training curves ----------------------------------------------------------------
+Curve = Tuple[Tuple[float, float], ...]
+
+
+def training_curve(record: Mapping[str, Any]) -> Curve:
+    """(samples, return) points of an entry's training: a fine-tuning's evaluations
+    (``curve``, the first at 0 samples), SAC's evaluations (``eval``), or the returns of
+    PETS-style training episodes (``episode_returns`` at ``episode_end_samples``)."""
+    stats = record.get("train_stats") or {}
+    if stats.get("curve"):
+        return tuple((float(p["samples"]), float(p["return_mean"])) for p in stats["curve"])
+    if stats.get("eval"):
+        return tuple((float(e["samples"]), float(e["mean_return"])) for e in stats["eval"])
+    if stats.get("episode_returns") and stats.get("episode_end_samples"):
+        return tuple(zip(map(float, stats["episode_end_samples"]), map(float, stats["episode_returns"])))
+    return ()
+
+
+def samples_to_reach(curve: Sequence[Tuple[float, float]], target: float) -> Optional[float]:
+    """Samples of the first point of ``curve`` whose return is >= ``target``; None if none is."""
+    return next((n for n, ret in curve if ret >= target), None)
+
+
+def samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]], reference: float) -> Optional[float]:
+    """Mean over seeds of the first sample count at which the training curve reaches
+    ``reference`` (a return); None when a seed never does (or there are no curves)."""
+    firsts = [samples_to_reach(c, reference) for c in curves]
+    if not firsts or any(f is None for f in firsts):
+        return None
+    return float(np.mean(firsts))
+
+
+@dataclass(frozen=True)
+class SamplesToMatch:
+    """Samples a training curve needs to reach a target return, per seed and over seeds.
+
+    Attributes:
+        per_seed: first sample count reaching the target, None for a seed that never does.
+        budget: the most samples any seed's curve covers (its last point).
+        estimate: mean over the seeds that reached it, with its bootstrap interval.
+    """
+
+    per_seed: Tuple[Optional[float], ...]
+    budget: float
+    estimate: Estimate
+
+    @property
+    def reached(self) -> int:
+        return sum(s is not None for s in self.per_seed)
+
+    @property
+    def lower_bound(self) -> float:
+        """Mean over seeds counting a seed that never reached the target at its budget."""
+        return float(np.mean([self.budget if s is None else s for s in self.per_seed]))
+
+
+def curve_samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]], target: float) -> Optional[SamplesToMatch]:
+    """:class:`SamplesToMatch` of the curves (one per seed) at ``target``; None without curves."""
+    curves = [c for c in curves if c]
+    if not curves or not math.isfinite(target):
+        return None
+    per_seed = tuple(samples_to_reach(c, target) for c in curves)
+    budget = max(c[-1][0] for c in curves)
+    return SamplesToMatch(per_seed, budget, bootstrap_ci([s for s in per_seed if s is not None]))
+
+
+# -- summaries ----------------------------------------------------------------------
+@dataclass
+class AgentSummary:
+    """One agent on one task, aggregated over seeds.
+
+    Attributes:
+        agent, task: names.
+        status: "ok" if any seed ran, else "not_applicable" or "error".
+        seeds: seeds that ran.
+        returns: each seed's mean episode return.
+        ret: mean of ``returns`` with its bootstrap interval.
+        return_std: std over seeds of ``returns`` (0 with one seed).
+        cost_ratios: each seed's mean episode cost over the reference's mean over seeds.
+        cost_ratio: mean episode cost over the reference's (:func:`reference_agent`), with its
+            interval; NaN without a reference. 1 = as good as the reference, < 1 better.
+        reference: the task's reference agent ("" if none).
+        mean_cost: mean cost per step, averaged over seeds.
+        metrics: task metric -> its mean over seeds with interval.
+        samples: mean training samples (env steps) per seed on this task.
+        wall_time_s: mean train + evaluation time per seed (s).
+        note: reason for a skip, errors of failed seeds.
+        trained_on: task id the agent learnt on (the transfer source for a transfer agent).
+        transferred: learnt once on the transfer source and reused here with no retraining.
+        fine_tuned_from: label of the transferred agent a fine-tuning started from ("" if none).
+        source_samples: mean samples per seed it used there (transfer agents).
+        curves: per seed, the (samples, return) points of its training curve, if it records
+            one (fine-tuning evaluations; SAC's evaluations; PETS's training episodes).
+    """
+
+    agent: str
+    task: str
+    status: str
+    seeds: Tuple[int, ...] = ()
+    returns: Tuple[float, ...] = ()
+    ret: Estimate = NO_ESTIMATE
+    return_std: float = math.nan
+    cost_ratios: Tuple[float, ...] = ()
+    cost_ratio: Estimate = NO_ESTIMATE
+    reference: str = ""
+    mean_cost: float = math.nan
+    metrics: Dict[str, Estimate] = field(default_factory=dict)
+    samples: float = math.nan
+    wall_time_s: float = math.nan
+    note: str = ""
+    trained_on: str = ""
+    transferred: bool = False
+    fine_tuned_from: str = ""
+    source_samples: float = 0.0
+    curves: Tuple[Curve, ...] = ()
+
+    @property
+    def return_mean(self) -> float:
+        return self.ret.mean
+
+
+def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
+    """The task's reference: the best (highest mean return) of :data:`REFERENCE_AGENTS` that
+    ran, else :data:`FALLBACK_REFERENCE` if it ran, else None."""
+    ok = {s.agent: s for s in rows if s.status == "ok" and math.isfinite(s.return_mean)}
+    fixed = [ok[a] for a in REFERENCE_AGENTS if a in ok]
+    if fixed:
+        return max(fixed, key=lambda s: s.return_mean)
+    return ok.get(FALLBACK_REFERENCE)
+
+
+def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentSummary:
+    ok = sorted((r for r in recs if r["status"] == "ok"), key=lambda r: r["seed"])
+    notes = [f"seed {r['seed']} failed: {r.get('error', '?')}" for r in recs if r["status"] == "error"]
+    if not ok:
+        skipped = [r for r in recs if r["status"] == "not_applicable"]
+        status = "not_applicable" if skipped else "error"
+        note = skipped[0].get("reason", "") if skipped else "; ".join(notes)
+        return AgentSummary(agent, task, status, note=note)
+    returns = tuple(float(r["return_mean"]) for r in ok)
+    names = sorted({m for r in ok for m in r.get("metrics", {})})
+    return AgentSummary(
+        agent, task, "ok", tuple(r["seed"] for r in ok), returns, bootstrap_ci(returns),
+        float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0,
+        mean_cost=float(np.mean([r.get("mean_cost_mean", math.nan) for r in ok])),
+        metrics={m: bootstrap_ci([r["metrics"][m] for r in ok if m in r["metrics"]]) for m in names},
+        samples=float(np.mean([r.get("samples", 0) for r in ok])),
+        wall_time_s=float(np.mean([r.get("wall_time_s", math.nan) for r in ok])), note="; ".join(notes),
+        trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),
+        fine_tuned_from=str(ok[0].get("fine_tuned_from") or ""),
+        source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
+        curves=tuple(c for c in (training_curve(r) for r in ok) if c),
+    )
+
+
+def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSummary]]:
+    """Task id -> agent summaries, lowest cost relative to the task's reference first (then
+    highest return)."""
+    by_pair: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
+    for rec in latest_records(records):
+        by_pair.setdefault((rec["task"], rec["agent"]), []).append(rec)
+    tables: Dict[str, List[AgentSummary]] = {}
+    for (task, agent), recs in sorted(by_pair.items()):
+        tables.setdefault(task, []).append(_summary(task, agent, recs))
+    for rows in tables.values():
+        ref = reference_agent(rows)
+        ref_cost = -ref.return_mean if ref is not None else math.nan
+        for s in rows:
+            if s.status != "ok" or ref is None:
+                continue
+            s.reference = ref.agent
+            if ref_cost > 0:
+                s.cost_ratios = tuple(-r / ref_cost for r in s.returns)
+                s.cost_ratio = bootstrap_ci(s.cost_ratios)
+        rows.sort(key=lambda r: (r.status != "ok", _nan_last(r.cost_ratio.mean), _nan_last(-r.return_mean), r.agent))
+    return tables
+
+
+def _nan_last(x: float) -> float:
+    return x if math.isfinite(x) else math.inf
+
+
+@dataclass(frozen=True)
+class OverallScore:
+    """One agent across tasks.
+
+    Attributes:
+        agent: its label.
+        per_task: task id -> its summary there (any status).
+        aggregate: geometric mean over the scored tasks of the cost relative to each task's
+            reference, with the stratified bootstrap interval; ``n`` = scored tasks.
+    """
+
+    agent: str
+    per_task: Dict[str, AgentSummary]
+    aggregate: Estimate
+
+
+def overall_scores(tables: Mapping[str, Sequence[AgentSummary]]) -> List[OverallScore]:
+    """Every agent's :class:`OverallScore`, the lowest geometric-mean cost ratio first."""
+    agents = sorted({s.agent for rows in tables.values() for s in rows})
+    out = []
+    for agent in agents:
+        per_task = {task: s for task, rows in tables.items() for s in rows if s.agent == agent}
+        samples = [s.cost_ratios for s in per_task.values() if s.status == "ok" and s.cost_ratios]
+        out.append(OverallScore(agent, per_task, geometric_mean_ci(samples)))
+    out.sort(key=lambda o: (_nan_last(o.aggregate.mean), -o.aggregate.n, o.agent))
+    return out

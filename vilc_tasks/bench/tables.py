@@ -1,0 +1,303 @@
+"""The Markdown leaderboard of a results file.
+
+Cells of a mean over seeds read ``mean [lo, hi]``: the 95% percentile-bootstrap interval
+(no interval with one seed). Tables, in order:
+
+- overall: per task, each agent's cost relative to the task's reference (one row names the
+  reference agent) and the geometric mean over tasks with a stratified-bootstrap interval;
+- force tracking (tasks reporting ``force_mse``), with the thesis's ch. 9 figures;
+- transfer and fine-tuning (thesis Table 11.2), with the thesis's figures;
+- backend parity (tasks run on more than one simulator);
+- one table per task: return, cost relative to the reference, the task's metrics, samples,
+  wall-clock time and seeds.
+"""
+from __future__ import annotations
+
+import math
+from datetime import datetime, timezone
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
+
+from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_task
+from vilc_tasks.bench.summary import (
+    FALLBACK_REFERENCE, REFERENCE_AGENTS, AgentSummary, Estimate, curve_samples_to_match, latest_records,
+    overall_scores, short_task_labels, summarise, task_label,
+)
+from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
+
+#: Metrics listed first in a task's table when it reports them.
+PREFERRED_METRICS = ("success", "max_deviation_m", "mean_deviation_m", "final_error_m")
+#: columns of the force-tracking table (thesis ch. 9), for tasks reporting ``force_mse``
+FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "time_to_steady_state_s",
+                          "overshoot_n", "steady_state_variance", "motion_rmse_m")
+#: metrics of the force-tracking table printed beside the thesis's figure
+_THESIS_METRICS = ("force_mse", "time_to_steady_state_s")
+#: the agent whose evaluated return a fine-tuning has to reach (thesis Table 11.2)
+MATCH_TARGET = "mpvic"
+
+
+def _num(x: Optional[float]) -> str:
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    a = abs(x)
+    if a >= 100:
+        return f"{x:.0f}"
+    if a >= 1:
+        return f"{x:.2f}"
+    return f"{x:.3g}"
+
+
+def _est(e: Estimate, fmt=_num) -> str:
+    """``mean [lo, hi]``; the mean alone with one seed; "n/a" without a value."""
+    if not math.isfinite(e.mean):
+        return "n/a"
+    return f"{fmt(e.mean)} [{fmt(e.lo)}, {fmt(e.hi)}]" if e.has_interval else fmt(e.mean)
+
+
+def _ratio(x: float) -> str:
+    """Cost ratios share one format so 0.996 does not print as a bare "1"."""
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.2f}" if abs(x) < 100 else f"{x:.0f}"
+
+
+def _ratio_est(e: Estimate) -> str:
+    return _est(e, _ratio) if math.isfinite(e.mean) else "-"
+
+
+def _metric_order(names: Iterable[str]) -> List[str]:
+    names = set(names)
+    return [m for m in PREFERRED_METRICS if m in names] + sorted(names - set(PREFERRED_METRICS))
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> List[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(cell.replace("|", "/") for cell in row) + " |" for row in rows]
+    return lines
+
+
+def _status_cell(s: AgentSummary) -> str:
+    return "n/a" if s.status == "not_applicable" else "failed"
+
+
+def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Cost relative to each task's reference (mean over seeds) per task, then the geometric
+    mean over the agent's scored tasks with its stratified-bootstrap interval."""
+    tasks = list(tables)
+    labels = short_task_labels(tasks)
+    refs = {task: next((s.reference for s in rows if s.reference), "") for task, rows in tables.items()}
+    body = [["*reference*"] + [refs[t] or "none" for t in tasks] + ["", ""]]
+    for score in overall_scores(tables):
+        cells = []
+        for task in tasks:
+            s = score.per_task.get(task)
+            cells.append("" if s is None else _ratio(s.cost_ratio.mean) if s.status == "ok" else _status_cell(s))
+        scored = sum(1 for t in tasks if refs[t])
+        body.append([score.agent] + cells + [_ratio_est(score.aggregate), f"{score.aggregate.n}/{scored}"])
+    legend = ", ".join(f"{labels[t]} = {task_label(t)}" for t in tasks)
+    return (["## Overall: cost relative to the reference", "",
+             "Per task: the agent's mean episode cost over the reference's (1 = as good as the reference, "
+             f"< 1 better). The reference is the best of the fixed-stiffness baselines {', '.join(REFERENCE_AGENTS)} "
+             f"that ran on the task, else the hand-set {FALLBACK_REFERENCE} (first row). Geo. mean: geometric mean "
+             "over the tasks the agent was scored on (Tasks), with a 95% stratified bootstrap interval (seeds "
+             "resampled within each task). Tasks: " + legend + ".", ""]
+            + _table(["Agent"] + [labels[t] for t in tasks] + ["Geo. mean [95% CI]", "Tasks"], body) + [""])
+
+
+def _thesis_cell(quantity: str, task: str, agent: str, scale: float = 1.0) -> str:
+    fig = thesis_figure(quantity, task, agent)
+    return "" if fig is None else _num(fig.value / scale)
+
+
+def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Force MSE (N^2), time to steady state (s), overshoot (N), ... of every agent on every
+    force-tracking task, next to the thesis's figures; empty if there is no such task."""
+    header, body = ["Task", "Agent"], []
+    for m in FORCE_TRACKING_METRICS:
+        header += [m, f"{m} (thesis)"] if m in _THESIS_METRICS else [m]
+    for task, rows in tables.items():
+        for s in rows:
+            if s.status != "ok" or "force_mse" not in s.metrics:
+                continue
+            row = [task_label(task), s.agent]
+            for m in FORCE_TRACKING_METRICS:
+                row.append(_est(s.metrics[m]) if m in s.metrics else "")
+                if m in _THESIS_METRICS:
+                    row.append(_thesis_cell(m, task, s.agent))
+            body.append(row)
+    if not body:
+        return []
+    return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
+             "episode and per phase, time to steady state (s, within 0.3 N to the end), overshoot (N), "
+             "steady-state variance (N^2), motion RMS error (m); 'thesis': the figure ch. 9 prints for the "
+             "same controller and gains (hand-set = adaptive).", ""]
+            + _table(header, body) + [""])
+
+
+def _extra_samples(s: AgentSummary, target: float) -> str:
+    """Extra env steps (in units of the thesis's Table 11.2) ``s`` needs to reach ``target``."""
+    unit = TABLE_11_2_UNIT
+    if s.fine_tuned_from or (s.curves and not s.transferred):
+        match = curve_samples_to_match(s.curves, target)
+        if match is None:
+            return "no curve"
+        if match.reached == len(match.per_seed):
+            return _est(Estimate(*(v / unit for v in match.estimate[:3]), match.estimate.n))
+        if match.reached == 0:
+            return f"> budget ({_num(match.budget / unit)})"
+        return f"> {_num(match.lower_bound / unit)} ({match.reached}/{len(match.per_seed)} seeds)"
+    if s.transferred:
+        # On the transfer source the agent's own learning counts; elsewhere it used none.
+        spent = s.source_samples if s.trained_on == s.task else 0.0
+        return _num(spent / unit) if s.return_mean >= target else f"> {_num(spent / unit)}"
+    return ""
+
+
+def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Per task: each transferred agent's return (its transfer score) and each fine-tuning's
+    extra samples to reach :data:`MATCH_TARGET`'s evaluated return, next to the thesis's
+    Table 11.2; empty without transferred or fine-tuned agents."""
+    body = []
+    for task, rows in tables.items():
+        ok = [s for s in rows if s.status == "ok"]
+        shown = [s for s in ok if s.transferred or s.fine_tuned_from]
+        if not shown:
+            continue
+        target = next((s.return_mean for s in ok if s.agent == MATCH_TARGET), math.nan)
+        for s in sorted(shown, key=lambda s: (bool(s.fine_tuned_from), s.agent)):
+            how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
+                   else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
+            extra = _extra_samples(s, target) if math.isfinite(target) else "-"
+            body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra,
+                         _thesis_cell("extra_samples", task, s.agent)])
+    if not body:
+        return []
+    return (["## Transfer and fine-tuning", "",
+             "Transferred agents learnt once per seed on the source task and act on every task with no retraining "
+             "('learnt here' on the source itself): their return is the transfer score. A fine-tuning starts from "
+             "a transferred agent and trains further on the task, evaluating as it goes. Extra samples: the env "
+             f"steps (x{TABLE_11_2_UNIT:.0e}, the unit of thesis Table 11.2) until the agent's evaluated return "
+             f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve that does, "
+             "mean over seeds [95% CI]; '> budget' when no seed's does; for a transferred agent, the samples it "
+             "learnt with on the source, or 0 elsewhere, when it matches with no more.", ""]
+            + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
+                      "Thesis (x1e5)"], body) + [""])
+def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Every agent's return and metrics on robosuite and on the other backends, side by side,
+    for each task that ran on more than one; empty if none did."""
+    by_task: Dict[str, Dict[str, Dict[str, AgentSummary]]] = {}
+    for task, rows in tables.items():
+        task_id, backend = split_entry_task(task)
+        for s in rows:
+            if s.status == "ok":
+                by_task.setdefault(task_id, {}).setdefault(s.agent, {})[backend] = s
+    others = sorted({b for agents in by_task.values() for per in agents.values() for b in per} - {DEFAULT_BACKEND})
+    body = []
+    for task_id, agents in by_task.items():
+        for agent, per in sorted(agents.items()):
+            if DEFAULT_BACKEND not in per or not any(b in per for b in others):
+                continue
+            values = {"return": {b: s.return_mean for b, s in per.items()}}
+            for m in _metric_order({m for s in per.values() for m in s.metrics}):
+                values[m] = {b: s.metrics[m][0] for b, s in per.items() if m in s.metrics}
+            for m, vals in values.items():
+                if DEFAULT_BACKEND not in vals:
+                    continue
+                row = [task_label(task_id), agent, m, _num(vals[DEFAULT_BACKEND])]
+                for b in others:
+                    v = vals.get(b, math.nan)
+                    r = vals[DEFAULT_BACKEND]
+                    ratio = v / r if math.isfinite(v) and r not in (0.0,) and math.isfinite(r) else math.nan
+                    row += [_num(v), _num(ratio)]
+                body.append(row)
+    if not body:
+        return []
+    header = ["Task", "Agent", "Metric", DEFAULT_BACKEND] + [c for b in others for c in (b, f"{b} / {DEFAULT_BACKEND}")]
+    return (["## Backend parity", "", "The same agents with the same seeds on each simulator: mean over seeds of "
+             "the return and of each task metric; the ratio is the other backend's value over robosuite's.", ""]
+            + _table(header, body) + [""])
+
+
+
+
+def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
+    """One task's table (best cost ratio first) and the notes of skipped or failed agents."""
+    metric_names = _metric_order({m for r in rows for m in r.metrics})
+    header = ["Agent", "Return", "Cost / ref"] + metric_names + ["Samples", "Wall (s)", "Seeds"]
+    body, notes = [], []
+    for s in rows:
+        if s.status != "ok":
+            label = "not applicable" if s.status == "not_applicable" else "failed"
+            body.append([s.agent, label] + [""] * (len(header) - 2))
+            notes.append(f"- {s.agent}: {label}: {s.note}")
+            continue
+        body.append([s.agent, _est(s.ret), _ratio_est(s.cost_ratio)]
+                    + [_est(s.metrics[m]) if m in s.metrics else "" for m in metric_names]
+                    + [f"{s.samples:.0f}", _num(s.wall_time_s), str(len(s.seeds))])
+        if s.note:
+            notes.append(f"- {s.agent}: {s.note}")
+    reference = next((s.reference for s in rows if s.reference), "")
+    lines = [f"## {task}", "", f"Reference: {reference or 'none (no fixed-stiffness or hand-set baseline ran)'}.", ""]
+    lines += _table(header, body) + [""]
+    return lines + (notes + [""] if notes else [])
+
+
+def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
+    """A list of (agent, task, seed) entries not in the results yet; empty if none."""
+    if not pending:
+        return []
+    by_pair: Dict[tuple, List[int]] = {}
+    for agent, task, seed in pending:
+        by_pair.setdefault((task, agent), []).append(int(seed))
+    return ([f"## Pending ({len(pending)} entries)", ""]
+            + [f"- {task_label(task)}: {agent}, seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, sorted(seeds)))}"
+               for (task, agent), seeds in sorted(by_pair.items())] + [""])
+
+
+def leaderboard_sections(
+    records: Sequence[Mapping[str, Any]],
+    *,
+    plots: Optional[Mapping[str, str]] = None,
+    learning_plots: Optional[Mapping[str, str]] = None,
+    pending: Sequence[Sequence[Any]] = (),
+    heading_level: int = 2,
+) -> List[str]:
+    """The leaderboard's tables as Markdown lines (no title); ``plots`` and ``learning_plots``
+    map task id -> image path; ``heading_level`` sets the depth of the sections' headings."""
+    tables = summarise(records)
+    if not tables:
+        lines = ["No results yet.", ""]
+    else:
+        lines = overall_table(tables) + force_tracking_table(tables) + transfer_table(tables) + parity_table(tables)
+        for task, rows in tables.items():
+            lines += task_table(task, rows)
+            if plots and task in plots:
+                lines += [f"![{task_label(task)} profiles]({plots[task]})", ""]
+            if learning_plots and task in learning_plots:
+                lines += [f"![{task_label(task)} learning curves]({learning_plots[task]})", ""]
+    lines += pending_lines(pending)
+    extra = "#" * (heading_level - 2)
+    return [extra + line if line.startswith("## ") else line for line in lines]
+
+
+def leaderboard_markdown(
+    records: Sequence[Mapping[str, Any]],
+    *,
+    title: str = "vilc-bench leaderboard",
+    plots: Optional[Mapping[str, str]] = None,
+    source: str = RESULTS_FILE,
+    learning_plots: Optional[Mapping[str, str]] = None,
+    pending: Sequence[Sequence[Any]] = (),
+) -> str:
+    """The Markdown leaderboard; ``plots`` and ``learning_plots`` map task id -> image path
+    (stiffness profiles, learning curves) relative to the file; ``pending`` lists the
+    (agent, task, seed) entries still to run."""
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        f"# {title}", "",
+        f"From `{source}` ({len(latest_records(records))} entries), {stamp}.", "",
+        "Return: sum of rewards (= -cost) per evaluation episode, mean over seeds of each seed's mean "
+        "[95% bootstrap interval]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
+        "< 1 better). Samples: training env steps per seed. Wall: train + evaluation time per seed (s).", "",
+    ]
+    return "\n".join(lines + leaderboard_sections(records, plots=plots, learning_plots=learning_plots,
+                                                  pending=pending))
