@@ -1,0 +1,154 @@
+"""Leaderboard report on synthetic records (no simulator): fixed-reference scores, bootstrap
+intervals, samples-to-match off fine-tuning curves, transfer table and the group report."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+import pytest
+
+from vilc_tasks.bench.report import write_group_report, write_report
+from vilc_tasks.bench.summary import (
+    bootstrap_ci, curve_samples_to_match, geometric_mean_ci, overall_scores, summarise, training_curve,
+)
+from vilc_tasks.bench.tables import leaderboard_markdown
+
+TASK_A, TASK_B, TASK_C = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0"
+
+
+def rec(agent: str, task: str, seed: int, ret: float, *, curve: Optional[Sequence[tuple]] = None,
+        **extra: Any) -> Dict[str, Any]:
+    """An "ok" record as run_entry writes it, with a fixed 100-step episode."""
+    stats = {"curve": [{"samples": n, "return_mean": r} for n, r in curve]} if curve else {}
+    return {"status": "ok", "agent": agent, "task": task, "seed": seed, "return_mean": ret,
+            "mean_cost_mean": -ret / 100, "metrics": {}, "samples": extra.pop("samples", 0),
+            "wall_time_s": 1.0, "episodes": [], "train_stats": stats, **extra}
+
+
+def test_an_outlier_baseline_no_longer_hides_the_others() -> None:
+    # A compliant baseline 300x worse than the rest: min-max put stiff and sac both at ~1.00.
+    records = [rec("compliant", TASK_A, s, -63_205.0 + s) for s in range(3)]
+    records += [rec("stiff", TASK_A, s, -224.0 + s) for s in range(3)]
+    records += [rec("sac", TASK_A, s, -35.9 + 0.1 * s) for s in range(3)]
+    rows = {s.agent: s for s in summarise(records)[TASK_A]}
+    assert {s.reference for s in rows.values()} == {"stiff"}  # the better fixed-stiffness baseline
+    assert rows["stiff"].cost_ratio.mean == pytest.approx(1.0)
+    assert rows["sac"].cost_ratio.mean == pytest.approx(35.8 / 223.0, rel=1e-6)  # 6x cheaper, visibly
+    assert rows["compliant"].cost_ratio.mean == pytest.approx(63_204.0 / 223.0, rel=1e-6)
+    assert [s.agent for s in summarise(records)[TASK_A]] == ["sac", "stiff", "compliant"]
+    md = leaderboard_markdown(records)
+    overall = md.split("## Overall")[1].split("\n## ")[0]
+    assert "| *reference* | stiff |" in overall and "| sac | 0.16 |" in overall
+
+
+def test_force_tracking_tasks_fall_back_to_the_hand_set_law() -> None:
+    task = "vilc/SweepForceTracking-v0"
+    records = [rec("adaptive", task, 0, -6.0, metrics={"force_mse": 0.28}),
+               rec("pilco", task, 0, -3.0, metrics={"force_mse": 0.2})]
+    rows = {s.agent: s for s in summarise(records)[task]}
+    assert rows["pilco"].reference == "adaptive" and rows["pilco"].cost_ratio.mean == pytest.approx(0.5)
+    md = leaderboard_markdown(records)
+    force = md.split("## Force tracking")[1].split("\n## ")[0]
+    # the thesis's figures beside ours: 0.26 N^2 hand-set, 0.18 N^2 PILCO on VIC-force
+    assert "| adaptive | 0.28 | 0.26 |" in force and "| pilco | 0.2 | 0.18 |" in force
+
+
+def test_bootstrap_interval_contains_the_mean_narrows_with_seeds_and_is_reproducible() -> None:
+    rng = np.random.default_rng(3)
+    few, many = rng.normal(-10.0, 2.0, 5), rng.normal(-10.0, 2.0, 80)
+    a, b = bootstrap_ci(few), bootstrap_ci(many)
+    assert a.lo < a.mean < a.hi and b.lo < b.mean < b.hi
+    assert a.mean == pytest.approx(few.mean())
+    assert (b.hi - b.lo) < (a.hi - a.lo)
+    assert bootstrap_ci(few) == a  # fixed seed: the same report every time
+    one = bootstrap_ci([-4.0])
+    assert one.mean == -4.0 and not one.has_interval
+
+
+def test_overall_geometric_mean_with_a_stratified_bootstrap() -> None:
+    per_task = [[0.5, 0.6, 0.4], [2.0, 1.8, 2.2]]
+    est = geometric_mean_ci(per_task)
+    assert est.mean == pytest.approx(math.sqrt(0.5 * 2.0)) and est.n == 2
+    assert est.lo < est.mean < est.hi
+    assert geometric_mean_ci(per_task) == est
+    # a single-seed task enters as a constant and still leaves an interval from the other
+    mixed = geometric_mean_ci([[0.5], [2.0, 1.8, 2.2]])
+    assert mixed.mean == pytest.approx(1.0) and mixed.has_interval
+
+    records = [rec(a, t, s, r + s) for t, base in ((TASK_A, -100.0), (TASK_B, -10.0))
+               for a, r in (("stiff", base), ("sac", base / 2)) for s in range(3)]
+    scores = {o.agent: o.aggregate for o in overall_scores(summarise(records))}
+    assert scores["stiff"].mean == pytest.approx(1.0, abs=1e-9) and scores["sac"].mean < 0.6
+
+
+def test_samples_to_match_mpvic_read_off_the_fine_tuning_curves() -> None:
+    curves = [training_curve(rec("sac-finetune", TASK_B, 0, 0, curve=[(0, -90), (10_000, -60), (20_000, -40)])),
+              training_curve(rec("sac-finetune", TASK_B, 1, 0, curve=[(0, -80), (10_000, -45), (20_000, -30)]))]
+    assert curves[0][0] == (0.0, -90.0)
+    match = curve_samples_to_match(curves, target=-50.0)
+    assert match.per_seed == (20_000.0, 10_000.0) and match.estimate.mean == 15_000.0
+    never = curve_samples_to_match(curves, target=-10.0)
+    assert never.reached == 0 and never.budget == 20_000.0
+
+    records = [rec("mpvic", TASK_B, s, -50.0, transferred=True, trained_on=TASK_A, source_samples=20_000)
+               for s in (0, 1)]
+    records += [rec("sac", TASK_B, s, -90.0, transferred=True, trained_on=TASK_A) for s in (0, 1)]
+    records += [rec("sac-finetune", TASK_B, s, c[-1][1], curve=c, fine_tuned_from="sac", samples=20_000)
+                for s, c in enumerate(curves)]
+    records += [rec("pets-finetune", TASK_B, 0, -70.0, curve=[(0, -90), (5_000, -70)], fine_tuned_from="pets",
+                    samples=5_000)]
+    md = leaderboard_markdown(records)
+    transfer = md.split("## Transfer and fine-tuning")[1].split("\n## ")[0]
+    sac_ft = next(line for line in transfer.splitlines() if "| sac-finetune |" in line)
+    # 15 000 samples = 0.15 x 1e5, beside the thesis's 38.6 x 1e5 on task b
+    assert "| 0.15 [0.1, 0.2] | 38.60 |" in sac_ft
+    assert "> budget (0.05)" in next(line for line in transfer.splitlines() if "| pets-finetune |" in line)
+    mpvic = next(line for line in transfer.splitlines() if "| mpvic |" in line)
+    assert "| 0 | 0 |" in mpvic  # transferred, matches itself with no extra samples; thesis: 0
+
+
+def write_results(folder: Path, records: Sequence[Dict[str, Any]]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+
+
+def test_group_report_lists_a_missing_member_as_pending(tmp_path) -> None:
+    write_results(tmp_path / "reference-ch10", [rec(a, TASK_C, 0, r) for a, r in (("stiff", -20.0), ("compliant", -80.0))])
+    readme = write_group_report(tmp_path, ["reference-ch10", "reference-ch11", "custom"], "Reference runs",
+                                plots=False)
+    text = readme.read_text()
+    assert readme == tmp_path / "README.md" and text.startswith("# Reference runs")
+    ch10 = text.split("## reference-ch10")[1].split("\n## ")[0]
+    assert "### Overall" in ch10 and "| *reference* | stiff |" in ch10
+    assert "[reference-ch10/leaderboard.md](reference-ch10/leaderboard.md)" in ch10
+    assert "### Pending" in ch10 and "devilc" in ch10  # the profile's entries not run yet
+    assert "Pending: no results yet" in text.split("## reference-ch11")[1]
+    assert "Pending: no results yet" in text.split("## custom")[1]
+    assert (tmp_path / "reference-ch10" / "leaderboard.md").exists()
+    assert not (tmp_path / "reference-ch11").exists()
+
+
+def test_report_keeps_working_on_a_half_written_results_file(tmp_path) -> None:
+    write_results(tmp_path, [rec("stiff", TASK_C, 0, -20.0)])
+    with open(tmp_path / "results.jsonl", "a") as fh:
+        fh.write('{"agent": "sac", "ta')
+    report = write_report(tmp_path, plots=False)
+    assert "| stiff |" in report.markdown and "No results yet" not in report.markdown
+
+
+def test_learning_curves_plot_bands_for_fine_tuning_and_episode_costs(tmp_path) -> None:
+    from vilc_tasks.bench.plots import band, plot_learning_curves, sample_curves
+
+    records = [rec("sac-finetune", TASK_B, s, 0.0, curve=[(0, -90 + s), (10, -60 + 2 * s), (20, -40 - s)])
+               for s in range(4)]
+    records.append({**rec("devilc", TASK_B, 0, 0.0), "train_stats": {"episode_costs": [-4.0, -2.0, -1.0]}})
+    x, runs = sample_curves(records)[TASK_B]["sac-finetune"]
+    assert list(x) == [0.0, 10.0, 20.0] and runs.shape == (4, 3)
+    lo, hi = band(runs)
+    assert np.all(lo <= runs.mean(0)) and np.all(runs.mean(0) <= hi)
+    assert np.array_equal(band(runs[:2])[0], runs[:2].min(0))  # under 3 seeds: the range
+    path = plot_learning_curves(records, tmp_path)[TASK_B]
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
