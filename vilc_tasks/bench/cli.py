@@ -24,7 +24,7 @@ from typing import List, Optional, Sequence
 from vilc_tasks.agents.base import agent_names
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
 from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, get_profile
-from vilc_tasks.bench.report import write_report
+from vilc_tasks.bench.report import write_group_report, write_report
 from vilc_tasks.bench.runner import registered_tasks, run_benchmark
 
 
@@ -144,7 +144,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             names, top = GROUPS[args.profile], args.out or Path("leaderboard") / args.profile
         else:
             names, top = (args.profile,), None
-        failed, reports = 0, []
+        failed, reports, members = 0, [], []
         for name in names:
             profile = get_profile(name).with_overrides(
                 tasks=_split(args.tasks), agents=_split(args.agents), seeds=_seeds(args.seeds),
@@ -165,10 +165,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 print(f"{name}: ran {summary.ran} entries, {summary.resumed} already done, "
                       f"{len(summary.not_applicable)} agent-task pairs not applicable, {len(summary.failed)} failed "
                       f"({summary.executor} executor, {summary.wall_time_s:.0f} s)")
-            reports.append(write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}",
-                                        plots=not args.no_plots))
+            members.append(profile)
+            if top is None:
+                reports.append(write_report(out_dir, title=f"vilc-bench leaderboard: {profile.name}",
+                                            plots=not args.no_plots, profile=profile))
         if args.estimate:
             return 0
+        if top is not None:
+            group_page = write_group_report(top, members, f"vilc-bench leaderboard: {args.profile}",
+                                            plots=not args.no_plots)
+            print(f"group leaderboard: {group_page}")
+            return 1 if failed else 0
     except ExecutorError as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)
         return 2

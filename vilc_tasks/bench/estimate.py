@@ -33,7 +33,8 @@ from vilc_tasks.agents.base import make_agent, why_not_applicable
 from vilc_tasks.bench.executors import thread_limits
 from vilc_tasks.bench.profiles import PLANNERS, Profile
 from vilc_tasks.bench.runner import (
-    backend_has_task, entry_task, make_task_env, plan_entries, split_entry_task, validate_profile,
+    backend_has_task, build_env, entry_task, make_task_env, plan_entries, split_entry_task,
+    validate_profile,
 )
 
 ACT_STEPS = 3  # act() calls timed per learning agent
@@ -99,7 +100,8 @@ class Estimate:
             model_done[(agent, seed)] = place(cost, self.profile.cpus(agent))
             end = max(end, model_done[(agent, seed)])
         for (agent, task, seed), cost in self.entry_s.items():
-            end = max(end, place(cost, self.profile.cpus(agent), model_done.get((agent, seed), 0.0)))
+            learner = self.profile.finetune[agent].source if agent in self.profile.finetune else agent
+            end = max(end, place(cost, self.profile.cpus(agent), model_done.get((learner, seed), 0.0)))
         return end
 
 
@@ -119,26 +121,42 @@ def _calibrate_task(task: str, profile: Profile) -> Tuple[TaskCost, Any]:
     return TaskCost(t1 - t0, t2 - t1, (t3 - t2) / max(steps, 1), steps), env
 
 
-def _calibration_budget(agent_name: str, profile: Profile, episode_steps: int) -> int:
+def _in_episodes(agent_name: str, profile: Profile) -> bool:
+    """Whether the agent's budget counts whole episodes (``budget_unit="episodes"``)."""
+    return profile.options(agent_name).get("budget_unit", "steps") == "episodes"
+
+
+def budget_steps(agent_name: str, profile: Profile, episode_steps: int) -> int:
+    """The agent's training budget in env steps (an episode budget times the episode length)."""
     budget = profile.budget(agent_name)
-    if agent_name in PLANNERS:
+    return budget * episode_steps if _in_episodes(agent_name, profile) else budget
+
+
+def _calibration_budget(agent_name: str, profile: Profile, episode_steps: int) -> int:
+    """A short training run, in the agent's own budget unit."""
+    budget = profile.budget(agent_name)
+    if _in_episodes(agent_name, profile):
+        return max(1, min(budget, 2))
+    base = profile.agent_of(agent_name)
+    if base in PLANNERS:
         want = episode_steps  # the random first episode and a model fit; act() times the planner
     else:
-        options = profile.agent_kwargs.get(agent_name, {})
+        options = profile.options(agent_name)
         want = max(2 * episode_steps, int(options.get("learning_starts", 0) or 0) + episode_steps) \
-            if agent_name == "sac" else 2 * episode_steps
+            if base == "sac" else 2 * episode_steps
     return max(1, min(budget, want))
 
 
 def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profile: Profile) -> AgentCost:
-    options = dict(profile.agent_kwargs.get(agent_name, {}))
+    options = profile.options(agent_name)
     samples = _calibration_budget(agent_name, profile, cost.episode_steps)
     with thread_limits(profile.cpus(agent_name)):
-        agent = make_agent(agent_name, **options)
+        agent = make_agent(profile.agent_of(agent_name), **options)
         t0 = time.perf_counter()
         stats = agent.train(env, samples, 0)
         train_wall = time.perf_counter() - t0
-        samples = int(stats.get("samples", samples)) or samples
+        if not _in_episodes(agent_name, profile):
+            samples = int(stats.get("samples", samples)) or samples
         obs, info = env.reset(seed=profile.eval_seed_offset)
         agent.reset()
         act_s = 0.0
@@ -150,9 +168,11 @@ def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profi
             if terminated or truncated:
                 obs, info = env.reset(seed=profile.eval_seed_offset)
         act_s /= ACT_STEPS
+    if _in_episodes(agent_name, profile):
+        samples = int(stats.get("samples", samples * cost.episode_steps)) or samples * cost.episode_steps
     episodes = math.ceil(samples / max(cost.episode_steps, 1))
     per_sample = (train_wall - samples * cost.step_s - episodes * cost.reset_s) / samples
-    if agent_name in PLANNERS:
+    if profile.agent_of(agent_name) in PLANNERS:
         per_sample = max(per_sample, act_s)
     return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall)
 
@@ -179,7 +199,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
     sources = [entry_task(profile.transfer_source, b) for b in profile.backends] if transfer else []
     na: Dict[Tuple[str, str], str] = {}
     agents: Dict[str, AgentCost] = {}
-    learners = [a for a in profile.agents if profile.budget(a) > 0 and _learns(a)]
+    learners = [a for a in profile.agents if profile.budget(a) > 0 and _learns(profile.agent_of(a))]
     steps = len(wanted_tasks) + len(sources) + len(learners)
     with tqdm(total=steps, desc="calibrating", unit="step", disable=not progress) as bar:
         try:
@@ -192,7 +212,10 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                 bar.update(1)
             for agent in profile.agents:
                 for task in envs:
-                    reason = why_not_applicable(agent, envs[task])
+                    env = _entry_env(agent, task, profile, envs)
+                    reason = why_not_applicable(profile.agent_of(agent), env)
+                    if env is not envs[task]:
+                        env.close()
                     if reason is not None:
                         na[(agent, task)] = reason
             source_envs: Dict[str, Any] = {}
@@ -205,18 +228,27 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                 tasks[f"{source} (source)"], source_envs[source] = _calibrate_task(source, source_profile)
                 bar.update(1)
             for agent in learners:
+                if agent in profile.finetune:  # costs what its transfer agent costs per sample
+                    bar.update(1)
+                    continue
                 if agent in transfer and sources:
                     where = sources[0]
-                    cost, env = tasks[f"{where} (source)"], source_envs[where]
+                    cost = tasks[f"{where} (source)"]
+                    env = build_env(split_entry_task(where)[0], split_entry_task(where)[1],
+                                      profile.source_kwargs(agent), profile.common(agent))
                 else:
                     where = next((t for t in envs if (agent, t) not in na
                                   and profile.runs(agent, split_entry_task(t)[0])), None)
                     if where is None:
                         bar.update(1)
                         continue
-                    cost, env = tasks[where], envs[where]
+                    cost, env = tasks[where], _entry_env(agent, where, profile, envs)
                 bar.set_postfix_str(f"{agent} on {where}")
-                agents[agent] = _calibrate_agent(agent, where, env, cost, profile)
+                try:
+                    agents[agent] = _calibrate_agent(agent, where, env, cost, profile)
+                finally:
+                    if env not in envs.values():
+                        env.close()
                 log(f"calibrated {agent} on {where}: {agents[agent].samples} samples in "
                     f"{agents[agent].train_wall_s:.1f} s, act {agents[agent].act_s * 1000:.1f} ms")
                 bar.update(1)
@@ -228,18 +260,34 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
     for agent, task, seed in entries:
         if task in missing or (agent, task) in na:
             continue
-        budget = profile.budget(agent) if _learns(agent) else 0  # baselines do not train
-        if agent in transfer:
+        steps = tasks[task].episode_steps
+        budget = budget_steps(agent, profile, steps) if _learns(profile.agent_of(agent)) else 0  # baselines: none
+        if agent in profile.finetune:
+            tune = profile.finetune[agent]
+            evals = (math.ceil(tune.budget / tune.eval_every) + 1) * tune.curve_episodes
+            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(tune.source), tune.budget,
+                                                          profile.eval_episodes + evals)
+        elif agent in transfer:
             backend = split_entry_task(task)[1]
             source = entry_task(profile.transfer_source, backend)
             if (agent, source, seed) not in source_s and f"{source} (source)" in tasks:
                 source_s[(agent, source, seed)] = _entry_seconds(
-                    tasks[f"{source} (source)"], agents.get(agent), profile.budget(agent), 0)
+                    tasks[f"{source} (source)"], agents.get(agent),
+                    budget_steps(agent, profile, tasks[f"{source} (source)"].episode_steps), 0)
             entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
         else:
             entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), budget,
                                                           profile.eval_episodes)
     return Estimate(profile, tasks, agents, entry_s, source_s, na, time.perf_counter() - started, missing)
+
+
+def _entry_env(agent: str, task: str, profile: Profile, envs: Mapping[str, Any]) -> Any:
+    """The calibrated env of ``task``, or, when the agent's entries see the task otherwise (a
+    variant's env kwargs, CommonStiffness), a new env as its entries make it."""
+    task_id = split_entry_task(task)[0]
+    if profile.task_kwargs(agent, task_id) == dict(profile.env_kwargs.get(task_id, {})) and not profile.common(agent):
+        return envs[task]
+    return make_task_env(task, profile, agent)
 
 
 def _learns(agent: str) -> bool:

@@ -81,10 +81,11 @@ def make_task_env(task: str, profile: Profile, agent: Optional[str] = None) -> g
     CommonStiffness where the profile says so."""
     task_id, backend = split_entry_task(task)
     kwargs = profile.env_kwargs.get(task_id, {}) if agent is None else profile.task_kwargs(agent, task_id)
-    return _make(task_id, backend, kwargs, common=agent is not None and profile.common(agent))
+    return build_env(task_id, backend, kwargs, common=agent is not None and profile.common(agent))
 
 
-def _make(task_id: str, backend: str, kwargs: Mapping[str, Any], common: bool) -> gym.Env:
+def build_env(task_id: str, backend: str, kwargs: Mapping[str, Any], common: bool) -> gym.Env:
+    """``gym.make(task_id, **kwargs)`` on ``backend``, seen through CommonStiffness if ``common``."""
     env = gym.make(task_id, **kwargs, **({} if backend == DEFAULT_BACKEND else {"backend": backend}))
     return CommonStiffness(env) if common else env
 
@@ -159,7 +160,7 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
     stats_path = path.with_suffix(".json")
     base, options = profile.agent_of(agent_name), profile.options(agent_name)
     if not path.exists():
-        env = _make(profile.transfer_source, backend, profile.source_kwargs(agent_name), profile.common(agent_name))
+        env = build_env(profile.transfer_source, backend, profile.source_kwargs(agent_name), profile.common(agent_name))
         checkpoint = _checkpoint_path(agent_name, entry_task(profile.transfer_source, backend), seed, profile,
                                       Path(model_dir).parent / CHECKPOINT_DIR)
         try:
