@@ -63,8 +63,8 @@ def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
         assert ch9.tasks == ("vilc/SweepForceTracking-v0", "vilc/SweepForceTracking-HFMC-v0")
         # PILCO twice: gains held per episode, and state feedback on an env taking gains every step
         assert ch9.agent_of("pilco-feedback") == "pilco" and ch9.options("pilco-feedback")["param_mode"] == "step"
-        assert ch9.task_kwargs("pilco-feedback", ch9.tasks[0]) == {"param_mode": "step"}
-        assert ch9.task_kwargs("pilco", ch9.tasks[0]) == {}
+        assert ch9.task_kwargs("pilco-feedback", ch9.tasks[0]) == {"approach_gap": 0.0, "param_mode": "step"}
+        assert ch9.task_kwargs("pilco", ch9.tasks[1]) == {"approach_gap": 0.0}  # contact establishment
         assert ch9.options("pilco")["budget_unit"] == "episodes" and ch9.budget("pilco") == 15
         assert ch10.budget("devilc") == 12 and ch10.options("devilc") == {"budget_unit": "episodes"}
         assert set(ch10.tasks) == {"vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0",

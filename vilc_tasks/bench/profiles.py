@@ -388,6 +388,11 @@ FIXED_BASELINES: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled")
 #: ("pilco") or chosen from the state at every step ("pilco-feedback"); 1 random + 14 learnt
 #: episodes (the thesis's 14 learning iterations)
 CH9_VARIANTS = {"pilco-feedback": Variant("pilco", {"param_mode": "step"}, {"param_mode": "step"})}
+#: ch. 9's phase 1 establishes contact (the tip starts on the surface, ``approach_gap=0``): from
+#: the tasks' default 5 mm gap HFMC's force loop needs 0.38 s of free-space travel (VIC-force
+#: 0.10 s), each sample scoring (3 N)^2, so its whole-episode force MSE is 0.82 N^2 there and
+#: 0.23 N^2 from the surface (thesis 0.28; VIC-force 0.29 and 0.22, thesis 0.26)
+CH9_ENV = {task: {"approach_gap": 0.0} for task in CH9_TASKS}
 CH9_KWARGS = {"pilco": {"budget_unit": "episodes"}}
 #: ch. 11: MPVIC's model learnt on task a's training mode (random pushes U(-20, 20) N and goal
 #: offsets U(-10, 10) cm, each held 1 s: see TRANSFER); SAC and PETS learnt on task a itself
@@ -408,7 +413,7 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
                                               f"{len(seeds9)} seeds x 20 trials ({note})",
             tasks=CH9_TASKS, agents=("adaptive", "pilco", "pilco-feedback"), seeds=seeds9, eval_episodes=20,
             train_budget=0, agent_budgets={"pilco": budgets["pilco"], "pilco-feedback": budgets["pilco"]},
-            agent_kwargs=CH9_KWARGS, variants=CH9_VARIANTS),
+            agent_kwargs=CH9_KWARGS, variants=CH9_VARIANTS, env_kwargs=CH9_ENV),
         f"{prefix}-ch10": Profile(
             name=f"{prefix}-ch10", description=f"ch. 10 DEVILC (10 learnt episodes) vs fixed stiffness on its four "
                                                f"tasks, {len(seeds9)} seeds x 20 trials ({note})",
