@@ -76,6 +76,10 @@ def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
         assert ch11.agent_of("sac-finetune") == "sac" and not ch11.runs("sac-finetune", ch11.transfer_source)
         assert ch11.source_kwargs("sac") == {} and ch11.source_kwargs("mpvic")["force_profile"] == "train"
         assert ch9.eval_episodes == ch10.eval_episodes == ch11.eval_episodes == 20
+    from vilc_tasks.bench.runner import validate_profile
+
+    for name in GROUPS["reference"] + GROUPS["thesis"]:
+        validate_profile(get_profile(name))  # every agent takes its options
     assert len(get_profile("reference-ch11").seeds) == 3 and len(get_profile("reference-ch9").seeds) == 5
 
 

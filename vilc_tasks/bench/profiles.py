@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from vilc_tasks.agents.base import UnknownNameError
+from vilc_tasks.agents.mpvic import PRESETS as PLANNER_PRESETS
 from vilc_tasks.envs import BACKENDS, registered_task_ids
 
 #: every registered task (each task and controller variant registers itself with its spec)
@@ -436,7 +437,7 @@ REFERENCE = _chapters(
     "reference", {"pilco": 15, "devilc": 12, "mpvic": 20_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
     (0, 1, 2),
     {"sac-finetune": FineTune("sac", 50_000, 10_000), "pets-finetune": FineTune("pets", 20_000, 5_000)},
-    {"mpvic": {"preset": "fast"}, "pets": {"preset": "fast"}, "sac": {"eval_freq": 0}}, "reference budgets")
+    {"mpvic": {"preset": "fast"}, "pets": dict(PLANNER_PRESETS["fast"]), "sac": {"eval_freq": 0}}, "reference budgets")
 #: the thesis's budgets (SAC 500k, PETS and MPVIC 100k, 20 trials), thesis planner settings
 THESIS = _chapters(
     "thesis", {"pilco": 15, "devilc": 12, "mpvic": 100_000, "pets": 100_000, "sac": 500_000}, (0, 1, 2, 3, 4),
