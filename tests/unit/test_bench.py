@@ -494,3 +494,22 @@ def test_rerun_reproduces_a_recorded_entry_and_names_missing_ones(tmp_path) -> N
     with pytest.raises(UnknownNameError, match="force_scheduled .* 1") as err:
         rerun_entry(profile, tmp_path, "stiff", TOY_ID, 7)
     assert "no finished record of stiff" in str(err.value)
+
+
+def test_readme_block_is_generated_from_the_results_and_nothing_else(tmp_path) -> None:
+    from vilc_tasks.bench.report import README_END, README_START, update_readme
+
+    profile = toy_profile(name="toy-a", agents=("stiff", "compliant"), seeds=(0,))
+    run_benchmark(profile, tmp_path / "group" / "toy-a", progress=False, log=lambda m: None)
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Project\n\nintro\n\n{README_START}\nstale numbers\n{README_END}\n\n## After\n")
+    update_readme(readme, tmp_path / "group", [profile, toy_profile(name="toy-b")], link="group/README.md")
+    text = readme.read_text()
+    assert text.startswith("# Project\n\nintro\n\n") and text.endswith("\n\n## After\n")
+    assert "stale numbers" not in text and "**toy-a**: 2 of 2 entries recorded." in text
+    assert "**toy-b**: 0 of 8 entries recorded." in text
+    block = text.split(README_START)[1].split(README_END)[0]
+    assert "| stiff | 1.00 |" in block and "\n## " not in block  # headings sit below the README's
+    (tmp_path / "plain.md").write_text("no markers")
+    with pytest.raises(ValueError, match="results:start"):
+        update_readme(tmp_path / "plain.md", tmp_path / "group", [profile], link="x")

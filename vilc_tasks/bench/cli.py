@@ -17,6 +17,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import List, Optional, Sequence
@@ -24,7 +25,7 @@ from typing import List, Optional, Sequence
 from vilc_tasks.agents.base import agent_names
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
 from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, get_profile
-from vilc_tasks.bench.report import write_group_report, write_report
+from vilc_tasks.bench.report import update_readme, write_group_report, write_report
 from vilc_tasks.bench.runner import registered_tasks, run_benchmark
 
 
@@ -91,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop at the first failing entry instead of recording it")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--list", action="store_true", help="list profiles, agents and registered tasks, then exit")
+    parser.add_argument("--readme", type=Path, metavar="FILE",
+                        help="with a group: also rewrite the results block of FILE (between "
+                             "'<!-- results:start -->' and '<!-- results:end -->') from the group's results")
     parser.add_argument("--rerun", nargs=3, metavar=("AGENT", "TASK", "SEED"),
                         help="run one recorded entry of the output folder again and report how far it lands "
                              "from the recorded one (a group's member profile is found from the agent and task)")
@@ -139,6 +143,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     if args.rerun is not None:
         return _rerun(args)
+    if args.readme is not None and args.profile not in GROUPS:
+        print(f"vilc-bench: error: --readme needs a group profile, one of: {', '.join(GROUPS)}", file=sys.stderr)
+        return 2
     try:
         if args.profile in GROUPS:
             names, top = GROUPS[args.profile], args.out or Path("leaderboard") / args.profile
@@ -175,6 +182,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             group_page = write_group_report(top, members, f"vilc-bench leaderboard: {args.profile}",
                                             plots=not args.no_plots)
             print(f"group leaderboard: {group_page}")
+            if args.readme is not None:
+                link = os.path.relpath(group_page, Path(args.readme).resolve().parent)
+                print(f"results block: {update_readme(args.readme, top, members, link=Path(link).as_posix())}")
             return 1 if failed else 0
     except ExecutorError as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)
