@@ -12,6 +12,7 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
+from vilc_tasks.controllers.registry import controller as controller_entry
 from vilc_tasks.controllers.vic import action_to_stiffness, orientation_error
 from vilc_tasks.specs.base import CostWeights, TaskSpec, impedance_cost
 
@@ -29,20 +30,11 @@ def level_orientation(R: np.ndarray, yaw: float = 0.0) -> np.ndarray:
 
 
 def law_overrides(spec: TaskSpec, controller: str, extra: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
-    """The arm law's config fields a task's spec implies for ``controller`` ("vic": adapted axes
-    and stiffness bounds; "vic_force" / "hfmc": the gain bounds), with the reference set by the
-    task, then ``extra``."""
-    out: Dict[str, Any] = dict(reference="task")
-    if controller == "vic":
-        out.update(adapted_dofs=list(spec.adapted_dofs), stiffness_min=spec.k_min, stiffness_max=spec.k_max,
-                   stiffness=list(spec.fixed_stiffness))
-    elif controller == "vic_force":
-        out.update(stiffness=list(spec.fixed_stiffness), gamma_p_bounds=list(spec.action_bounds[0]),
-                   gamma_d_bounds=list(spec.action_bounds[1]))
-    elif controller == "hfmc":
-        out.update(k_lambda_bounds=list(spec.action_bounds[0]), d_lambda_bounds=list(spec.action_bounds[1]))
-    out.update(extra or {})
-    return out
+    """The arm law's config fields a task's spec implies for ``controller`` (its config class's
+    :meth:`~vilc_tasks.controllers.config.LawConfig.spec_fields`: "vic": adapted axes and
+    stiffness bounds; "vic_force" / "hfmc": the gain bounds), with the reference set by the
+    task, then ``extra``. An unknown controller raises ``ConfigError`` naming the valid ones."""
+    return {"reference": "task", **controller_entry(controller).spec_fields(spec), **(extra or {})}
 
 
 def scale_weights(weights: CostWeights, reward_scale: Optional[float]) -> CostWeights:

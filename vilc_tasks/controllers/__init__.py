@@ -1,5 +1,8 @@
 """Backend-neutral control laws (VIC, adaptive VIC, HFMC, energy tank) and their configs.
 
+The controllers are declared once, in :data:`~vilc_tasks.controllers.registry.CONTROLLERS`
+(name -> config class, JSON defaults, law, robosuite part).
+
 ``load_config(name, robot="Panda", **overrides)`` returns a composite
 controller config for ``robosuite.make(..., controller_configs=...)``; the
 shipped JSON files under ``configs/`` also load by path through robosuite's
@@ -7,22 +10,23 @@ shipped JSON files under ``configs/`` also load by path through robosuite's
 """
 from __future__ import annotations
 
-import copy
-import json
+import warnings
 from pathlib import Path
 from typing import Any, Dict
 
 from vilc_tasks.controllers.config import (
-    CONFIG_CLASSES,
     CONFIG_DIR,
     ConfigError,
     HFMCConfig,
+    LawConfig,
     TankConfig,
     VICConfig,
     VICForceConfig,
 )
+from vilc_tasks.controllers.registry import CONTROLLERS, ControllerEntry, controller, controller_names
 
-CONFIG_NAMES = {"vic": "VIC", "vic_force": "VIC_FORCE", "hfmc": "HFMC"}
+#: controller name -> law type, read off :data:`CONTROLLERS` (prefer ``controller_names()``)
+CONFIG_NAMES: Dict[str, str] = {e.name: e.law_type for e in CONTROLLERS.values()}
 # robots robosuite ships whose gripper mounts the default parallel-jaw controller
 SINGLE_ARM_ROBOTS = ("Panda", "Sawyer", "UR5e", "IIWA", "Kinova3", "Jaco")
 
@@ -43,9 +47,7 @@ def check_robot(robot: Any) -> str:
 
 def config_path(name: str) -> Path:
     """Path of the shipped JSON file for controller ``name`` ("vic", "vic_force", "hfmc")."""
-    if name not in CONFIG_NAMES:
-        raise ConfigError(f"unknown controller config {name!r}; valid names are {sorted(CONFIG_NAMES)}")
-    return CONFIG_DIR / f"{name}.json"
+    return controller(name).json_path
 
 
 def law_settings(name: str, **overrides: Any) -> tuple[str, Dict[str, Any]]:
@@ -56,13 +58,7 @@ def law_settings(name: str, **overrides: Any) -> tuple[str, Dict[str, Any]]:
         name: "vic", "vic_force" or "hfmc".
         overrides: fields of the config dataclass; an unknown field raises :class:`ConfigError`.
     """
-    with open(config_path(name)) as f:
-        raw = json.load(f)
-    part = copy.deepcopy(raw["body_parts"]["arms"]["right"])
-    part.update(overrides)
-    kind = part["type"]
-    settings = {k: v for k, v in part.items() if k not in ("type", "gripper")}
-    return kind, _jsonable(CONFIG_CLASSES[kind].from_dict(settings).to_dict())
+    return controller(name).settings(**overrides)
 
 
 def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, Any]:
@@ -78,19 +74,25 @@ def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, 
         {"type": "VILC", "body_parts": {"right": {...}}} as robosuite's loader returns it.
     """
     check_robot(robot)
-    kind, settings = law_settings(name, **overrides)
-    with open(config_path(name)) as f:
-        raw = json.load(f)
+    entry = controller(name)
+    kind, settings = entry.settings(**overrides)
+    raw = entry.json_defaults()
     gripper = raw["body_parts"]["arms"]["right"].get("gripper", {"type": "GRIP"})
     part = {"type": kind, **settings, "gripper": gripper}
     return {"type": raw["type"], "body_parts": {"right": part}}
 
 
-def _jsonable(d: Dict[str, Any]) -> Dict[str, Any]:
-    return json.loads(json.dumps(d))
+def __getattr__(name: str) -> Any:
+    # the former law type -> config class table, now read off CONTROLLERS
+    if name == "CONFIG_CLASSES":
+        warnings.warn("vilc_tasks.controllers.CONFIG_CLASSES is deprecated: use "
+                      "registry.controller_for_law(kind).config_class", DeprecationWarning, stacklevel=2)
+        return {e.law_type: e.config_class for e in CONTROLLERS.values()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
-    "CONFIG_NAMES", "SINGLE_ARM_ROBOTS", "ConfigError", "HFMCConfig", "TankConfig", "VICConfig",
-    "VICForceConfig", "check_robot", "config_path", "law_settings", "load_config",
+    "CONFIG_DIR", "CONFIG_NAMES", "CONTROLLERS", "SINGLE_ARM_ROBOTS", "ConfigError", "ControllerEntry", "HFMCConfig", "LawConfig",
+    "TankConfig", "VICConfig", "VICForceConfig", "check_robot", "config_path", "controller", "controller_names",
+    "law_settings", "load_config",
 ]

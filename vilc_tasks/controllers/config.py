@@ -10,25 +10,14 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, Type, TypeVar
+from typing import Any, ClassVar, Dict, Mapping, Optional, Tuple, Type, TypeVar
+
+from vilc_tasks.checks import ConfigError, check_known_keys
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 AXES: Tuple[str, ...] = ("x", "y", "z")
 
 T = TypeVar("T", bound="StrictConfig")
-
-
-class ConfigError(ValueError):
-    """Raised for an unknown key, an out-of-range value or inconsistent bounds."""
-
-
-def _check_keys(cls: type, data: Mapping[str, Any]) -> None:
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ConfigError(
-            f"{cls.__name__}: unknown key(s) {unknown}; valid keys are {sorted(names)}"
-        )
 
 
 def _as_vec3(value: Any, name: str) -> Tuple[float, float, float]:
@@ -56,11 +45,51 @@ class StrictConfig:
 
     @classmethod
     def from_dict(cls: Type[T], data: Mapping[str, Any]) -> T:
-        _check_keys(cls, data)
+        check_known_keys(cls.__name__, data, sorted(f.name for f in dataclasses.fields(cls)), what="key")
         return cls(**data)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+@dataclass
+class LawConfig(StrictConfig):
+    """Base of an arm law's config: what its action sets and how a task's spec bounds it.
+
+    A law's action is ``[pose increment (6, "delta" reference only), parameters]``. The
+    parameters are the stiffness of the adapted axes (``GAINS`` empty) or the gains named by
+    ``GAINS``, each bounded by the field ``<gain>_bounds`` and defaulting to the field ``<gain>``.
+    Every subclass has the field ``reference`` ("task" or "delta").
+    """
+
+    #: names of the gains the action sets (empty: it sets the adapted axes' stiffness)
+    GAINS: ClassVar[Tuple[str, ...]] = ()
+
+    @property
+    def pose_dim(self) -> int:
+        """Number of leading action entries that command the pose reference."""
+        return 0 if self.reference == "task" else 6  # type: ignore[attr-defined]
+
+    def gain_bounds(self) -> Tuple[Tuple[float, float], ...]:
+        """(low, high) of each of ``GAINS`` (their own units)."""
+        return tuple(tuple(getattr(self, f"{g}_bounds")) for g in self.GAINS)
+
+    def default_gains(self) -> Tuple[float, ...]:
+        """The configured value of each of ``GAINS``, used until an action sets them."""
+        return tuple(float(getattr(self, g)) for g in self.GAINS)
+
+    @classmethod
+    def spec_fields(cls, spec: Any) -> Dict[str, Any]:
+        """The config fields a task spec (:class:`~vilc_tasks.specs.base.TaskSpec`) implies: the
+        bounds of what its action sets, and the stiffness (N/m) of the axes it does not set."""
+        if cls.GAINS:
+            out: Dict[str, Any] = {}
+        else:
+            out = dict(adapted_dofs=list(spec.adapted_dofs), stiffness_min=spec.k_min, stiffness_max=spec.k_max)
+        if "stiffness" in {f.name for f in dataclasses.fields(cls)}:
+            out["stiffness"] = list(spec.fixed_stiffness)
+        out.update({f"{g}_bounds": list(b) for g, b in zip(cls.GAINS, spec.action_bounds)})
+        return out
 
 
 @dataclass
@@ -89,7 +118,7 @@ class TankConfig(StrictConfig):
 
 
 @dataclass
-class VICConfig(StrictConfig):
+class VICConfig(LawConfig):
     """Force-based Cartesian variable impedance control with inertia shaping (SPEC 1.1).
 
     Attributes:
@@ -166,11 +195,6 @@ class VICConfig(StrictConfig):
         """Indices (0=x, 1=y, 2=z) of the adapted axes."""
         return tuple(AXES.index(a) for a in self.adapted_dofs)
 
-    @property
-    def pose_dim(self) -> int:
-        """Number of leading action entries that command the pose reference."""
-        return 0 if self.reference == "task" else 6
-
 
 @dataclass
 class VICForceConfig(VICConfig):
@@ -187,6 +211,7 @@ class VICForceConfig(VICConfig):
         damping_bounds: bounds on the adapted z damping (N s/m).
     """
 
+    GAINS: ClassVar[Tuple[str, ...]] = ("gamma_p", "gamma_d")
     adapted_dofs: Tuple[str, ...] = ()
     desired_force: float = 3.0
     gamma_p_bounds: Tuple[float, float] = (1e-5, 1e-1)
@@ -209,7 +234,7 @@ class VICForceConfig(VICConfig):
 
 
 @dataclass
-class HFMCConfig(StrictConfig):
+class HFMCConfig(LawConfig):
     """Hybrid force/motion control: force along z, motion on x, y, rx, ry, rz (SPEC 1.3).
 
     The action sets (K_lambda, D_lambda), normalised in [-1, 1] and mapped
@@ -229,6 +254,7 @@ class HFMCConfig(StrictConfig):
         delta_scale: pose increment per unit action in "delta" mode (m, rad).
     """
 
+    GAINS: ClassVar[Tuple[str, ...]] = ("k_lambda", "d_lambda")
     desired_force: float = 3.0
     env_stiffness: float = 5000.0
     k_lambda: float = 100.0
@@ -258,9 +284,3 @@ class HFMCConfig(StrictConfig):
         if self.reference not in ("task", "delta"):
             raise ConfigError(f"reference must be 'task' or 'delta', got {self.reference!r}")
         self.delta_scale = _delta_scale(self.delta_scale)
-
-    @property
-    def pose_dim(self) -> int:
-        return 0 if self.reference == "task" else 6
-
-CONFIG_CLASSES = {"VIC": VICConfig, "VIC_FORCE": VICForceConfig, "HFMC": HFMCConfig}

@@ -9,17 +9,25 @@ the torques: robosuite from MuJoCo, ManiSkill from SAPIEN's pinocchio model.
 Actions are normalised in [-1, 1]: ``[pose increment (6, "delta" reference only),
 law parameters]`` where the parameters are the adapted axes' stiffness (VIC),
 (gamma_P, gamma_D) (VIC-force) or (K_lambda, D_lambda) (HFMC).
+
+Sign: the backends report ``last_wrench`` in the public convention (the environment on the
+robot); the laws compute with the robot-on-environment wrench, flipped by
+:func:`~vilc_tasks.controllers.sensing.to_control_convention`. The laws are declared with their
+configs in :data:`~vilc_tasks.controllers.registry.CONTROLLERS`.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any, Dict, Optional, Protocol, Tuple
 
 import numpy as np
 
+from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers import vic
 from vilc_tasks.controllers.adaptive import AdaptiveLaw
 from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
 from vilc_tasks.controllers.hfmc import HFMC
+from vilc_tasks.controllers.sensing import to_control_convention
 from vilc_tasks.controllers.tank import EnergyTank
 
 # Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
@@ -209,12 +217,7 @@ class ArmStateBase:
 
 def checked_action(action: Any, dim: int, name: str) -> np.ndarray:
     """The action as a float array of shape (dim,), refusing a wrong shape, NaN or inf."""
-    action = np.asarray(action, dtype=float)
-    if action.shape != (dim,):
-        raise ValueError(f"{name} action must have shape ({dim},), got {action.shape}")
-    if not np.all(np.isfinite(action)):
-        raise ValueError(f"{name} action contains NaN or inf: {action}")
-    return action
+    return finite_action(action, dim, f"{name} action")
 
 
 def rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
@@ -288,6 +291,11 @@ class _Law:
         """[x_r - x (m), orientation error (rad)], world frame."""
         return vic.pose_error(self.goal_pos, self.goal_ori, st.pos, st.rot)
 
+    def parameter_values(self) -> np.ndarray:
+        """Current values of the law parameters the action sets: the adapted axes' stiffness
+        (N/m) or the config's ``GAINS`` (their units)."""
+        raise NotImplementedError
+
 
 class VICLaw(_Law):
     """Force-based Cartesian VIC with inertia shaping (:class:`VICConfig`), or in force-tracking
@@ -353,6 +361,13 @@ class VICLaw(_Law):
         else:
             self.set_normalised_stiffness(params)
 
+    def parameter_values(self) -> np.ndarray:
+        """(gamma_P m^2 s, gamma_D m^2/s) of the adaptive law (force mode), else the adapted
+        axes' commanded stiffness (N/m)."""
+        if self.force_mode:
+            return np.array([self.law.gamma_p, self.law.gamma_d], dtype=float)
+        return np.array(self.stiffness[self.adapted], dtype=float)
+
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
         """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
         idx = self.adapted
@@ -374,16 +389,17 @@ class VICLaw(_Law):
             D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
             K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, st.period)
         self.applied_stiffness = K_cmd
+        f_ctrl = to_control_convention(wrench[:3])
         # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
         f_robot = np.zeros(6)
         if cfg.fext_feedback:
-            f_robot[:3] = -wrench[:3]
+            f_robot[:3] = f_ctrl
         K6 = np.full(6, float(cfg.ori_stiffness))
         K6[:3] = K_cmd
         if self.force_mode:
             # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
             # the law always uses the sensed force, with or without force feedback in the impedance
-            K_z, D_z = self.law.step(-pose_err[2], twist[2], cfg.desired_force - wrench[2], st.period)
+            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_ctrl[2] + cfg.desired_force, st.period)
             self.stiffness[2] = K_cmd[2] = K6[2] = float(K_z)
         D6 = vic.critical_damping(K6, self.mass6)
         if self.force_mode:
@@ -426,6 +442,10 @@ class HFMCLaw(_Law):
         k = self.config.motion_stiffness
         return np.array([k, k, 0.0])
 
+    def parameter_values(self) -> np.ndarray:
+        """(K_lambda 1/s^2, D_lambda 1/s), the force gains in use."""
+        return np.array([self.hfmc.k_lambda, self.hfmc.d_lambda], dtype=float)
+
     def command(self, params: np.ndarray) -> None:
         cfg = self.config
         self.hfmc.set_force_gains(vic.action_to_log_range(params[0], *cfg.k_lambda_bounds),
@@ -436,7 +456,7 @@ class HFMCLaw(_Law):
         twist = st.twist()
         err6 = self.pose_error(st)
         f_robot = np.zeros(6)
-        f_robot[:3] = -st.last_wrench[:3]
+        f_robot[:3] = to_control_convention(st.last_wrench[:3])
         lam = self.hfmc.force_multiplier(f_robot)
         dlam = self.hfmc.force_rate(st.J, st.qd)
         m = HFMC_MOTION
@@ -513,6 +533,10 @@ class LawFacade:
         """Set the world-frame pose reference (m, rotation matrix)."""
         self.ctrl.set_reference(pos, ori)
 
+    def parameter_values(self) -> np.ndarray:
+        """Current values of the law parameters the action sets (see the law's ``parameter_values``)."""
+        return self.ctrl.parameter_values()
+
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
         """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
         self.ctrl.set_normalised_stiffness(a)
@@ -522,14 +546,14 @@ class LawFacade:
         self.ctrl.set_stiffness(K)
 
 
-#: config class name -> (config dataclass, law class)
-LAWS = {"VIC": (VICConfig, VICLaw), "VIC_FORCE": (VICForceConfig, VICLaw), "HFMC": (HFMCConfig, HFMCLaw)}
+def __getattr__(name: str) -> Any:
+    # the law table and its constructor moved to the controllers' one table
+    if name in ("LAWS", "make_law"):
+        from vilc_tasks.controllers import registry
 
-
-def make_law(kind: str, settings: dict) -> VICLaw | HFMCLaw:
-    """Build a law from its type name ("VIC", "VIC_FORCE", "HFMC") and config fields
-    (unknown fields raise :class:`~vilc_tasks.controllers.config.ConfigError`)."""
-    if kind not in LAWS:
-        raise ValueError(f"unknown controller type {kind!r}; valid types are {sorted(LAWS)}")
-    cfg_cls, law_cls = LAWS[kind]
-    return law_cls(cfg_cls.from_dict(settings))
+        warnings.warn(f"vilc_tasks.controllers.laws.{name} is deprecated: use vilc_tasks.controllers.registry "
+                      "(CONTROLLERS, make_law)", DeprecationWarning, stacklevel=2)
+        if name == "make_law":
+            return registry.make_law
+        return {e.law_type: (e.config_class, e.law_class) for e in registry.CONTROLLERS.values()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,7 +10,8 @@ Sign convention (as in the thesis and SPEC 1.1): ``f_ext`` in these formulas
 is the wrench the *robot exerts on the environment*, i.e. minus the push it
 receives. At rest ``K (x_r - x) = f_ext``, so a push of +f along x moves the
 end-effector by +f / K. The public API reports the opposite sign (force of the
-environment on the robot); the simulator adapters convert once.
+environment on the robot); the laws of :mod:`vilc_tasks.controllers.laws` convert once,
+through :func:`vilc_tasks.controllers.sensing.to_control_convention`.
 """
 from __future__ import annotations
 

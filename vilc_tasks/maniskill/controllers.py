@@ -26,7 +26,8 @@ import torch
 from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
-from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, Snapshot, make_law, optional_entry, optional_value
+from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, Snapshot, optional_entry, optional_value
+from vilc_tasks.controllers.registry import make_law
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
 from vilc_tasks.controllers.vic import kernel, mm, mv, task_space_inertia
 from vilc_tasks.maniskill.state import from_tensors, to_tensors

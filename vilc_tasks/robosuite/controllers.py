@@ -9,6 +9,7 @@ and writes torques.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any, Dict
 
 import mujoco
@@ -18,7 +19,8 @@ from robosuite.controllers.parts.controller import Controller
 from robosuite.controllers.parts.controller_factory import controller_factory
 
 from vilc_tasks.controllers import vic
-from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, make_law
+from vilc_tasks.controllers.laws import ArmStateBase, LawFacade
+from vilc_tasks.controllers.registry import controller_for_law, law_types, make_law
 from vilc_tasks.controllers.sensing import external_wrench
 
 # Keys robosuite injects into every arm part config; they are not controller settings.
@@ -191,7 +193,18 @@ class HFMCArm(_ArmPart):
     """
 
 
-PART_CONTROLLERS: Dict[str, type] = {"VIC": VICArm, "VIC_FORCE": VICArm, "HFMC": HFMCArm}
+def part_class(kind: str) -> type:
+    """robosuite's arm part class of law type ``kind`` ("VIC", "VIC_FORCE", "HFMC"), as the
+    controllers' table (:data:`~vilc_tasks.controllers.registry.CONTROLLERS`) declares it."""
+    return controller_for_law(kind).robosuite_part_class()
+
+
+def __getattr__(name: str) -> Any:
+    if name == "PART_CONTROLLERS":
+        warnings.warn("vilc_tasks.robosuite.controllers.PART_CONTROLLERS is deprecated: use part_class(kind)",
+                      DeprecationWarning, stacklevel=2)
+        return {kind: part_class(kind) for kind in law_types()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @register_composite_controller
@@ -203,8 +216,8 @@ class VILC(CompositeController):
     def _init_controllers(self) -> None:
         for part_name, params in self.part_controller_config.items():
             kind = params["type"]
-            if part_name in self.arms and kind in PART_CONTROLLERS:
-                self.part_controllers[part_name] = PART_CONTROLLERS[kind](**params)
+            if part_name in self.arms and kind in law_types():
+                self.part_controllers[part_name] = part_class(kind)(**params)
             else:
                 self.part_controllers[part_name] = controller_factory(
                     part_name=part_name, controller_type=kind, controller_params=params

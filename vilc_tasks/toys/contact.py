@@ -33,6 +33,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 
+from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers.adaptive import adaptive_update
 from vilc_tasks.controllers.config import VICForceConfig
 from vilc_tasks.controllers.vic import action_to_stiffness, critical_damping, stiffness_to_action
@@ -238,11 +239,7 @@ class ForceContactToyEnv(gym.Env):
     def step(self, action: np.ndarray):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not started)")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised (gamma_P, gamma_D) in [-1, 1]")
+        a = finite_action(action, self.action_space.shape, hint="actions are normalised (gamma_P, gamma_D) in [-1, 1]")
         a = np.clip(a, -1.0, 1.0)
         if self.param_mode == "step" or self._held is None:
             self._held = a
