@@ -1,17 +1,85 @@
-"""The vilc env contract, once: what agents read from an env built on a :class:`TaskSpec`.
+"""The vilc env contract, once: what agents read from an env built on a :class:`TaskSpec`,
+and what the gymnasium env reads from a simulator backend's task env.
 
 :class:`SpecEnvContract` gives a gymnasium env the contract's attributes and methods
 (observation layout, adapted DoFs, action kind and map, the stiffness <-> action map, the
 pure batched reward) and the common action check. The env sets ``task_spec``, ``weights``
 (its :class:`CostWeights`), ``stiffness_min`` / ``stiffness_max`` and ``action_space``.
+
+:class:`TaskBackend` is the interface a backend's task env (robosuite or ManiSkill) offers
+:class:`~vilc_tasks.envs.VilcEnv`: the ``vilc_*`` calls, the metrics, rendering and closing;
+:class:`ForceGainBackend` adds the default-gains action of the force-tracking tasks.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Tuple
+from typing import Any, Dict, Protocol, Tuple, runtime_checkable
 
 import numpy as np
 
-from vilc_tasks.specs.base import action_to_values, reward, values_to_action
+from vilc_tasks.checks import finite_action
+from vilc_tasks.specs.base import CostWeights, TaskSpec, action_to_values, reward, values_to_action
+
+
+class TaskCoreView(Protocol):
+    """What :class:`~vilc_tasks.envs.VilcEnv` reads from a backend's task core
+    (:class:`~vilc_tasks.core.TaskCoreBase`)."""
+
+    #: the task's spec (a task with a controller choice: the chosen controller's variant)
+    spec: TaskSpec
+    #: the cost weights of the env's reward
+    weights: CostWeights
+
+
+@runtime_checkable
+class TaskBackend(Protocol):
+    """A task on one simulator backend, as :class:`~vilc_tasks.envs.VilcEnv` drives it.
+
+    Actions are the law's normalised action (the gymnasium action, checked and clipped to
+    [-1, 1]); observations are flat float32 vectors in ``core.spec``'s layout.
+    """
+
+    #: the task core: spec and cost weights
+    core: TaskCoreView
+    #: policy (control) rate (Hz); one :meth:`vilc_step` lasts 1 / control_freq s
+    control_freq: float
+
+    def vilc_reset(self, seed: int) -> Dict[str, Any]:
+        """Start an episode with the task's randomness seeded by ``seed``; returns the step info at t = 0."""
+        ...
+
+    def vilc_step(self, action: np.ndarray) -> Tuple[bool, Dict[str, Any]]:
+        """One policy step with ``action``; returns (horizon reached, per-step info)."""
+        ...
+
+    def vilc_observation(self) -> np.ndarray:
+        """The flat observation (float32, ``core.spec.obs_layout``) of the current state."""
+        ...
+
+    def terminated(self) -> bool:
+        """Whether the episode ended by the task's own condition (not the horizon)."""
+        ...
+
+    def episode_metrics(self) -> Dict[str, float]:
+        """Task metrics of the episode so far."""
+        ...
+
+    def render_frame(self) -> np.ndarray:
+        """An RGB frame (H, W, 3), uint8."""
+        ...
+
+    def close(self) -> None:
+        """Release the simulator."""
+        ...
+
+
+@runtime_checkable
+class ForceGainBackend(TaskBackend, Protocol):
+    """A force-tracking task's backend (``action_kind == "force_gains"``): a :class:`TaskBackend`
+    that also names the action of its controller's hand-set gains (the ``adaptive`` baseline)."""
+
+    def default_action(self) -> np.ndarray:
+        """The normalised action of the controller's default (hand-set) gains."""
+        ...
 
 
 class SpecEnvContract:
@@ -56,10 +124,6 @@ class SpecEnvContract:
 
     def checked_action(self, action: Any) -> np.ndarray:
         """``action`` as float64 clipped to [-1, 1]; ValueError for a wrong shape or NaN / inf."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised {self.action_kind} "
-                             f"{self.adapted_dofs} in [-1, 1]")
+        a = finite_action(action, self.action_space.shape,
+                          hint=f"actions are normalised {self.action_kind} {self.adapted_dofs} in [-1, 1]")
         return np.clip(a, -1.0, 1.0)
