@@ -36,6 +36,8 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import cma
 import numpy as np
 
+from vilc_tasks.checks import check_known_keys
+
 __all__ = ["BatchObjective", "CMAConfig", "CMAES", "CMAResult", "RunInfo"]
 
 BatchObjective = Callable[[np.ndarray], np.ndarray]
@@ -156,10 +158,7 @@ class CMAES:
     """
 
     def __init__(self, config: Optional[CMAConfig] = None, **options: Any) -> None:
-        valid = [f.name for f in dataclasses.fields(CMAConfig)]
-        unknown = sorted(set(options) - set(valid))
-        if unknown:
-            raise ValueError(f"CMAES: unknown option(s) {unknown}; valid options are {valid}")
+        check_known_keys("CMAES", options, [f.name for f in dataclasses.fields(CMAConfig)])
         if config is None:
             config = CMAConfig(**options)
         elif not isinstance(config, CMAConfig):

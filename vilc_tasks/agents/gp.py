@@ -28,6 +28,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from vilc_tasks.checks import check_known_keys
+
 __all__ = ["GPConfig", "ExactGP", "se_kernel", "select_subset"]
 
 _DTYPES = {"float32": torch.float32, "float64": torch.float64}
@@ -211,10 +213,7 @@ class ExactGP:
     """
 
     def __init__(self, config: Optional[GPConfig] = None, **options: Any) -> None:
-        valid = [f.name for f in dataclasses.fields(GPConfig)]
-        unknown = sorted(set(options) - set(valid))
-        if unknown:
-            raise ValueError(f"ExactGP: unknown option(s) {unknown}; valid options are {valid}")
+        check_known_keys("ExactGP", options, [f.name for f in dataclasses.fields(GPConfig)])
         if config is None:
             config = GPConfig(**options)
         elif not isinstance(config, GPConfig):

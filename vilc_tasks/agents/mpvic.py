@@ -47,13 +47,12 @@ import numpy as np
 import torch
 
 from vilc_tasks.agents.base import EnvBinding, register_agent
+from vilc_tasks.agents.checkpoint import read_checkpoint, run_identity, write_checkpoint
+from vilc_tasks.agents.model_based import MPCConfig, ModelBasedAgent, collect_episode, task_reward_fn
 from vilc_tasks.agents.models import PENN
-from vilc_tasks.agents.pets import (
-    MPCConfig, ModelBasedAgent, collect_episode, read_checkpoint, run_identity, task_reward_fn, write_checkpoint,
-)
 from vilc_tasks.agents.rollout import AnalyticDynamics, ensemble_disagreement
+from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.controllers.vic import action_to_stiffness
-from vilc_tasks.toys.impedance import impedance_step
 
 STATE_PARTS: Tuple[str, ...] = ("eef_pos", "eef_vel")
 MODEL_IN, MODEL_OUT = 12, 6
@@ -155,7 +154,7 @@ def mirror_transitions(x: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.nda
 def analytic_impedance_dynamics(
     binding: EnvBinding, fixed_stiffness: np.ndarray, mass: float = 1.0, substeps: int = 10
 ) -> AnalyticDynamics:
-    """The exact closed loop of :func:`~vilc_tasks.toys.impedance.impedance_step` as MPVIC's model.
+    """The exact closed loop of :func:`~vilc_tasks.controllers.point_mass.impedance_step` as MPVIC's model.
 
     Args:
         binding: the env's binding (layout, bounds, control_dt).

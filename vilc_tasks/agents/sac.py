@@ -55,7 +55,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.sac.policies import Actor
 from tqdm.auto import tqdm
 
-from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike, _env_name, register_agent
+from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike, register_agent
+from vilc_tasks.agents.binding import env_name
 
 __all__ = ["SACAgent", "SACConfig"]
 
@@ -378,7 +379,7 @@ class SACAgent(Agent):
         try:
             binding = _binding_of(env)
         except ValueError as exc:
-            raise ValueError(f"agent {self.name!r} cannot run on {_env_name(env)}: {exc}") from None
+            raise ValueError(f"agent {self.name!r} cannot run on {env_name(env)}: {exc}") from None
         budget, seed = int(budget), int(seed)
         start = self._start_policy(env, binding)
 
@@ -444,7 +445,7 @@ class SACAgent(Agent):
         try:
             binding = _binding_of(env)
         except ValueError as exc:
-            raise ValueError(f"agent {self.name!r} cannot run on {_env_name(env)}: {exc}") from None
+            raise ValueError(f"agent {self.name!r} cannot run on {env_name(env)}: {exc}") from None
         if self._actor is None and self.config.init_from is None:
             raise ValueError("a budget of 0 env steps only binds a held or init_from policy; this agent has neither")
         if self._actor is None:
@@ -483,7 +484,7 @@ class SACAgent(Agent):
         if low.shape == space.low.shape and not (np.array_equal(low, space.low) and np.array_equal(high, space.high)):
             diffs.append(f"action bounds [{space.low.tolist()}, {space.high.tolist()}] vs [{low.tolist()}, {high.tolist()}]")
         if diffs:
-            raise ValueError(f"cannot fine-tune {where} on {_env_name(env)}: other dimensions (saved vs env): "
+            raise ValueError(f"cannot fine-tune {where} on {env_name(env)}: other dimensions (saved vs env): "
                              + "; ".join(diffs))
         actor = {k: v.detach().clone() for k, v in source._actor.state_dict().items()}
         return actor, source._critic_state, source._log_ent_coef
@@ -495,7 +496,7 @@ class SACAgent(Agent):
             return None
         spec = getattr(env, "spec", None)
         if spec is None:
-            warnings.warn(f"{_env_name(env)} has no gymnasium spec to build an evaluation env from: "
+            warnings.warn(f"{env_name(env)} has no gymnasium spec to build an evaluation env from: "
                           "training without evaluations", stacklevel=3)
             return None
         eval_env = DummyVecEnv([lambda: gym.make(spec)])
@@ -583,6 +584,6 @@ class SACAgent(Agent):
                              f"[{low.tolist()}, {high.tolist()}]")
             if diffs:
                 raise ValueError(
-                    f"{path}: saved for other dimensions than {_env_name(env)} (saved vs env): " + "; ".join(diffs)
+                    f"{path}: saved for other dimensions than {env_name(env)} (saved vs env): " + "; ".join(diffs)
                 )
         return agent

@@ -5,9 +5,9 @@ Per world axis the end-effector obeys the impedance law of thesis eq. 6.5,
     M a = K (x_goal - x) - D v + f_ext,    D = 2 sqrt(K M)  (critical damping),
 
 with f_ext the force the environment exerts on the end-effector (N, world
-frame; the sign of the public API). :func:`impedance_step` integrates it with
-semi-implicit Euler substeps and works on numpy arrays and batched torch
-tensors, so a planner can use the exact toy dynamics as its model.
+frame; the sign of the public API), integrated by
+:func:`~vilc_tasks.controllers.point_mass.impedance_step` (numpy or batched torch,
+so a planner can use the exact toy dynamics as its model).
 
 :class:`ImpedanceToy` wraps it in the vilc env contract (same observation
 layout, bounds, pure reward and metrics as the simulator tasks), seconds
@@ -21,50 +21,12 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.controllers.config import AXES
 from vilc_tasks.contract import SpecEnvContract
-from vilc_tasks.controllers.vic import critical_damping
+from vilc_tasks.controllers.config import AXES
+from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 
-Array = Any  # numpy array or torch tensor
-
 PUSH_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sinusoid", "train")
-
-
-def impedance_step(
-    pos: Array,
-    vel: Array,
-    f_ext: Array,
-    goal: Array,
-    K: Array,
-    mass: float = 1.0,
-    dt: float = 0.1,
-    substeps: int = 10,
-) -> Tuple[Array, Array]:
-    """Advance the critically damped impedance loop by ``dt`` seconds, f_ext and K held.
-
-    All arrays broadcast over leading batch dimensions, axes last (numpy or torch).
-
-    Args:
-        pos: end-effector position x (m), (..., d).
-        vel: end-effector velocity v (m/s), (..., d).
-        f_ext: force of the environment on the end-effector (N), (..., d).
-        goal: impedance reference x_goal (m), (..., d).
-        K: diagonal stiffness (N/m), (..., d).
-        mass: apparent mass M (kg), the same on every axis.
-        dt: step length (s).
-        substeps: semi-implicit Euler substeps per step.
-
-    Returns:
-        (pos, vel) after ``dt``.
-    """
-    h = dt / substeps
-    D = critical_damping(K, mass)
-    for _ in range(substeps):
-        acc = (K * (goal - pos) - D * vel + f_ext) / mass
-        vel = vel + h * acc
-        pos = pos + h * vel
-    return pos, vel
 
 
 @dataclass(frozen=True)
