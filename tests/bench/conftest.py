@@ -9,11 +9,10 @@ import pytest  # noqa: E402
 
 from vilc_tasks.bench.profiles import Profile  # noqa: E402
 
-# The two cheapest stiffness tasks (about 8 ms per env step), 20-step episodes, soft resets
-# (hard_reset=False rebuilds no MuJoCo model per episode and gives the same episodes).
-# Push is left out: its contact physics differs between processes at 1e-6 (PETS seed 0's first,
-# random-action episode), an open reproducibility bug of the executors.
-TASKS = ("vilc/FallingObject-v0", "vilc/CartesianCompliance-v0")
+# A cheap stiffness task (about 8 ms per env step) and Push, whose contacts amplify any
+# difference in the last bit; 20-step episodes, soft resets (hard_reset=False rebuilds no MuJoCo
+# model per episode and gives the same episodes).
+TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0")
 ENV = {"horizon": 20, "hard_reset": False}
 BASELINES = ("compliant", "stiff", "force_scheduled")
 SMALL_MPC = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
@@ -36,8 +35,10 @@ def tiny_profile(**changes) -> Profile:
 
 
 def transfer_profile() -> Profile:
-    """MPVIC learnt on CartesianCompliance's training mode once per seed, reused on both tasks."""
+    """MPVIC learnt on CartesianCompliance's training mode once per seed, reused on it and FallingObject."""
+    tasks = ("vilc/FallingObject-v0", "vilc/CartesianCompliance-v0")
     return tiny_profile(
+        tasks=tasks, env_kwargs={t: dict(ENV) for t in tasks},
         agents=("mpvic",), agent_budgets={"mpvic": 40}, agent_kwargs={"mpvic": dict(SMALL_MPC)},
         transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
         transfer_env_kwargs={"force_profile": "train", "resample_period": 1.0, **ENV},
@@ -48,14 +49,8 @@ def comparable(record: dict) -> dict:
     return {k: v for k, v in record.items() if k not in VOLATILE}
 
 
-#: Records agree to this relative tolerance on every float (everything else exactly). They are
-#: bit-identical in nearly every run; a rare difference of about 1e-14 relative between processes
-#: was seen in a Push record (cause not found), which this keeps from failing the comparison.
-REL = 1e-9
-
-
 def mismatches(a, b, path="") -> list:
-    """Where two records (JSON values) differ: exact for all but floats, floats within :data:`REL`."""
+    """Where two records (JSON values) differ: everything exactly, floats bit for bit (NaN equals NaN)."""
     if isinstance(a, dict) and isinstance(b, dict):
         if a.keys() != b.keys():
             return [f"{path}: keys {sorted(set(a) ^ set(b))}"]
@@ -65,8 +60,7 @@ def mismatches(a, b, path="") -> list:
             return [f"{path}: length {len(a)} vs {len(b)}"]
         return [m for i, (x, y) in enumerate(zip(a, b)) for m in mismatches(x, y, f"{path}[{i}]")]
     if isinstance(a, float) and isinstance(b, float):
-        close = a == b or abs(a - b) <= REL * max(abs(a), abs(b))
-        return [] if close else [f"{path}: {a!r} vs {b!r}"]
+        return [] if (a == b or (a != a and b != b)) else [f"{path}: {a!r} vs {b!r}"]
     return [] if (type(a) is type(b) and a == b) else [f"{path}: {a!r} vs {b!r}"]
 
 

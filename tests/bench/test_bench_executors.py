@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import assert_same_record, by_key, tiny_profile, transfer_profile
+from conftest import TASKS, assert_same_record, by_key, tiny_profile, transfer_profile
 from vilc_tasks.bench.executors import ENTRY, LocalExecutor
 from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark
 
@@ -105,7 +105,7 @@ def test_killed_worker_is_retried_then_recorded_as_failed(reference, tmp_path) -
     """SIGKILL the worker of one entry once (retried, same record) and of another on both of
     its attempts (recorded as failed with the reason); the run completes, each entry once."""
     profile = tiny_profile(agents=("stiff", "pets"))
-    once, twice = ("pets", "vilc/FallingObject-v0", 0), ("pets", "vilc/CartesianCompliance-v0", 1)
+    once, twice = ("pets", "vilc/FallingObject-v0", 0), ("pets", "vilc/Push-v0", 1)
     kills = {once: 1, twice: 2}
     submitted: dict = {}
 
@@ -129,7 +129,7 @@ def test_killed_worker_is_retried_then_recorded_as_failed(reference, tmp_path) -
     assert "died 2 time(s)" in failed["error"] and "signal 9" in failed["error"]
     assert summary.failed == [(*twice, failed["error"])]
     assert_same({k: r for k, r in records.items() if k != once}, {k: reference[k] for k in records if k != once})
-    assert any(m.startswith("retry") and "pets | vilc/CartesianCompliance-v0 | seed 1" in m for m in log)
+    assert any(m.startswith("retry") and "pets | vilc/Push-v0 | seed 1" in m for m in log)
     assert any(m.startswith("FAILED") and "died" in m for m in log)
 
 
@@ -169,14 +169,14 @@ def test_estimate_calibrates_here_and_schedules_on_workers() -> None:
     from vilc_tasks.bench.estimate import estimate, format_estimate
 
     est = estimate(tiny_profile(agents=("stiff", "pets")), progress=False, log=lambda m: None)
-    assert len(est.entry_s) == 8 and set(est.tasks) == {"vilc/FallingObject-v0", "vilc/CartesianCompliance-v0"}
+    assert len(est.entry_s) == 8 and set(est.tasks) == set(TASKS)
     for cost in est.tasks.values():
         assert cost.episode_steps == 20 and 0 < cost.step_s < 1
     pets = est.agents["pets"]
     assert pets.samples == 20 and pets.act_s > 0 and pets.train_s_per_sample >= pets.act_s
     hours = est.process_hours()
     assert set(hours) == {(a, t) for a in ("stiff", "pets") for t in est.tasks}
-    assert hours[("pets", "vilc/CartesianCompliance-v0")] > hours[("stiff", "vilc/CartesianCompliance-v0")] > 0
+    assert hours[("pets", "vilc/Push-v0")] > hours[("stiff", "vilc/Push-v0")] > 0
     total = sum(est.entry_s.values())
     assert est.wall_s(1) == pytest.approx(total)
     assert max(est.entry_s.values()) <= est.wall_s(2) < 0.75 * total

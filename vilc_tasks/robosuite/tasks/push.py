@@ -47,6 +47,7 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     # --- scene --------------------------------------------------------------------------------
     def _load_model(self) -> None:
         super()._load_model()
+        self._base_mass = None  # read from this model in _setup_references
         self.cube = BoxObject(name="cube", size=[CUBE_HALF] * 3, rgba=[0.8, 0.2, 0.2, 1], density=1000.0,
                               friction=[self.table_friction, 5e-3, 1e-4])
         self.model = table_model(self, [self.cube], friction=self.table_friction)
@@ -57,8 +58,12 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
         self.cube_body = m.body_name2id(self.cube.root_body)
         self.cube_qpos = m.get_joint_qpos_addr(self.cube.joints[0])[0]
         self.cube_qvel = m.get_joint_qvel_addr(self.cube.joints[0])[0]
-        self._base_mass = float(m.body_mass[self.cube_body])
-        self._base_inertia = m.body_inertia[self.cube_body].copy()
+        # robosuite calls this at every reset, soft ones too, when the cube has the mass the last
+        # reset drew: the base mass and inertia are the compiled model's, read once, so that a
+        # reset's inertia does not depend (in its last bits) on the mass drawn before it.
+        if self._base_mass is None:
+            self._base_mass = float(m.body_mass[self.cube_body])
+            self._base_inertia = m.body_inertia[self.cube_body].copy()
 
     def _place_cube(self, p: np.ndarray, yaw: float = 0.0) -> None:
         d = self.sim.data
