@@ -1,11 +1,14 @@
 """Benchmark profiles: which agents x tasks x seeds to run, with what budgets.
 
 A profile is a frozen dataclass; the CLI's ``--tasks/--agents/--seeds/...``
-flags derive a new one with :meth:`Profile.with_overrides`.
+flags derive a new one with :meth:`Profile.with_overrides`. A group (:data:`GROUPS`)
+runs several profiles, each into its own folder: ``reference`` and ``thesis`` hold the
+thesis's three experiments (ch. 9, 10, 11) at budgets these machines carry and at the
+thesis's own.
 
-Sizing of "quick" (about 5 minutes on 2 cores): 6 stiffness tasks x 3 stiffness
-baselines + 2 force-tracking task variants x the "adaptive" baseline, x 2 seeds x 3
-episodes = 120 episodes of 30-100 steps (measured: 4 minutes on a busy 2-core machine).
+"quick" is the smoke run of ``make demo``: every registered task x the four baselines,
+SAC, PILCO and MPVIC at budgets of a few hundred steps (each applicable where it
+applies), DEVILC on FallingObject and Push, 2 seeds x 3 evaluation episodes.
 """
 from __future__ import annotations
 
@@ -325,8 +328,8 @@ class Profile:
 PROFILES: Dict[str, Profile] = {
     "quick": Profile(
         name="quick",
-        description="smoke leaderboard: 8 task variants x (4 baselines + SAC, PILCO, MPVIC on small budgets) x 2 "
-                    "seeds x 3 episodes",
+        description="smoke leaderboard: every task x (4 baselines + SAC, PILCO, MPVIC at a few hundred steps; DEVILC "
+                    "on FallingObject and Push) x 2 seeds x 3 episodes",
         tasks=BASELINE_TASKS,
         agents=BASELINE_AGENTS + QUICK_LEARNERS,
         seeds=(0, 1),

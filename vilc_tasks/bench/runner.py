@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Set, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Set, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -32,6 +32,7 @@ from tqdm.auto import tqdm
 import vilc_tasks  # noqa: F401  (registers the tasks)
 from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, make_agent
 from vilc_tasks.bench.profiles import Profile
+from vilc_tasks.checks import jsonable
 from vilc_tasks.wrappers import CommonStiffness
 
 RESULTS_FILE = "results.jsonl"
@@ -206,7 +207,7 @@ def read_records(path: Path, log: Optional[Log] = None) -> List[Dict[str, Any]]:
 def append_record(path: Path, record: Mapping[str, Any]) -> None:
     """Append ``record`` as one JSON line and flush it to disk."""
     path = Path(path)
-    text = json.dumps(_jsonable(record)) + "\n"
+    text = json.dumps(jsonable(record)) + "\n"
     # A run killed mid-line leaves no newline; start afresh so this record stays parseable.
     if path.exists() and path.stat().st_size > 0:
         with open(path, "rb") as fh:
@@ -229,22 +230,6 @@ def append_record(path: Path, record: Mapping[str, Any]) -> None:
 def entry_key(record: Mapping[str, Any]) -> EntryKey:
     """The (agent, task, seed) identity of a record (the task names its backend, :func:`entry_task`)."""
     return str(record["agent"]), str(record["task"]), int(record["seed"])
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return float(value)
-    return value
 
 
 def _numeric(mapping: Mapping[str, Any]) -> Dict[str, float]:
@@ -384,7 +369,7 @@ def run_entry(
         "fine_tuned_from": source if agent_name in profile.finetune else None,
         "common_stiffness": profile.common(agent_name),
         "source_samples": source_samples,
-        "train_stats": _jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
+        "train_stats": jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
         "adapted_dofs": list(agent.binding.adapted_dofs) if agent.binding else [],
         "episodes": episodes,
         "return_mean": float(np.mean([ep["return"] for ep in episodes])),
@@ -447,7 +432,7 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
             chunk = len(state["chunks"])
             stats = agent.train(env, min(tune.eval_every, tune.budget - state["samples"]), seed + 1000 * (chunk + 1))
             state["samples"] += int(stats["samples"])
-            state["chunks"].append(_jsonable({k: v for k, v in stats.items() if k != "samples"}))
+            state["chunks"].append(jsonable({k: v for k, v in stats.items() if k != "samples"}))
             folder.mkdir(parents=True, exist_ok=True)
             tmp = folder / f"agent.{os.getpid()}.tmp.npz"
             agent.save(tmp)
@@ -616,9 +601,7 @@ def run_benchmark(
         max_retries: starts after a worker died, per job (default: the executor's).
         on_submit: called with (executor, job) after each job is handed to the executor.
     """
-    from vilc_tasks.bench.executors import (
-        ENTRY, MODEL, Executor, Job, describe, make_executor, numba_cache_is_cold, warm_numba_cache,
-    )
+    from vilc_tasks.bench.executors import Executor, describe, make_executor
 
     started = time.perf_counter()
     log = log or tqdm.write
@@ -626,7 +609,6 @@ def run_benchmark(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / RESULTS_FILE
-    model_dir = out_dir / MODEL_DIR
     own_executor = not isinstance(executor, Executor)
     if own_executor:
         executor = make_executor(executor, jobs=jobs, address=address, fail_fast=fail_fast,
@@ -640,138 +622,160 @@ def run_benchmark(
             path.rename(backup)
             log(f"moved the previous results to {backup}")
         summary = RunSummary(results_path=path, executor=executor.name)
-
-        done: Set[EntryKey] = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
+        done = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
         wanted = plan_entries(profile)
         pending = [k for k in wanted if k not in done]
         summary.resumed = len(wanted) - len(pending)
         if summary.resumed:
             log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
-        trace_seed = min(profile.seeds)
-        written: Set[EntryKey] = set()
-        na_pairs: Set[Tuple[str, str]] = set()
-
         with tqdm(total=len(pending), unit="entry", desc=profile.name, disable=not progress) as bar:
-            def record_entry(record: Dict[str, Any], attempts: int = 1) -> None:
-                key = entry_key(record)
-                if key in written:  # never two lines for one entry in a run
-                    return
-                written.add(key)
-                if attempts > 1:
-                    record["attempts"] = attempts
-                append_record(path, record)
-                bar.update(1)
-                status = record["status"]
-                if status == "ok":
-                    summary.ran += 1
-                elif status == "not_applicable":
-                    pair = (record["agent"], record["task"])
-                    if pair not in na_pairs:
-                        na_pairs.add(pair)
-                        summary.not_applicable.append((*pair, str(record.get("reason", ""))))
-                        log(f"skipping {pair[0]} on {pair[1]}: not applicable ({record.get('reason', '')})")
-                    return
-                else:
-                    summary.failed.append((record["agent"], record["task"], record["seed"],
-                                           str(record.get("error", ""))))
-                    if record.get("stage") == "make_env":
-                        log(f"could not make {record['task']}: {record.get('error', '')}")
-                log(_entry_line(record, attempts))
-
-            # Tasks the backend lacks: recorded at once, nothing to run.
-            queue: List[Job] = []
-            for agent, task, seed in pending:
-                missing = backend_has_task(*split_entry_task(task))
-                if missing is not None:
-                    record_entry(_status_record("not_applicable", agent, task, seed, profile, reason=missing))
-                    continue
-                queue.append(Job(ENTRY, agent, task, seed, profile, str(out_dir), cpus=profile.cpus(agent),
-                                 record_trace=seed == trace_seed))
-            # Transfer entries wait for their source model; each missing model is learnt once.
-            waiting: Dict[Tuple[str, str, int], List[Job]] = {}
-            models: List[Job] = []
-            ready: List[Job] = []
-            for job in queue:
-                learner = profile.finetune[job.agent].source if job.agent in profile.finetune else job.agent
-                if learner not in profile.transfer_agents:
-                    ready.append(job)
-                    continue
-                backend = split_entry_task(job.task)[1]
-                if model_path(learner, job.seed, model_dir, backend).exists():
-                    ready.append(job)
-                    continue
-                source = entry_task(profile.transfer_source, backend)
-                model_key = (learner, source, job.seed)
-                if model_key not in waiting:
-                    waiting[model_key] = []
-                    models.append(Job(MODEL, learner, source, job.seed, profile, str(out_dir),
-                                      cpus=profile.cpus(learner)))
-                waiting[model_key].append(job)
-            if models:
-                log(f"learning {len(models)} transfer model(s) first: "
-                    + ", ".join(f"{m.agent} seed {m.seed}" for m in models))
-            todo: List[Job] = models + ready
-            if todo and executor.name != "inprocess" and numba_cache_is_cold():
-                warm_numba_cache(profile, list(dict.fromkeys(j.task for j in todo)), log)
-            running: Dict[Tuple[str, str, str, int], Job] = {}
-            attempts: Dict[Tuple[str, str, str, int], int] = {}
-            stop = False
-
-            def finish(job: Job, record: Dict[str, Any]) -> None:
-                nonlocal stop
-                tries = attempts.get(job.key, 1)
-                if job.kind == MODEL:
-                    dependents = waiting.pop((job.agent, job.task, job.seed), [])
-                    if record["status"] == "ok":
-                        log(f"done    {job.label} | {record.get('wall_time_s', 0.0):.1f} s")
-                        todo.extend(dependents)
-                        return
-                    log(f"FAILED  {job.label} | {record.get('error', '')}")
-                    for dep in dependents:
-                        record_entry(_status_record(
-                            "error", dep.agent, dep.task, dep.seed, profile, stage="source_model",
-                            error=f"learning the transfer source model failed: {record.get('error', '')}",
-                            traceback=record.get("traceback")))
-                    stop = stop or fail_fast
-                    return
-                record_entry(record, tries)
-                if record["status"] == "error" and fail_fast:
-                    stop = True
-
-            while (todo or running) and not (stop and not running):
-                used = sum(j.cpus for j in running.values())
-                while todo and not stop and (not running or used + todo[0].cpus <= executor.capacity):
-                    job = todo.pop(0)
-                    attempts[job.key] = attempts.get(job.key, 0) + 1
-                    running[job.key] = job
-                    used += job.cpus
-                    if progress:
-                        bar.set_postfix_str(job.label)
-                    executor.submit(job)
-                    if on_submit is not None:
-                        on_submit(executor, job)
-                for outcome in executor.wait(timeout=1.0):
-                    job = outcome.job
-                    running.pop(job.key, None)
-                    if outcome.crash is None:
-                        finish(job, outcome.record)
-                        continue
-                    tries = attempts[job.key]
-                    if tries <= executor.max_retries:
-                        summary.retried += 1
-                        log(f"retry   {job.label}: {outcome.crash}; starting it again "
-                            f"(attempt {tries + 1} of {executor.max_retries + 1})")
-                        todo.insert(0, job)
-                        continue
-                    finish(job, _status_record(
-                        "error", job.agent, job.task, job.seed, profile, stage="worker",
-                        error=f"the worker running it died {tries} time(s), last: {outcome.crash}",
-                        executor=executor.name))
-            if stop:
-                log(f"stopped at the first failed entry (fail_fast); {len(todo)} not started")
+            writer = _ResultsWriter(path, summary, bar, log)
+            plan = _Schedule.of(profile, pending, out_dir, writer, log)
+            _drive(executor, plan, writer, profile, fail_fast=fail_fast, progress=progress, bar=bar,
+                   log=log, on_submit=on_submit)
         summary.wall_time_s = time.perf_counter() - started
         log(f"{describe(executor)}: {summary.ran} entries ran in {summary.wall_time_s:.1f} s")
         return summary
     finally:
         if own_executor:
             executor.close()
+
+
+class _ResultsWriter:
+    """The only writer of the results file: one complete line per finished entry, never two
+    for one entry in a run; keeps the run's summary and progress bar up to date."""
+
+    def __init__(self, path: Path, summary: RunSummary, bar: Any, log: Log) -> None:
+        self.path, self.summary, self.bar, self.log = path, summary, bar, log
+        self.written: Set[EntryKey] = set()
+        self.na_pairs: Set[Tuple[str, str]] = set()
+
+    def record(self, record: Dict[str, Any], attempts: int = 1) -> None:
+        key = entry_key(record)
+        if key in self.written:
+            return
+        self.written.add(key)
+        if attempts > 1:
+            record["attempts"] = attempts
+        append_record(self.path, record)
+        self.bar.update(1)
+        status, summary = record["status"], self.summary
+        if status == "ok":
+            summary.ran += 1
+        elif status == "not_applicable":
+            pair = (record["agent"], record["task"])
+            if pair not in self.na_pairs:
+                self.na_pairs.add(pair)
+                summary.not_applicable.append((*pair, str(record.get("reason", ""))))
+                self.log(f"skipping {pair[0]} on {pair[1]}: not applicable ({record.get('reason', '')})")
+            return
+        else:
+            summary.failed.append((record["agent"], record["task"], record["seed"], str(record.get("error", ""))))
+            if record.get("stage") == "make_env":
+                self.log(f"could not make {record['task']}: {record.get('error', '')}")
+        self.log(_entry_line(record, attempts))
+
+
+@dataclass
+class _Schedule:
+    """What to submit: the transfer source models to learn (first) and the entries ready to
+    run (``todo``), and the entries waiting for a model, by (agent, source task, seed)."""
+
+    todo: List[Any]
+    waiting: Dict[Tuple[str, str, int], List[Any]]
+
+    @classmethod
+    def of(cls, profile: Profile, pending: Sequence[EntryKey], out_dir: Path, writer: _ResultsWriter,
+           log: Log) -> "_Schedule":
+        from vilc_tasks.bench.executors import ENTRY, MODEL, Job
+
+        trace_seed = min(profile.seeds)
+        models, ready, waiting = [], [], {}
+        for agent, task, seed in pending:
+            missing = backend_has_task(*split_entry_task(task))
+            if missing is not None:  # a task the backend lacks: recorded at once, nothing to run
+                writer.record(_status_record("not_applicable", agent, task, seed, profile, reason=missing))
+                continue
+            job = Job(ENTRY, agent, task, seed, profile, str(out_dir), cpus=profile.cpus(agent),
+                      record_trace=seed == trace_seed)
+            learner = profile.finetune[agent].source if agent in profile.finetune else agent
+            backend = split_entry_task(task)[1]
+            if learner not in profile.transfer_agents or model_path(learner, seed, out_dir / MODEL_DIR,
+                                                                     backend).exists():
+                ready.append(job)
+                continue
+            source = entry_task(profile.transfer_source, backend)
+            key = (learner, source, seed)
+            if key not in waiting:  # each missing model is learnt once
+                waiting[key] = []
+                models.append(Job(MODEL, learner, source, seed, profile, str(out_dir), cpus=profile.cpus(learner)))
+            waiting[key].append(job)
+        if models:
+            log(f"learning {len(models)} transfer model(s) first: " + ", ".join(f"{m.agent} seed {m.seed}"
+                                                                              for m in models))
+        return cls(models + ready, waiting)
+
+
+def _drive(executor: Any, plan: _Schedule, writer: _ResultsWriter, profile: Profile, *, fail_fast: bool,
+           progress: bool, bar: Any, log: Log, on_submit: Optional[Callable[[Any, Any], None]]) -> None:
+    """Submit jobs while the executor has CPUs free, record what comes back, start a crashed
+    job again up to the executor's retries, release the entries waiting for a learnt model."""
+    from vilc_tasks.bench.executors import MODEL, numba_cache_is_cold, warm_numba_cache
+
+    todo = plan.todo
+    if todo and executor.name != "inprocess" and numba_cache_is_cold():
+        warm_numba_cache(profile, list(dict.fromkeys(j.task for j in todo)), log)
+    running: Dict[Tuple[str, str, str, int], Any] = {}
+    attempts: Dict[Tuple[str, str, str, int], int] = {}
+    stop = False
+
+    def finish(job: Any, record: Dict[str, Any]) -> None:
+        nonlocal stop
+        if job.kind != MODEL:
+            writer.record(record, attempts.get(job.key, 1))
+            stop = stop or (record["status"] == "error" and fail_fast)
+            return
+        dependents = plan.waiting.pop((job.agent, job.task, job.seed), [])
+        if record["status"] == "ok":
+            log(f"done    {job.label} | {record.get('wall_time_s', 0.0):.1f} s")
+            todo.extend(dependents)
+            return
+        log(f"FAILED  {job.label} | {record.get('error', '')}")
+        for dep in dependents:
+            writer.record(_status_record(
+                "error", dep.agent, dep.task, dep.seed, profile, stage="source_model",
+                error=f"learning the transfer source model failed: {record.get('error', '')}",
+                traceback=record.get("traceback")))
+        stop = stop or fail_fast
+
+    while (todo or running) and not (stop and not running):
+        used = sum(j.cpus for j in running.values())
+        while todo and not stop and (not running or used + todo[0].cpus <= executor.capacity):
+            job = todo.pop(0)
+            attempts[job.key] = attempts.get(job.key, 0) + 1
+            running[job.key] = job
+            used += job.cpus
+            if progress:
+                bar.set_postfix_str(job.label)
+            executor.submit(job)
+            if on_submit is not None:
+                on_submit(executor, job)
+        for outcome in executor.wait(timeout=1.0):
+            job = outcome.job
+            running.pop(job.key, None)
+            if outcome.crash is None:
+                finish(job, outcome.record)
+                continue
+            tries = attempts[job.key]
+            if tries <= executor.max_retries:
+                writer.summary.retried += 1
+                log(f"retry   {job.label}: {outcome.crash}; starting it again "
+                    f"(attempt {tries + 1} of {executor.max_retries + 1})")
+                todo.insert(0, job)
+                continue
+            finish(job, _status_record(
+                "error", job.agent, job.task, job.seed, profile, stage="worker",
+                error=f"the worker running it died {tries} time(s), last: {outcome.crash}",
+                executor=executor.name))
+    if stop:
+        log(f"stopped at the first failed entry (fail_fast); {len(todo)} not started")
