@@ -513,3 +513,21 @@ def test_readme_block_is_generated_from_the_results_and_nothing_else(tmp_path) -
     (tmp_path / "plain.md").write_text("no markers")
     with pytest.raises(ValueError, match="results:start"):
         update_readme(tmp_path / "plain.md", tmp_path / "group", [profile], link="x")
+
+
+def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_path, capsys) -> None:
+    from vilc_tasks.bench.profiles import GROUPS
+
+    readme = tmp_path / "README.md"
+    readme.write_text("# r\n<!-- results:start -->\n<!-- results:end -->\n")
+    top = tmp_path / "reference"
+    assert main(["--profile", "reference", "--report-only", "--out", str(top), "--no-plots",
+                 "--readme", str(readme)]) == 0
+    page = (top / "README.md").read_text()
+    for name in GROUPS["reference"]:
+        assert f"## {name}" in page and f"Pending: no results yet in `{name}/results.jsonl`" in page
+    assert "**reference-ch11**: 0 of 90 entries recorded." in readme.read_text()
+    assert main(["--profile", "quick", "--readme", str(readme), "--report-only"]) == 2
+    assert "--readme needs a group profile" in capsys.readouterr().err
+    assert main(["--profile", "reference", "--out", str(top), "--rerun", "stiff", "Push", "0"]) == 2
+    assert "no finished record of stiff vilc/Push-v0 seed 0" in capsys.readouterr().err
