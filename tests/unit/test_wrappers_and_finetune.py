@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from vilc_tasks.agents.pets import PETSAgent
 from vilc_tasks.agents.sac import SACAgent
 from vilc_tasks.toys.impedance import ImpedanceToy
 from vilc_tasks.wrappers import CommonStiffness
@@ -151,3 +152,18 @@ def test_toy_train_push_draws_every_control_step_without_a_period():
     f, g = np.array(f), np.array(g)
     assert np.all(np.abs(np.diff(f, axis=0)) > 0) and np.all(np.abs(np.diff(g, axis=0)) > 0)
     assert np.all(np.abs(f) <= 20.0) and np.all(np.abs(g) <= 0.1)
+
+
+def test_pets_plans_on_the_wrapped_tasks_own_reward():
+    """Through CommonStiffness the held axes keep the task's fixed stiffness; PETS's planning
+    reward is the task's reward (the wrapper's), not one that charges all three axes."""
+    env = CommonStiffness(ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 10.0), horizon=6))
+    agent = PETSAgent(hidden=(8,), population=10, elites=2, iterations=1, particles=5, max_epochs=1)
+    agent.train(env, budget=6, seed=0)
+    obs, _ = env.reset(seed=1)
+    a = np.array([0.3, -0.9, 0.5], dtype=np.float32)
+    nobs, r, *_ = env.step(a)
+    planned = agent.reward_fn(torch.as_tensor(obs[None], dtype=torch.float64),
+                              torch.as_tensor(a[None], dtype=torch.float64),
+                              torch.as_tensor(nobs[None], dtype=torch.float64))
+    assert float(planned[0]) == pytest.approx(r, rel=1e-5)

@@ -53,6 +53,7 @@ from vilc_tasks.agents.model_based import (  # noqa: F401
     task_spec_of,
 )
 from vilc_tasks.agents.rollout import RewardFn
+from vilc_tasks.wrappers import CommonStiffness
 
 HELD_PARTS: Tuple[str, ...] = ("f_ext", "goal_pos")
 #: held over the horizon on force-tracking tasks: the contact force is what the gains shape
@@ -157,7 +158,11 @@ class PETSAgent(ModelBasedAgent):
             binding = self._bind(env)
             self._generic = None
             self.weights = getattr(env.unwrapped, "weights", None)
-            self.reward_fn = self._given_reward or (
+            # A task seen through CommonStiffness holds the axes it does not adapt at its fixed
+            # stiffness: the wrapper's own reward charges those as the task does, which the reward
+            # rebuilt from the 3-axis binding would not.
+            exact = env.unwrapped.reward_fn if isinstance(env.unwrapped, CommonStiffness) else None
+            self.reward_fn = self._given_reward or exact or (
                 task_reward_fn(binding, self.weights) if self.weights is not None else env.unwrapped.reward_fn
             )
             return
