@@ -59,9 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--agents", nargs="+", metavar="AGENT", help="agent names, replacing the profile's")
     parser.add_argument("--seeds", nargs="+", metavar="SEED", help="training seeds, replacing the profile's")
     parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes per (agent, task, seed)")
-    parser.add_argument("--budget", type=int, metavar="STEPS",
-                        help="training sample budget per (agent, task, seed), env steps, for every agent "
-                             "(replacing the profile's per-agent budgets)")
+    parser.add_argument("--budget", type=int, metavar="N",
+                        help="training budget per (agent, task, seed) for every agent, replacing the profile's "
+                             "per-agent budgets: env steps, or whole episodes for an agent whose options say "
+                             "budget_unit='episodes' (PILCO, DEVILC in the reference and thesis groups)")
     parser.add_argument("--backend", nargs="+", metavar="BACKEND",
                         help="simulator backend(s), replacing the profile's: robosuite, maniskill, or both "
                              "(then the report has a parity table)")
