@@ -9,12 +9,12 @@ themselves, so a planner using the pure function optimises exactly the env rewar
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Optional, Tuple, cast
 
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.contract import SpecEnvContract
+from vilc_tasks.contract import ForceGainBackend, SpecEnvContract, TaskBackend
 from vilc_tasks.specs.base import TaskSpec
 from vilc_tasks.specs.registry import gym_id_kwargs, registered_task_ids, task_classes, task_params
 
@@ -45,7 +45,7 @@ class VilcEnv(SpecEnvContract, gym.Env):
         self.task_name = task
         self.backend = backend
         self.render_mode = render_mode
-        self.sim_env = _make_task(task, backend, render_mode, task_kwargs)
+        self.sim_env: TaskBackend = _make_task(task, backend, render_mode, task_kwargs)
         # a task with a controller choice picks its spec variant (action names and bounds)
         self.task_spec: TaskSpec = self.sim_env.core.spec
         spec = self.task_spec
@@ -65,7 +65,7 @@ class VilcEnv(SpecEnvContract, gym.Env):
         """Action selecting the force controller's default (hand-set) gains (force-tracking tasks)."""
         if not self.supports_adaptive_law:
             raise ValueError(f"{self.task_name} has no adaptive force controller (action_kind={self.action_kind!r})")
-        return self.sim_env.default_action()
+        return cast(ForceGainBackend, self.sim_env).default_action()
 
     def episode_metrics(self) -> Dict[str, float]:
         """Task metrics of the episode so far (deviation, success, forces)."""
@@ -103,7 +103,7 @@ class VilcEnv(SpecEnvContract, gym.Env):
         self.sim_env.close()
 
 
-def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict[str, Any]) -> Any:
+def _make_task(task: str, backend: str, render_mode: Optional[str], kwargs: Dict[str, Any]) -> TaskBackend:
     """The task's simulator env on ``backend``."""
     if backend == "maniskill":
         try:

@@ -41,12 +41,12 @@ from mani_skill.agents.controllers import PDEEPoseControllerConfig
 from mani_skill.agents.registration import REGISTERED_AGENTS, register_agent
 from mani_skill.agents.robots.panda.panda import Panda as ManiSkillPanda
 
-from vilc_tasks.controllers import CONFIG_NAMES, law_settings
+from vilc_tasks.controllers import controller_names, law_settings
 from vilc_tasks.maniskill.controllers import VILCController, VILCControllerConfig
 from vilc_tasks.maniskill.urdf import panda_urdf
 
 #: our control modes (ManiSkill ``control_mode`` names)
-VILC_MODES = tuple(CONFIG_NAMES)
+VILC_MODES = controller_names()
 REST_QPOS = np.array([0.0, np.pi / 8, 0.0, -np.pi * 5 / 8, 0.0, np.pi * 3 / 4, np.pi / 4])
 #: the arm our laws control: the Panda's 7 joints, the TCP link, the link whose incoming joint
 #: force is the wrist reading

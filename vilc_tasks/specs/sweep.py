@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from vilc_tasks.controllers.config import HFMCConfig, VICForceConfig
+from vilc_tasks.controllers.registry import controller
 from vilc_tasks.controllers.vic import log_range_to_action
 from vilc_tasks.specs.base import TaskSpec, force_tracking_cost
 from vilc_tasks.specs.registry import TaskParams
@@ -35,7 +36,8 @@ SWEEP_HFMC = dataclasses.replace(SWEEP_VIC_FORCE, adapted_dofs=("k_lambda", "d_l
 
 #: controller -> spec, the default first
 SWEEP_SPECS = {"vic_force": SWEEP_VIC_FORCE, "hfmc": SWEEP_HFMC}
-CONTROLLERS = tuple(SWEEP_SPECS)
+#: the controllers the task runs: names of the controller table (``controller(name)`` checks each)
+CONTROLLERS = tuple(controller(name).name for name in SWEEP_SPECS)
 PARAM_MODES = ("episode", "step")
 #: hand-set gamma_P of the adaptive law on this task (m^2 s): reaches 3 N in about 1.1 s on the
 #: default surface (the controller's generic default, 3e-4, needs about 2.5 s)
@@ -225,17 +227,13 @@ class SweepTaskMixin:
 
     def default_action(self) -> np.ndarray:
         """Normalised action of the controller's default gains (the hand-set parameters)."""
-        cfg = self._controller_config()
-        values = (cfg.gamma_p, cfg.gamma_d) if self.controller_name == "vic_force" else (cfg.k_lambda, cfg.d_lambda)
+        values = self._controller_config().default_gains()
         return log_range_to_action(np.array(values), self.SPEC.action_low, self.SPEC.action_high).astype(np.float32)
 
     def gains(self) -> np.ndarray:
         """Currently applied controller parameters ((gamma_P m^2 s, gamma_D m^2/s) or
         (K_lambda 1/s^2, D_lambda 1/s))."""
-        arm = self.core.arm
-        if self.controller_name == "vic_force":
-            return np.array([arm.law.gamma_p, arm.law.gamma_d], dtype=float)
-        return np.array([arm.hfmc.k_lambda, arm.hfmc.d_lambda], dtype=float)
+        return np.asarray(self.core.arm.parameter_values(), dtype=float)
 
     def _set_gains(self, a: np.ndarray) -> None:
         """Give the controller the normalised gain action ``a``; backend write."""
@@ -314,7 +312,7 @@ class SweepTaskMixin:
             phase=self.phase(), f_contact=self.contact_force(), f_desired=self.desired_force,
             force_error=self.contact_force() - self.desired_force, gains=self.gains(),
         )
-        if self.controller_name == "vic_force":
+        if arm.force_mode:
             info.update(stiffness_z=float(arm.law.K), damping_z=float(arm.law.D))
         return info
 
