@@ -36,6 +36,7 @@ from typing import Any, Dict, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 
+from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers.config import AXES
 from vilc_tasks.specs.base import TaskSpec, reward
 
@@ -196,8 +197,7 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (3,):
             raise ValueError(f"action must have shape (3,) (normalised stiffness of x, y, z), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}; actions are normalised stiffness of x, y, z in [-1, 1]")
+        a = finite_action(a, 3, hint="actions are normalised stiffness of x, y, z in [-1, 1]")
         return np.clip(a, -1.0, 1.0)
 
     # --- gymnasium --------------------------------------------------------------------------------

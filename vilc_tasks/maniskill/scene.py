@@ -25,6 +25,7 @@ from mani_skill.utils.building.ground import build_ground
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
+from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers.config import ConfigError
 from vilc_tasks.controllers.laws import rng_words, set_rng_words
 from vilc_tasks.core import TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation
@@ -285,8 +286,7 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
     def step(self, action: Any):
         a = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action, dtype=float)
         a = a.reshape(-1)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action contains NaN or inf: {a}")
+        finite_action(a, a.shape)  # ValueError for a NaN / inf entry; the action keeps its dtype
         law = self._law_action(a)
         self.core.set_action(law[: self.task_spec().n_adapted])
         self._pre_step(law)
