@@ -531,3 +531,42 @@ def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_pat
     assert "--readme needs a group profile" in capsys.readouterr().err
     assert main(["--profile", "reference", "--out", str(top), "--rerun", "stiff", "Push", "0"]) == 2
     assert "no finished record of stiff vilc/Push-v0 seed 0" in capsys.readouterr().err
+
+
+def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) -> None:
+    """Killed after its first chunk, a fine-tuning entry resumes from the chunk's file and
+    ends with the curve and agent of an uninterrupted run."""
+    from vilc_tasks.agents.pets import PETSAgent
+    from vilc_tasks.bench import runner
+    from vilc_tasks.bench.profiles import FineTune
+    from vilc_tasks.toys.impedance import ImpedanceToy
+
+    small = {"hidden": (8,), "population": 10, "elites": 2, "iterations": 1, "particles": 5, "max_epochs": 1}
+    profile = toy_profile(agents=("pets-ft",), seeds=(0,), eval_episodes=1, transfer_source=TOY_ID,
+                          transfer_agents=("pets",), agent_kwargs={"pets": small},
+                          finetune={"pets-ft": FineTune("pets", 40, 20, curve_episodes=1)})
+    env = ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 8.0), horizon=10)
+    source = PETSAgent(**small)
+    source.train(env, 20, 0)
+    source.save(tmp_path / "source.npz")
+
+    def start():
+        return PETSAgent.from_model(str(tmp_path / "source.npz"), **small)
+
+    _, whole = runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "whole")
+    real, calls = runner.run_episode, []
+
+    def dies_on_the_third_evaluation(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt("killed")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "run_episode", dies_on_the_third_evaluation)
+    with pytest.raises(KeyboardInterrupt):
+        runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "resumed")
+    assert json.loads((tmp_path / "resumed" / "state.json").read_text())["samples"] == 20
+    monkeypatch.setattr(runner, "run_episode", real)
+    _, resumed = runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "resumed")
+    assert resumed["curve"] == whole["curve"] and [p["samples"] for p in whole["curve"]] == [0, 20, 40]
+    assert not (tmp_path / "resumed").exists() and not (tmp_path / "whole").exists()

@@ -410,10 +410,10 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
     seeds = profile.eval_seeds(seed)[: tune.curve_episodes]
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(folder) if folder is not None else Path(scratch)
-        agent_file, state_file = folder / "agent.npz", folder / "state.json"
+        state_file = folder / "state.json"
 
-        def reload() -> Agent:
-            fresh = cls.from_model(str(agent_file), **options)
+        def reload(name: str) -> Agent:
+            fresh = cls.from_model(str(folder / name), **options)
             fresh.train(env, 0, seed)
             return fresh
 
@@ -421,27 +421,35 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
             returns = [run_episode(who, env, s, max_steps=profile.max_episode_steps)[0]["return"] for s in seeds]
             state["curve"].append({"samples": state["samples"], "return_mean": float(np.mean(returns))})
 
-        if state_file.exists() and agent_file.exists():  # resume after the last finished chunk
+        if state_file.exists():  # resume after the last finished chunk
             state = json.loads(state_file.read_text())
-            agent = reload()
+            agent = reload(state["agent_file"])
         else:
-            state = {"samples": 0, "curve": [], "chunks": []}
+            state = {"samples": 0, "curve": [], "chunks": [], "agent_file": None}
             agent.train(env, 0, seed)  # bind the transferred agent to this task
             evaluate(agent)
         while state["samples"] < tune.budget:
             chunk = len(state["chunks"])
             stats = agent.train(env, min(tune.eval_every, tune.budget - state["samples"]), seed + 1000 * (chunk + 1))
-            state["samples"] += int(stats["samples"])
-            state["chunks"].append(jsonable({k: v for k, v in stats.items() if k != "samples"}))
+            if int(stats["samples"]) <= 0:
+                raise RuntimeError(f"{label}: fine-tuning chunk {chunk} trained no samples")
+            # Each chunk's agent in its own file, the state (naming it) written last: a kill at
+            # any point resumes from a consistent pair.
+            name, previous = f"agent-{chunk + 1}.npz", state["agent_file"]
             folder.mkdir(parents=True, exist_ok=True)
             tmp = folder / f"agent.{os.getpid()}.tmp.npz"
             agent.save(tmp)
-            os.replace(tmp, agent_file)
-            agent = reload()  # go on from the file, exactly as a resumed entry does
+            os.replace(tmp, folder / name)
+            state["samples"] += int(stats["samples"])
+            state["chunks"].append(jsonable({k: v for k, v in stats.items() if k != "samples"}))
+            state["agent_file"] = name
+            agent = reload(name)  # go on from the file, exactly as a resumed entry does
             evaluate(agent)
             tmp = folder / f"state.{os.getpid()}.tmp"
             tmp.write_text(json.dumps(state))
             os.replace(tmp, state_file)
+            if previous is not None:
+                (folder / previous).unlink(missing_ok=True)
         if folder != Path(scratch):
             _remove(folder)
     return agent, {"samples": state["samples"], "curve": state["curve"], "chunks": state["chunks"]}
