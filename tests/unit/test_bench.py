@@ -570,3 +570,12 @@ def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) 
     _, resumed = runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "resumed")
     assert resumed["curve"] == whole["curve"] and [p["samples"] for p in whole["curve"]] == [0, 20, 40]
     assert not (tmp_path / "resumed").exists() and not (tmp_path / "whole").exists()
+
+
+def test_pending_entries_match_records_when_the_profile_names_tasks_short() -> None:
+    from vilc_tasks.bench.report import pending_entries
+
+    profile = Profile(name="p", description="short names", tasks=("Push",), agents=("stiff",), seeds=(0, 1),
+                      eval_episodes=1, train_budget=0)
+    records = [{"agent": "stiff", "task": "vilc/Push-v0", "seed": 0, "status": "ok"}]
+    assert pending_entries(profile, records) == [("stiff", "vilc/Push-v0", 1)]

@@ -21,7 +21,9 @@ from vilc_tasks.bench.plots import (  # noqa: F401  (re-exported)
     LEARNING_CURVE_KEYS, learning_curves, plot_learning_curves, plot_task_traces, plot_traces, sample_curves,
 )
 from vilc_tasks.bench.profiles import PROFILES, Profile
-from vilc_tasks.bench.runner import DONE_STATUSES, RESULTS_FILE, entry_key, plan_entries, read_records
+from vilc_tasks.bench.runner import (
+    DONE_STATUSES, RESULTS_FILE, entry_key, plan_entries, read_records, validate_profile,
+)
 from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
     AgentSummary, Estimate, bootstrap_ci, geometric_mean_ci, latest_records, overall_scores, reference_agent,
     samples_to_match, summarise, task_label, training_curve,
@@ -84,9 +86,10 @@ class Report:
 
 
 def pending_entries(profile: Profile, records: Iterable[Mapping[str, Any]]) -> List[Tuple[str, str, int]]:
-    """The (agent, task, seed) entries of ``profile`` with no done record in ``records``."""
+    """The (agent, task, seed) entries of ``profile`` (task names resolved to their ids, as the
+    records hold them) with no done record in ``records``."""
     done = {entry_key(r) for r in latest_records(records) if r["status"] in DONE_STATUSES}
-    return [key for key in plan_entries(profile) if key not in done]
+    return [key for key in plan_entries(validate_profile(profile)) if key not in done]
 
 
 def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = True,
