@@ -11,8 +11,11 @@ chooses the law's parameters (gamma_P, gamma_D) every 0.1 s (or once per
 episode). Phase 0 is contact establishment; at ``sweep_start`` phase 1 begins:
 the mass sweeps 5 cm along x over a surface with a small height undulation.
 
-It follows the vilc env contract of :mod:`vilc_tasks.envs` and mirrors the
-interface of ``vilc/SweepForceTracking-v0`` with the "vic_force" controller:
+It follows the vilc env contract of :mod:`vilc_tasks.envs` and the observation
+layout of ``vilc/SweepForceTracking-v0`` with the "vic_force" controller, with two
+differences: its phases are 0 (contact) and 1 (sweep), where the task reports 1 and
+2, and its action maps linearly onto the gain bounds, where the task's map is
+log-uniform (``action_map="log"``):
 
 - observation: eef_pos (3, m), eef_vel (3, m/s), f_ext (3, N, the force the
   environment exerts on the robot, world frame: pressing down gives
