@@ -382,33 +382,13 @@ class SACAgent(Agent):
             raise ValueError(f"agent {self.name!r} cannot run on {env_name(env)}: {exc}") from None
         budget, seed = int(budget), int(seed)
         start = self._start_policy(env, binding)
-
         ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
         run = {"budget": budget, "seed": seed, "task": getattr(getattr(env, "spec", None), "id", None)}
         resume = _read_sac_checkpoint(ckpt, run) if ckpt is not None else None
         eval_env = self._make_eval_env(env, budget, seed)
-        algo = SAC if start is None else _FineTuneSAC
         try:
             with _torch_threads(cfg.torch_threads):
-                model = algo.load(ckpt / _CKPT_MODEL, env=env, device=cfg.device) if resume else algo(
-                    "MlpPolicy",
-                    env,
-                    learning_rate=cfg.learning_rate,
-                    buffer_size=min(cfg.buffer_size, budget),
-                    learning_starts=cfg.learning_starts,
-                    batch_size=cfg.batch_size,
-                    tau=cfg.tau,
-                    gamma=cfg.gamma,
-                    train_freq=cfg.train_freq,
-                    gradient_steps=cfg.gradient_steps,
-                    policy_kwargs={"net_arch": list(cfg.net_arch)},
-                    tensorboard_log=cfg.tensorboard_log,
-                    seed=seed,
-                    device=cfg.device,
-                    verbose=0,
-                )
-                if start is not None and not resume:
-                    _load_policy(model, *start)
+                model = self._sb3_model(env, budget, seed, start, ckpt if resume else None)
                 evaluator = None if eval_env is None else _Evaluator(eval_env, cfg.eval_freq, cfg.n_eval_episodes)
                 done = 0
                 if resume:
@@ -416,22 +396,13 @@ class SACAgent(Agent):
                     done = int(resume["samples"])
                     if evaluator is not None:
                         evaluator.records = list(resume["eval"])
-                callbacks: List[BaseCallback] = [] if evaluator is None else [evaluator]
-                if ckpt is not None:
-                    callbacks.append(_Checkpointer(ckpt, cfg.checkpoint_freq, run, evaluator))
-                if cfg.progress_bar:
-                    callbacks.append(_ProgressBar(budget - done))
                 if budget > done:
-                    model.learn(total_timesteps=budget - done, callback=CallbackList(callbacks), tb_log_name="sac",
-                                reset_num_timesteps=not resume)
+                    model.learn(total_timesteps=budget - done, tb_log_name="sac", reset_num_timesteps=not resume,
+                                callback=self._callbacks(evaluator, ckpt, run, budget - done))
         finally:
             if eval_env is not None:
                 eval_env.close()
-        model.actor.set_training_mode(False)
-        self.binding, self._actor = binding, model.actor
-        self._critic_state = {k: v.detach().cpu().numpy().copy() for k, v in model.critic.state_dict().items()}
-        self._log_ent_coef = (None if model.log_ent_coef is None
-                              else model.log_ent_coef.detach().cpu().numpy().reshape(1).astype(np.float32))
+        self._keep_policy(model, binding)
         return {
             "samples": int(model.num_timesteps),
             "episodes": int(model._episode_num),
@@ -439,6 +410,54 @@ class SACAgent(Agent):
             "fine_tuned": start is not None,
             "eval": [] if evaluator is None else evaluator.records,
         }
+
+    def _sb3_model(self, env: gym.Env, budget: int, seed: int, start: Optional[Tuple[Any, ...]],
+                   resume_from: Optional[Path]) -> SAC:
+        """stable-baselines3's SAC on ``env``: read from the checkpoint folder ``resume_from``, or
+        new with this agent's settings, starting from the policy ``start`` (fine-tuning) if given."""
+        cfg = self.config
+        algo = SAC if start is None else _FineTuneSAC
+        if resume_from is not None:
+            return algo.load(resume_from / _CKPT_MODEL, env=env, device=cfg.device)
+        model = algo(
+            "MlpPolicy",
+            env,
+            learning_rate=cfg.learning_rate,
+            buffer_size=min(cfg.buffer_size, budget),
+            learning_starts=cfg.learning_starts,
+            batch_size=cfg.batch_size,
+            tau=cfg.tau,
+            gamma=cfg.gamma,
+            train_freq=cfg.train_freq,
+            gradient_steps=cfg.gradient_steps,
+            policy_kwargs={"net_arch": list(cfg.net_arch)},
+            tensorboard_log=cfg.tensorboard_log,
+            seed=seed,
+            device=cfg.device,
+            verbose=0,
+        )
+        if start is not None:
+            _load_policy(model, *start)
+        return model
+
+    def _callbacks(self, evaluator: Optional[_Evaluator], ckpt: Optional[Path], run: Dict[str, Any],
+                   steps: int) -> CallbackList:
+        """Evaluation, checkpointing and progress callbacks of a training run of ``steps`` steps."""
+        cfg = self.config
+        callbacks: List[BaseCallback] = [] if evaluator is None else [evaluator]
+        if ckpt is not None:
+            callbacks.append(_Checkpointer(ckpt, cfg.checkpoint_freq, run, evaluator))
+        if cfg.progress_bar:
+            callbacks.append(_ProgressBar(steps))
+        return CallbackList(callbacks)
+
+    def _keep_policy(self, model: SAC, binding: EnvBinding) -> None:
+        """Hold the trained actor (deterministic), the critics' weights and the entropy coefficient."""
+        model.actor.set_training_mode(False)
+        self.binding, self._actor = binding, model.actor
+        self._critic_state = {k: v.detach().cpu().numpy().copy() for k, v in model.critic.state_dict().items()}
+        self._log_ent_coef = (None if model.log_ent_coef is None
+                              else model.log_ent_coef.detach().cpu().numpy().reshape(1).astype(np.float32))
 
     def _bind_held(self, env: gym.Env) -> Dict[str, Any]:
         """A budget of 0: bind ``env`` to the held (or ``init_from``) policy without training."""
