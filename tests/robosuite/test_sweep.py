@@ -63,7 +63,7 @@ def test_surface_stiffness_set_is_the_stiffness_measured(k_set):
     readings = []
     for depth in (0.01, 0.02):
         env.reference_depth = depth
-        arm.law.set_gammas(1e9, 1e9)  # freeze the adaptive law: constant K_z
+        arm.adaptive_law.set_gammas(1e9, 1e9)  # freeze the adaptive law: constant K_z
         for _ in range(20):
             env.step(np.concatenate([env.default_action(), env.gripper_action()]))
         readings.append((env.surface_deflection(), env.contact_force()))

@@ -102,3 +102,25 @@ def test_jsonable_gives_plain_json_types():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         jsonable({"k": [np.float64(1.0)]})
+
+
+def test_the_force_mode_adaptive_law_has_a_name_of_its_own():
+    """``.adaptive_law`` is the force-tracking mode's adaptive law; the old ``.law`` still gives
+    it, with a DeprecationWarning ("law" also names the whole control law)."""
+    import warnings
+
+    from vilc_tasks.controllers.config import VICForceConfig
+    from vilc_tasks.controllers.laws import VICLaw
+
+    from vilc_tasks.controllers.laws import LawFacade
+
+    law = VICLaw(VICForceConfig())
+    assert law.adaptive_law.gamma_p == VICForceConfig().gamma_p
+    assert not hasattr(law, "law")  # the law object itself has no second name
+    arm = LawFacade()
+    arm.ctrl = law
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert arm.adaptive_law is law.adaptive_law
+    with pytest.warns(DeprecationWarning, match="adaptive_law"):
+        assert arm.law is law.adaptive_law

@@ -321,7 +321,7 @@ class VICLaw(_Law):
         if self.force_mode:
             K0 = self.stiffness[2]
             D0 = float(np.clip(vic.critical_damping(K0, self.mass6[2]), *cfg.damping_bounds))
-            self.law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d, (self.k_min[2], self.k_max[2]),
+            self.adaptive_law = AdaptiveLaw(K0, D0, cfg.gamma_p, cfg.gamma_d, (self.k_min[2], self.k_max[2]),
                                    cfg.damping_bounds)
 
     def snapshot(self) -> Snapshot:
@@ -331,7 +331,7 @@ class VICLaw(_Law):
         snap["stiffness"] = np.array(self.stiffness, dtype=float)
         snap["applied_stiffness"] = np.array(self.applied_stiffness, dtype=float)
         if self.force_mode:
-            law = self.law
+            law = self.adaptive_law
             for name in ("K", "D", "gamma_p", "gamma_d"):
                 snap[f"adaptive_{name}"] = np.array(getattr(law, name), dtype=float)
         if self.tank is not None:
@@ -345,7 +345,7 @@ class VICLaw(_Law):
         self.stiffness = np.array(snap["stiffness"], dtype=float).reshape(3)
         self.applied_stiffness = np.array(snap["applied_stiffness"], dtype=float).reshape(3)
         if self.force_mode:
-            law = self.law
+            law = self.adaptive_law
             for name in ("K", "D", "gamma_p", "gamma_d"):
                 setattr(law, name, np.float64(np.asarray(snap[f"adaptive_{name}"]).reshape(())))
         if self.tank is not None:
@@ -356,7 +356,7 @@ class VICLaw(_Law):
         """Apply the law-parameter part of a normalised action."""
         if self.force_mode:
             cfg = self.config
-            self.law.set_gammas(vic.action_to_log_range(params[0], *cfg.gamma_p_bounds),
+            self.adaptive_law.set_gammas(vic.action_to_log_range(params[0], *cfg.gamma_p_bounds),
                                 vic.action_to_log_range(params[1], *cfg.gamma_d_bounds))
         else:
             self.set_normalised_stiffness(params)
@@ -365,7 +365,7 @@ class VICLaw(_Law):
         """(gamma_P m^2 s, gamma_D m^2/s) of the adaptive law (force mode), else the adapted
         axes' commanded stiffness (N/m)."""
         if self.force_mode:
-            return np.array([self.law.gamma_p, self.law.gamma_d], dtype=float)
+            return np.array([self.adaptive_law.gamma_p, self.adaptive_law.gamma_d], dtype=float)
         return np.array(self.stiffness[self.adapted], dtype=float)
 
     def set_normalised_stiffness(self, a: np.ndarray) -> None:
@@ -399,7 +399,7 @@ class VICLaw(_Law):
         if self.force_mode:
             # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
             # the law always uses the sensed force, with or without force feedback in the impedance
-            K_z, D_z = self.law.step(-pose_err[2], twist[2], f_ctrl[2] + cfg.desired_force, st.period)
+            K_z, D_z = self.adaptive_law.step(-pose_err[2], twist[2], f_ctrl[2] + cfg.desired_force, st.period)
             self.stiffness[2] = K_cmd[2] = K6[2] = float(K_z)
         D6 = vic.critical_damping(K6, self.mass6)
         if self.force_mode:
@@ -516,9 +516,15 @@ class LawFacade:
         return getattr(self.ctrl, "force_mode", False)
 
     @property
-    def law(self) -> Any:
+    def adaptive_law(self) -> Any:
         """The adaptive law of the force-tracking VIC mode."""
-        return self.ctrl.law
+        return self.ctrl.adaptive_law
+
+    @property
+    def law(self) -> Any:
+        """Deprecated name of :attr:`adaptive_law` ("law" also names the whole control law)."""
+        warnings.warn("the arm's .law is now .adaptive_law", DeprecationWarning, stacklevel=2)
+        return self.ctrl.adaptive_law
 
     @property
     def tank(self) -> Any:

@@ -313,7 +313,7 @@ class SweepTaskMixin:
             force_error=self.contact_force() - self.desired_force, gains=self.gains(),
         )
         if arm.force_mode:
-            info.update(stiffness_z=float(arm.law.K), damping_z=float(arm.law.D))
+            info.update(stiffness_z=float(arm.adaptive_law.K), damping_z=float(arm.adaptive_law.D))
         return info
 
     def vilc_observation(self) -> np.ndarray:
