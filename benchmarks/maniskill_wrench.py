@@ -20,7 +20,7 @@ import numpy as np
 import sapien
 
 from vilc_tasks.core import level_orientation
-from vilc_tasks.maniskill.agents import PandaCup
+from vilc_tasks.maniskill.robots import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 

@@ -85,7 +85,7 @@ def test_vic_mode_on_maniskill_own_task():
 
 def test_unknown_law_setting_is_refused():
     from vilc_tasks.controllers.config import ConfigError
-    from vilc_tasks.maniskill.agents import Panda, task_agent
+    from vilc_tasks.maniskill.robots import Panda, task_agent
 
     with pytest.raises(ConfigError, match="stifness"):
         task_agent(Panda, {"vic": {"stifness": 100}})

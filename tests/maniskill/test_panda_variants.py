@@ -12,7 +12,7 @@ from mani_skill.agents.registration import REGISTERED_AGENTS
 from mani_skill.utils.registration import REGISTERED_ENVS
 
 import vilc_tasks  # noqa: F401  (registers the control modes)
-from vilc_tasks.maniskill.agents import VILC_AGENTS, VILC_MODES, panda_agent_classes
+from vilc_tasks.maniskill.robots import VILC_AGENTS, VILC_MODES, panda_agent_classes
 from vilc_tasks.maniskill.controllers import VILCController
 
 #: a ManiSkill 3.0.1 task whose default robot is each Panda arm agent

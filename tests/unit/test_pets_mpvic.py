@@ -10,7 +10,7 @@ import torch
 
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
-from vilc_tasks.agents.models import PENN, PENNConfig
+from vilc_tasks.agents.penn import PENN, PENNConfig
 from vilc_tasks.agents.mpvic import MPVICAgent
 from vilc_tasks.agents.pets import PETSAgent
 from vilc_tasks.toys.impedance import ImpedanceToy, impedance_step

@@ -15,7 +15,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.agents.models import PENN
+from vilc_tasks.agents.penn import PENN
 
 _CHECKPOINT_KEY = "__pets_checkpoint__"
 

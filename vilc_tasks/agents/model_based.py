@@ -1,7 +1,7 @@
 """Model-based agents' shared parts: CEM-MPC over a learnt (or injected) model, on the task's reward.
 
 :class:`ModelBasedAgent` plans with the cross-entropy method through a PENN ensemble
-(:class:`~vilc_tasks.agents.models.PENN`, TS-inf particles) or known dynamics, on the task's
+(:class:`~vilc_tasks.agents.penn.PENN`, TS-inf particles) or known dynamics, on the task's
 own pure reward rebuilt from the saved binding (:func:`task_reward_fn`), so a loaded agent
 plans on the same objective. PETS (:mod:`~vilc_tasks.agents.pets`) and MPVIC
 (:mod:`~vilc_tasks.agents.mpvic`) subclass it and say what their model sees.
@@ -18,7 +18,7 @@ import torch
 
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.binding import EnvBinding
-from vilc_tasks.agents.models import FitConfig, PENN, PENNConfig
+from vilc_tasks.agents.penn import FitConfig, PENN, PENNConfig
 from vilc_tasks.agents.optim import CEM, CEMConfig
 from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout_objective
 from vilc_tasks.specs.base import CostWeights, TaskSpec, reward

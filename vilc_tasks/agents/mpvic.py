@@ -49,7 +49,7 @@ import torch
 from vilc_tasks.agents.base import EnvBinding, register_agent
 from vilc_tasks.agents.checkpoint import read_checkpoint, run_identity, write_checkpoint
 from vilc_tasks.agents.model_based import MPCConfig, ModelBasedAgent, collect_episode, task_reward_fn
-from vilc_tasks.agents.models import PENN
+from vilc_tasks.agents.penn import PENN
 from vilc_tasks.agents.rollout import AnalyticDynamics, ensemble_disagreement
 from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.controllers.vic import action_to_stiffness

@@ -25,7 +25,7 @@ from typing import Any, Callable, Optional, Protocol
 import numpy as np
 import torch
 
-from vilc_tasks.agents.models import PENN
+from vilc_tasks.agents.penn import PENN
 
 Tensor = torch.Tensor
 RewardFn = Callable[[Tensor, Tensor, Tensor], Tensor]

@@ -7,7 +7,7 @@ CPU backend, one env per process.
 """
 from __future__ import annotations
 
-import vilc_tasks.maniskill.agents  # noqa: F401  (registers the agents)
+import vilc_tasks.maniskill.robots  # noqa: F401  (registers the agents)
 from vilc_tasks.maniskill.tasks import TASKS
 
 __all__ = ["TASKS"]

@@ -29,7 +29,7 @@ from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers.config import ConfigError
 from vilc_tasks.controllers.laws import rng_words, set_rng_words
 from vilc_tasks.core import TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation
-from vilc_tasks.maniskill.agents import Panda, task_agent
+from vilc_tasks.maniskill.robots import Panda, task_agent
 from vilc_tasks.maniskill.state import from_tensors, to_tensors, unflatten_state
 from vilc_tasks.specs.base import TaskSpec
 from vilc_tasks.specs.registry import SpecOf, register_task, variant_suffixes  # noqa: F401 (register_task for the task files)

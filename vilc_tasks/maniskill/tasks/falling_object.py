@@ -7,7 +7,7 @@ import numpy as np
 import sapien
 import torch
 
-from vilc_tasks.maniskill.agents import PandaCup
+from vilc_tasks.maniskill.robots import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin, FallingObjectParams
 

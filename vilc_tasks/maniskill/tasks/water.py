@@ -3,7 +3,7 @@
 The twins of :mod:`vilc_tasks.robosuite.tasks.water`. Water is a set of small rigid spheres
 (:class:`ParticleWater`, SAPIEN dynamic actors), so impacts, sloshing and outflow are
 physical and the wrist senses the water's weight through contacts with the cup link
-``vilc_cup`` of :class:`~vilc_tasks.maniskill.agents.PandaCup`.
+``vilc_cup`` of :class:`~vilc_tasks.maniskill.robots.PandaCup`.
 
 PhysX settings (measured, see the task cards): physics at ``SIM_FREQ_WATER`` = 200 Hz
 (the law's 100 Hz control rate divides it, as robosuite's 500 Hz),
@@ -30,7 +30,7 @@ import sapien
 from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
-from vilc_tasks.maniskill.agents import PandaCup
+from vilc_tasks.maniskill.robots import PandaCup
 from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
     FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
@@ -207,7 +207,7 @@ class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterFilling`.
 
-    **Overview**: the arm (:class:`~vilc_tasks.maniskill.agents.PandaCup`, control mode
+    **Overview**: the arm (:class:`~vilc_tasks.maniskill.robots.PandaCup`, control mode
     ``"vic"``) holds an empty cup (link ``vilc_cup``, inner 0.118 m square, rim 0.079 m above
     the floor; TCP ``panda_hand_tcp`` at the floor centre) compliantly, K_z at its minimum at
     rest. Water (``n_particles`` spheres) runs from a spout ``spout_height`` above the cup at
@@ -294,7 +294,7 @@ class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterPouring`.
 
-    **Overview**: the arm (:class:`~vilc_tasks.maniskill.agents.PandaCup`, control mode
+    **Overview**: the arm (:class:`~vilc_tasks.maniskill.robots.PandaCup`, control mode
     ``"vic"``) holds a cup full of water (``n_particles`` spheres, settled in the cup before
     t = 0) with its floor ``pour_height`` above the table. From ``tilt_start`` the orientation
     reference turns smoothly (cosine blend over ``tilt_duration``) by ``tilt_angle`` about the

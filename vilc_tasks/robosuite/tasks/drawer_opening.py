@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
-from vilc_tasks.robosuite.models import DrawerObject
+from vilc_tasks.robosuite.mjcf import DrawerObject
 from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, register_task, table_model
 from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
 

@@ -7,7 +7,7 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
-from vilc_tasks.robosuite.models import SpringSurfaceObject
+from vilc_tasks.robosuite.mjcf import SpringSurfaceObject
 from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
 from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
     CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)

@@ -1,0 +1,27 @@
+"""The former module names still import, with a DeprecationWarning naming the new module, and
+give the new modules' objects."""
+import importlib
+import sys
+
+import pytest
+
+RENAMES = [
+    ("vilc_tasks.agents.models", "vilc_tasks.agents.penn", "PENN"),
+    ("vilc_tasks.robosuite.models", "vilc_tasks.robosuite.mjcf", "SpringSurfaceObject"),
+    ("vilc_tasks.maniskill.agents", "vilc_tasks.maniskill.robots", "PandaCup"),
+]
+
+
+@pytest.mark.parametrize("old, new, name", RENAMES)
+def test_old_module_name_warns_and_gives_the_new_module(old, new, name):
+    backend = new.split(".")[1]
+    if backend in ("robosuite", "maniskill"):
+        pytest.importorskip("robosuite" if backend == "robosuite" else "mani_skill")
+    new_module = importlib.import_module(new)
+    sys.modules.pop(old, None)
+    with pytest.warns(DeprecationWarning, match=new.replace(".", r"\.")):
+        old_module = importlib.import_module(old)
+    assert old_module is new_module
+    assert getattr(old_module, name) is getattr(new_module, name)
+    package, _, leaf = old.rpartition(".")
+    assert getattr(importlib.import_module(package), leaf) is new_module
