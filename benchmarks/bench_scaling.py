@@ -1,6 +1,6 @@
 """Leaderboard scaling: one CPU-bound profile at --jobs 1, --jobs 2 and on Ray with 2 CPUs.
 
-The profile (no I/O waits): PETS (small ensemble and planner, 100 training steps) and the stiff
+The profile (no I/O waits): PETS (small ensemble and planner, 800 training steps) and the stiff
 baseline on FallingObject and Push, 4 seeds, one 20-step evaluation episode each: 16 entries
 of simulation and torch work. Each run starts from an empty output folder; its wall time
 includes starting the workers (and the local Ray cluster), as a user sees it. The records of
@@ -41,7 +41,9 @@ def scaling_profile(seeds: int, budget: int) -> Profile:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=4)
-    parser.add_argument("--budget", type=int, default=100, help="PETS training steps per entry")
+    parser.add_argument("--budget", type=int, default=800,
+                        help="PETS training steps per entry (800: about 9 s per entry on 2 cores; at 100 the "
+                             "1.4 s entries mostly time the workers' start-up)")
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray run")
     args = parser.parse_args()
     profile = scaling_profile(args.seeds, args.budget)
