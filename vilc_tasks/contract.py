@@ -105,6 +105,10 @@ class SpecEnvContract:
         """``"linear"`` or ``"log"``: how [-1, 1] maps onto [stiffness_min, stiffness_max]."""
         return self.task_spec.action_map
 
+    #: what ``f_ext`` and ``goal_pos`` of an observation describe (see ``specs.base.F_EXT_TIMINGS``):
+    #: the control step that just ended, as a wrist sensor reads it, on every simulator task
+    f_ext_timing: str = "ended"
+
     @property
     def supports_adaptive_law(self) -> bool:
         """Whether the controller adapts on its own (force tracking): the ``adaptive`` baseline applies."""

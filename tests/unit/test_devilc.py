@@ -10,7 +10,9 @@ from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.devilc import DevilcAgent, policy_forward, policy_size
 from vilc_tasks.toys.impedance import ImpedanceToy
 
-PUSH = dict(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=30)
+#: announced one step ahead: with the sensed force (the simulators') the best two-level stiffness
+#: policy is only 10% cheaper than the best fixed one on this pulse (benchmarks/sensing_delay.py)
+PUSH = dict(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=30, f_ext_timing="ahead")
 
 
 @pytest.fixture(autouse=True)

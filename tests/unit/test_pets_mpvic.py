@@ -35,8 +35,14 @@ def _episode(env, agent, seed=0):
 
 
 def _pulse_env():
-    """10 N push along z from 1 s to 2 s of a 5 s episode."""
-    return ImpedanceToy(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50)
+    """10 N push along z from 1 s to 2 s of a 5 s episode, announced one step ahead.
+
+    With the sensed force (``f_ext_timing="ended"``, the simulators') the first pushed step
+    always runs at the stiffness chosen before the push: on this pulse (3 s episode) the best
+    two-level policy "K_on while a force is sensed, else K_off" is then 10% cheaper than the
+    best fixed stiffness, and 39% with the force announced (benchmarks/sensing_delay.py), so
+    these tests take the delay out and test what the learners make of the force they are given."""
+    return ImpedanceToy(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50, f_ext_timing="ahead")
 
 
 def _best_fixed_return(env) -> float:
@@ -95,7 +101,7 @@ TRANSFER_SEEDS = (0, 1, 2)
 
 def _learn_mpvic(path, seed):
     """An MPVIC model learnt on the toy's training mode (random pushes and goals), saved to ``path``."""
-    train_env = ImpedanceToy(dofs=("z",), push="train", horizon=50)
+    train_env = ImpedanceToy(dofs=("z",), push="train", horizon=50, f_ext_timing="ahead")
     agent = MPVICAgent(**SMALL)
     stats = agent.train(train_env, budget=300, seed=seed)
     assert stats["samples"] == 300 and stats["eps"] and all(e == 1.0 for e in stats["eps"])
@@ -134,23 +140,67 @@ def test_mpvic_model_transfers_and_beats_the_best_fixed_stiffness(mpvic_files):
 
 
 def test_mirrored_transitions_are_the_impedance_law_mirrored():
-    env = ImpedanceToy(dofs=("z",), push="train", horizon=20)
+    """Under a force and goal redrawn every step, a transition pairs the state before the step
+    with the force and goal that acted during it (sensed in ``next_obs``), and its mirror image
+    is the impedance law's step from the mirrored state, force and goal."""
+    env = ImpedanceToy(dofs=("z",), push="train", period=None, horizon=20)
     agent = MPVICAgent(**{**SMALL, "max_epochs": 1})
     agent.train(env, budget=20, seed=0)
     obs, _ = env.reset(seed=1)
+    obs, *_ = env.step(np.zeros(1, dtype=np.float32))
     action = np.array([-0.7], dtype=np.float32)
     next_obs, _, _, _, info = env.step(action)
-    x, y = agent._training_set(obs[None], action[None], next_obs[None])
     lay = env.obs_layout
-    mirror = obs.copy()  # the same step from the mirrored state, force and goal
+    assert not np.allclose(obs[lay["f_ext"]], next_obs[lay["f_ext"]])  # a new draw acted
+    x, y = agent._training_set(obs[None], action[None], next_obs[None])
+    acted = obs.copy()
+    acted[lay["f_ext"]], acted[lay["goal_pos"]] = next_obs[lay["f_ext"]], next_obs[lay["goal_pos"]]
+    np.testing.assert_allclose(x[0, 6:9], next_obs[lay["f_ext"]], rtol=1e-6)
+    mirror = acted.copy()  # the same step from the mirrored state, force and goal
     for part in ("eef_pos", "eef_vel", "f_ext", "goal_pos"):
-        mirror[lay[part]] = -obs[lay[part]]
+        mirror[lay[part]] = -acted[lay[part]]
     pos, vel = impedance_step(
         mirror[lay["eef_pos"]], mirror[lay["eef_vel"]], mirror[lay["f_ext"]], mirror[lay["goal_pos"]],
         info["stiffness"], env.mass, env.control_dt, env.substeps,
     )
     np.testing.assert_allclose(x[1, 9:], x[0, 9:])  # ln K is unchanged
     np.testing.assert_allclose(y[1], np.concatenate([pos - mirror[lay["eef_pos"]], vel - mirror[lay["eef_vel"]]]), atol=1e-5)
+
+
+def _random_transitions(env, seed):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    rows = []
+    while True:
+        action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        next_obs, _, terminated, truncated, _ = env.step(action)
+        rows.append((obs, action, next_obs))
+        obs = next_obs
+        if terminated or truncated:
+            return [np.array(part) for part in zip(*rows)]
+
+
+def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step():
+    """Thesis Alg. 6's excitation: a new force U(-20, 20) N and goal offset U(-10, 10) cm at every
+    step, sensed one step late as on the simulator tasks. Pairing each transition with the force
+    that acted (``next_obs``'s), the model predicts held-out transitions' z change within 20% / 30%
+    (position / velocity, relative L2, median over 3 seeds).
+
+    Measured (seeds 0-2, 300 samples): 0.04-0.05 / 0.07-0.12; paired with the previous step's
+    force (``obs``'s, as before) 0.77-1.01 / 0.48-0.64: that model had learnt nearly nothing."""
+    errors = []
+    for seed in (0, 1, 2):
+        agent = MPVICAgent(**SMALL)
+        agent.train(ImpedanceToy(dofs=("z",), push="train", period=None, horizon=50), budget=300, seed=seed)
+        obs, actions, next_obs = _random_transitions(
+            ImpedanceToy(dofs=("z",), push="train", period=None, horizon=50), seed=100 + seed)
+        x, y = agent._training_set(obs, actions, next_obs)
+        x, y = x[: len(obs)], y[: len(obs)]  # the measured rows, not their mirror images
+        with torch.no_grad():
+            pred = agent.model.predict_mean(torch.as_tensor(x)).mean(0).numpy()
+        errors.append(np.linalg.norm(pred - y, axis=0)[[2, 5]] / np.linalg.norm(y, axis=0)[[2, 5]])
+    median = np.median(errors, axis=0)
+    assert median[0] < 0.2 and median[1] < 0.3, errors
 
 
 def test_one_model_file_drives_tasks_with_other_adapted_dofs(mpvic_file):

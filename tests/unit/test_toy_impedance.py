@@ -86,16 +86,25 @@ def test_constant_push_deflects_by_f_over_K_and_truncates_at_horizon():
         env.step(action)
 
 
-def test_step_push_switches_on_and_off():
-    env = ImpedanceToy(push=Push(kind="step", force=(0.0, 0.0, 8.0), t_on=1.0, t_off=2.0), horizon=30)
+@pytest.mark.parametrize("timing, first", [("ended", 11), ("ahead", 10)])
+def test_step_push_switches_on_and_off(timing, first):
+    """The push acts over steps 10-19 (t in [1, 2) s): sensed after each of them ("ended",
+    observations 11-20), or announced before ("ahead", observations 10-19)."""
+    env = ImpedanceToy(push=Push(kind="step", force=(0.0, 0.0, 8.0), t_on=1.0, t_off=2.0), horizon=30,
+                       f_ext_timing=timing)
     obs, _ = env.reset(seed=0)
     forces = [obs[env.obs_layout["f_ext"]][2]]
+    z = [obs[env.obs_layout["eef_pos"]][2]]
     for _ in range(29):
         obs, *_ = env.step(np.zeros(1, dtype=np.float32))
         forces.append(obs[env.obs_layout["f_ext"]][2])
+        z.append(obs[env.obs_layout["eef_pos"]][2])
     forces = np.array(forces)
-    np.testing.assert_array_equal(forces[10:20], 8.0)
-    assert np.all(forces[:10] == 0.0) and np.all(forces[20:] == 0.0)
+    np.testing.assert_array_equal(forces[first:first + 10], 8.0)
+    assert np.all(forces[:first] == 0.0) and np.all(forces[first + 10:] == 0.0)
+    assert np.all(np.array(z[:11]) == 0.0) and z[11] > 0.0  # the arm moves in step 10 either way
+    with pytest.raises(ValueError, match="valid ones"):
+        ImpedanceToy(f_ext_timing="later")
 
 
 def test_train_profile_is_seeded_and_resampled_every_second():
@@ -116,10 +125,11 @@ def test_train_profile_is_seeded_and_resampled_every_second():
     f = a[:, env.obs_layout["f_ext"]]
     goal = a[:, env.obs_layout["goal_pos"]]
     assert np.all(np.abs(f) <= 20.0) and np.all(np.abs(goal) <= 0.1)
-    # Piecewise constant over 1 s = 10 steps, and different between seconds.
-    for start in (0, 10, 20, 30):
-        assert np.all(f[start:start + 5] == f[start]) and np.all(goal[start:start + 5] == goal[start])
-    assert not np.array_equal(f[0], f[10]) and not np.array_equal(goal[10], goal[20])
+    # Piecewise constant over 1 s = 10 steps, and different between seconds; observation k
+    # reads the draw of step k - 1 (the force of the step that just ended)
+    for start in (1, 11, 21, 31):
+        assert np.all(f[start:start + 10] == f[start]) and np.all(goal[start:start + 10] == goal[start])
+    assert not np.array_equal(f[1], f[11]) and not np.array_equal(goal[11], goal[21])
 
 
 @pytest.mark.parametrize("bad", [np.array([np.nan]), np.array([np.inf]), np.zeros(2)])

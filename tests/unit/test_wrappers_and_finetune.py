@@ -149,7 +149,7 @@ def test_toy_train_push_draws_every_control_step_without_a_period():
     for _ in range(12):
         obs, *_ = env.step(np.zeros(3, np.float32))
         f.append(obs[env.obs_layout["f_ext"]]), g.append(obs[env.obs_layout["goal_pos"]])
-    f, g = np.array(f), np.array(g)
+    f, g = np.array(f)[1:], np.array(g)[1:]  # observation k reads the draw of step k - 1
     assert np.all(np.abs(np.diff(f, axis=0)) > 0) and np.all(np.abs(np.diff(g, axis=0)) > 0)
     assert np.all(np.abs(f) <= 20.0) and np.all(np.abs(g) <= 0.1)
 

@@ -14,7 +14,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.specs.base import ACTION_KINDS, ACTION_MAPS, action_to_values, values_to_action
+from vilc_tasks.specs.base import ACTION_KINDS, ACTION_MAPS, F_EXT_TIMINGS, action_to_values, values_to_action
 
 TRANSLATIONAL_AXES: Tuple[str, ...] = ("x", "y", "z")
 
@@ -37,6 +37,8 @@ class EnvBinding:
         action_kind: ``"stiffness"`` (the action sets K of ``adapted_dofs``) or ``"force_gains"``
             (it sets force-controller gains named by ``adapted_dofs``; the bounds are theirs).
         action_map: ``"linear"`` or ``"log"``: how [-1, 1] maps onto the bounds.
+        f_ext_timing: ``"ended"`` (``f_ext`` and ``goal_pos`` of an observation are those of the
+            step that just ended, as sensed) or ``"ahead"`` (those of the coming step).
     """
 
     obs_dim: int
@@ -50,6 +52,7 @@ class EnvBinding:
     task_id: Optional[str] = None
     action_kind: str = "stiffness"
     action_map: str = "linear"
+    f_ext_timing: str = "ended"
 
     def __post_init__(self) -> None:
         n = self.action_dim
@@ -58,6 +61,8 @@ class EnvBinding:
             problems.append(f"action_kind {self.action_kind!r} is not one of {ACTION_KINDS}")
         if self.action_map not in ACTION_MAPS:
             problems.append(f"action_map {self.action_map!r} is not one of {ACTION_MAPS}")
+        if self.f_ext_timing not in F_EXT_TIMINGS:
+            problems.append(f"f_ext_timing {self.f_ext_timing!r} is not one of {F_EXT_TIMINGS}")
         if self.action_map == "log" and not all(lo > 0 for lo in self.stiffness_min):
             problems.append(f"a log action map needs positive lower bounds, got {self.stiffness_min}")
         if self.obs_dim <= 0 or n <= 0:
@@ -122,6 +127,7 @@ class EnvBinding:
             task_id=spec.id if spec is not None else None,
             action_kind=str(getattr(base, "action_kind", "stiffness")),
             action_map=str(getattr(base, "action_map", "linear")),
+            f_ext_timing=str(getattr(base, "f_ext_timing", "ended")),
         )
         binding._check_action_map(base)
         return binding
@@ -164,12 +170,13 @@ class EnvBinding:
             task_id=data.get("task_id"),
             action_kind=str(data.get("action_kind", "stiffness")),
             action_map=str(data.get("action_map", "linear")),
+            f_ext_timing=str(data.get("f_ext_timing", "ended")),
         )
 
     def differences(self, other: "EnvBinding") -> list:
         """Human-readable list of the ways ``other`` is incompatible with this binding."""
         diffs = []
-        for name in ("obs_dim", "action_dim", "adapted_dofs", "action_kind", "action_map"):
+        for name in ("obs_dim", "action_dim", "adapted_dofs", "action_kind", "action_map", "f_ext_timing"):
             mine, theirs = getattr(self, name), getattr(other, name)
             if mine != theirs:
                 diffs.append(f"{name} {mine} vs {theirs}")

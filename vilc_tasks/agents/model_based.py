@@ -180,11 +180,28 @@ class ModelBasedAgent(Agent):
         """(featurize(obs, action) -> model input, observation entries the model predicts)."""
         raise NotImplementedError
 
+    def _held_parts(self) -> Tuple[str, ...]:
+        """Observation parts the model takes as given and the planner holds over its horizon."""
+        return ()
+
     def _training_set(
         self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
-        """Model inputs and targets for transitions (obs, action, next_obs), rows aligned."""
-        return self._inputs(obs, actions), self._targets(obs, next_obs)
+        """Model inputs and targets for transitions (obs, action, next_obs), rows aligned.
+
+        The held parts (f_ext, the goal) enter with the values that acted during the step.
+        On every simulator task (``f_ext_timing == "ended"``) ``next_obs`` holds them, since a
+        sensed force describes the step that just ended; ``obs`` holds the previous step's, and
+        under a force redrawn every step (CartesianCompliance's training mode, the sinusoid's
+        noise) the model would otherwise never see the force that moved the arm.
+        """
+        acted = np.array(obs, copy=True)
+        parts = self._held_parts()
+        if parts and self._require_binding().f_ext_timing == "ended":
+            layout = self._require_binding().obs_layout
+            for sl in (slice(*layout[p]) for p in parts if p in layout):
+                acted[:, sl] = next_obs[:, sl]
+        return self._inputs(acted, actions), self._targets(obs, next_obs)
 
     def _targets(self, obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         _, index = self._layout()

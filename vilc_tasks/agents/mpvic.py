@@ -22,7 +22,9 @@ charged by the cost as position error, again most at low stiffness.
 Model learning (Algorithm 6), on the training-mode env (CartesianCompliance
 with ``force_profile="train"``, or :class:`~vilc_tasks.toys.impedance.ImpedanceToy`
 with push "train"): random episodes, then episodes of CEM-MPC maximising the
-ensemble disagreement rho (eq. 11.1), the model refit after each. With
+ensemble disagreement rho (eq. 11.1), the model refit after each. A transition
+pairs the state before the step with the force and goal that acted during it,
+those the next observation senses (see ``ModelBasedAgent._training_set``). With
 ``exploration="adaptive"`` the objective is eps rho + (1 - eps) r (eq. 3.2)
 with eps = rho_m / rho_max (eq. 3.3), rho_m the mean disagreement on the
 random-controller data (the region of interest) and rho_max its largest value
@@ -55,6 +57,7 @@ from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.controllers.vic import action_to_stiffness
 
 STATE_PARTS: Tuple[str, ...] = ("eef_pos", "eef_vel")
+HELD_PARTS: Tuple[str, ...] = ("f_ext", "goal_pos")  # taken as given, held at their sensed values when planning
 MODEL_IN, MODEL_OUT = 12, 6
 EXPLORATION = ("disagreement", "adaptive")
 MIRRORED_INPUTS = slice(0, 9)  # x_goal - x, dx/dt and f_ext change sign under mirroring; ln K does not
@@ -225,6 +228,9 @@ class MPVICAgent(ModelBasedAgent):
     def _layout(self):
         feats = _ImpedanceFeatures(self._require_binding(), self.fixed_stiffness)
         return feats.model_input, feats.state_index
+
+    def _held_parts(self) -> Tuple[str, ...]:
+        return HELD_PARTS
 
     def _training_set(
         self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray

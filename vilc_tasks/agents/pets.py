@@ -132,6 +132,9 @@ class PETSAgent(ModelBasedAgent):
     def _action_dim(self) -> int:
         return len(self._generic[1]) if self._generic else super()._action_dim()
 
+    def _held_parts(self) -> Tuple[str, ...]:
+        return () if self._generic else held_parts(self._require_binding())
+
     def _layout(self):
         if self._generic:
             index = torch.arange(self._generic[0])

@@ -36,12 +36,11 @@ QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
 #: DEVILC runs on its thesis tasks (ch. 10: falling object, push)
 DEVILC_TASKS = {"devilc": ("vilc/FallingObject-v0", "vilc/Push-v0")}
 #: MPVIC learns its impedance model once per seed on CartesianCompliance's training mode
-#: (random pushes and goal offsets, thesis Alg. 6) and is reused on every task. Each draw is
-#: held 1 s (``resample_period=1.0``), not redrawn at every control step as in the thesis:
-#: MPVIC's model reads the force and goal of the observation before a step, which holds the
-#: previous step's draw, so with a new draw every step it would never see the one that acted.
+#: (thesis Alg. 6: a new random push and goal offset at every control step) and is reused on
+#: every task; its model pairs each transition with the push and goal that acted during it
+#: (those the observation ending the step senses)
 TRANSFER = dict(transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic",),
-                transfer_env_kwargs={"force_profile": "train", "resample_period": 1.0})
+                transfer_env_kwargs={"force_profile": "train"})
 TRANSFER_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0")
 #: the thesis's budgets (ch. 11 prose: SAC 500 000, PETS / MPVIC 100 000 steps; ch. 9: PILCO
 #: a handful of episodes; ch. 10: DEVILC about 12 episodes of FallingObject)
@@ -399,7 +398,7 @@ CH9_VARIANTS = {"pilco-feedback": Variant("pilco", {"param_mode": "step"}, {"par
 CH9_ENV = {task: {"approach_gap": 0.0} for task in CH9_TASKS}
 CH9_KWARGS = {"pilco": {"budget_unit": "episodes"}}
 #: ch. 11: MPVIC's model learnt on task a's training mode (random pushes U(-20, 20) N and goal
-#: offsets U(-10, 10) cm, each held 1 s: see TRANSFER); SAC and PETS learnt on task a itself
+#: offsets U(-10, 10) cm, redrawn every control step: see TRANSFER); SAC and PETS learnt on task a itself
 #: through CommonStiffness, run on b-d with no retraining, then fine-tuned on each
 CH11_TRANSFER = dict(
     transfer_source="vilc/CartesianCompliance-v0", transfer_agents=("mpvic", "sac", "pets"),

@@ -45,6 +45,9 @@ Array = Any
 
 ACTION_KINDS = ("stiffness", "force_gains")
 ACTION_MAPS = ("linear", "log")
+#: what the f_ext and goal_pos of an observation describe: the control step that just ended
+#: (as sensed: every simulator task) or the coming one (announced: an option of the impedance toy)
+F_EXT_TIMINGS = ("ended", "ahead")
 #: how the tracking weight Q depends on the deviation: "constant" (default) or "linear"
 Q_MODES = ("constant", "linear")
 #: slope of ``q_mode="linear"`` (1/m): Q (1 + LINEAR_Q_SLOPE ||ds_pos||), Q doubles at 1 cm (module docstring)

@@ -24,7 +24,7 @@ import numpy as np
 from vilc_tasks.contract import SpecEnvContract
 from vilc_tasks.controllers.config import AXES
 from vilc_tasks.controllers.point_mass import impedance_step
-from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.base import F_EXT_TIMINGS, CostWeights, TaskSpec
 
 PUSH_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sinusoid", "train")
 
@@ -105,9 +105,13 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
     """Point mass under critically damped VIC, pushed by a force profile; vilc env contract.
 
     Observation (float32, layout of a :class:`TaskSpec` named "ImpedanceToy"):
-    eef_pos (m), eef_vel (m/s), f_ext (N, force on the end-effector, the one
-    acting over the next control step), goal_pos (m), stiffness (N/m, the
-    adapted axes' stiffness last commanded). Action: normalised stiffness of
+    eef_pos (m), eef_vel (m/s), f_ext (N, force on the end-effector), goal_pos
+    (m), stiffness (N/m, the adapted axes' stiffness last commanded). With
+    ``f_ext_timing="ended"`` (default) f_ext and goal_pos are those of the control
+    step that just ended, as a wrist sensor reads them on the simulator tasks
+    (zero force and the first step's goal at reset); with ``"ahead"`` they are
+    those of the coming step, announced one step early (a feed-forward signal
+    that no simulator task gives: it takes the sensing delay out of a test). Action: normalised stiffness of
     the adapted axes in [-1, 1]; the other axes keep ``fixed_stiffness``.
     Reward: the spec's pure reward (thesis eq. 11.2). The episode is truncated
     after ``horizon`` steps; it never terminates.
@@ -123,6 +127,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         substeps: integration substeps per decision.
         alpha_Q, alpha_R: cost scale factors (see :class:`CostWeights`).
         q_mode: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation.
+        f_ext_timing: "ended" (default) or "ahead": which step the observed force and goal describe.
         home: start position and goal without offset (m).
         **push_options: fields of :class:`Push` when ``push`` is a kind name.
     """
@@ -144,6 +149,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         alpha_R: float = 0.1,
         home: Sequence[float] = (0.0, 0.0, 0.0),
         q_mode: str = "constant",
+        f_ext_timing: str = "ended",
         **push_options: Any,
     ) -> None:
         dofs = tuple(dofs)
@@ -156,6 +162,9 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
             push = Push(kind=push, **push_options)
         else:
             raise ValueError(f"push must be a Push or one of {list(PUSH_KINDS)}, got {push!r}")
+        if f_ext_timing not in F_EXT_TIMINGS:
+            raise ValueError(f"unknown f_ext_timing {f_ext_timing!r}; valid ones are {list(F_EXT_TIMINGS)}")
+        self.f_ext_timing = f_ext_timing
         if not (isinstance(horizon, int) and horizon > 0):
             raise ValueError(f"horizon must be a positive number of steps, got {horizon!r}")
         if not (np.isfinite(mass) and mass > 0 and control_freq > 0 and substeps >= 1):
@@ -246,15 +255,19 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         obs = np.zeros(self.task_spec.obs_dim)
         obs[lay["eef_pos"]] = self._pos
         obs[lay["eef_vel"]] = self._vel
-        obs[lay["f_ext"]] = self._forces[self._t]
-        obs[lay["goal_pos"]] = self._goals[self._t]
+        obs[lay["f_ext"]], obs[lay["goal_pos"]] = self._sensed()
         obs[lay["stiffness"]] = self._K[self._axes]
         return obs
 
+    def _sensed(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Observed force (N) and goal (m): the coming step's, or the one that just ended's."""
+        if self.f_ext_timing == "ahead":
+            return self._forces[self._t].copy(), self._goals[self._t].copy()
+        if self._t == 0:
+            return np.zeros(3), self._goals[0].copy()
+        return self._forces[self._t - 1].copy(), self._goals[self._t - 1].copy()
+
     def _info(self) -> Dict[str, Any]:
-        return {
-            "stiffness": self._K.copy(),
-            "f_ext": self._forces[self._t].copy(),
-            "goal_pos": self._goals[self._t].copy(),
-            "deviation": float(np.linalg.norm(self._goals[self._t] - self._pos)),
-        }
+        f, goal = self._sensed()
+        return {"stiffness": self._K.copy(), "f_ext": f, "goal_pos": goal,
+                "deviation": float(np.linalg.norm(goal - self._pos))}
