@@ -9,7 +9,16 @@ RENAMES = [
     ("vilc_tasks.agents.models", "vilc_tasks.agents.penn", "PENN"),
     ("vilc_tasks.robosuite.models", "vilc_tasks.robosuite.mjcf", "SpringSurfaceObject"),
     ("vilc_tasks.maniskill.agents", "vilc_tasks.maniskill.robots", "PandaCup"),
+    ("vilc_tasks.robosuite.scene", "vilc_tasks.robosuite.base", "VilcTask"),
+    ("vilc_tasks.maniskill.scene", "vilc_tasks.maniskill.base", "VilcManiSkillEnv"),
 ]
+
+
+def test_vic_math_keeps_the_small_matrix_kernels_importable():
+    from vilc_tasks.controllers import linalg, vic
+
+    for name in ("cholesky", "cholesky_solve", "cross3", "kernel", "mm", "mv"):
+        assert getattr(vic, name) is getattr(linalg, name)
 
 
 @pytest.mark.parametrize("old, new, name", RENAMES)

@@ -27,7 +27,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from vilc_tasks.controllers.config import HFMCConfig
-from vilc_tasks.controllers.vic import cholesky, cholesky_solve
+from vilc_tasks.controllers.linalg import cholesky, cholesky_solve
 
 ArrayLike = Any
 MOTION_AXES: Tuple[int, ...] = (0, 1, 3, 4, 5)

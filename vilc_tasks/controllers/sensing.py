@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vilc_tasks.controllers.vic import cross3, kernel, mv
+from vilc_tasks.controllers.linalg import cross3, kernel, mv
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from vilc_tasks.core import PushProfile  # noqa: F401 (re-exported)
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
 

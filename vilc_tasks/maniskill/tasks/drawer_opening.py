@@ -8,7 +8,7 @@ import sapien
 import torch
 
 from vilc_tasks.core import TABLE_TOP
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
 #: the drawer of ``drawer.xml``: slider origin above the cabinet origin (m), travel (m), mass
 #: (kg), principal inertia (kg m^2), slide armature (kg)

@@ -8,7 +8,7 @@ import sapien
 import torch
 
 from vilc_tasks.maniskill.robots import PandaCup
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin, FallingObjectParams
 
 BALL_FRICTION = 0.8

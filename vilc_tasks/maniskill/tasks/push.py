@@ -9,7 +9,7 @@ import torch
 
 from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.robots import Panda
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, build_box, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, build_box, register_task
 from vilc_tasks.specs.push import (  # noqa: F401 (SUCCESS_RADIUS re-exported)
     CUBE_HALF, CUBE_START, SUCCESS_RADIUS, PushParams, PushTaskMixin, push_heading)
 #: Where the closed fingers start, behind the cube face they push (m). ManiSkill's Panda fingers

@@ -9,7 +9,7 @@ import torch
 from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.maniskill.robots import PandaSweepTip
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
     CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
 #: the spring-mounted plate (``spring_surface.xml``): half sizes (m), mass (kg), principal inertia

@@ -31,7 +31,7 @@ from mani_skill.utils.structs.types import SceneConfig
 
 from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.robots import PandaCup
-from vilc_tasks.maniskill.scene import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
     FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
     ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,

@@ -4,7 +4,7 @@ from __future__ import annotations
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from vilc_tasks.core import FORCE_PROFILES, PushProfile  # noqa: F401 (FORCE_PROFILES, PushProfile re-exported)
-from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
+from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
 
@@ -36,7 +36,7 @@ class CartesianCompliance(CartesianComplianceMixin, VilcTask, ManipulationEnv):
     **Episode**: 10 s at 10 Hz (100 steps). **Metrics**: deviation (m), max/mean deviation,
     mean stiffness (N/m). No success criterion: this is a regulation task.
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

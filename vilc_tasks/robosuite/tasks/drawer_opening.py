@@ -5,7 +5,7 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from vilc_tasks.robosuite.mjcf import DrawerObject
-from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, register_task, table_model
+from vilc_tasks.robosuite.base import TABLE_TOP, VilcTask, register_task, table_model
 from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
 
 
@@ -28,7 +28,7 @@ class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
 
     **Success**: the drawer ends at least 0.14 m open. **Metrics**: opening (m), success.
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

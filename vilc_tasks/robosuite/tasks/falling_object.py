@@ -5,7 +5,7 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
-from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
+from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
 from vilc_tasks.specs.falling_object import (  # noqa: F401 (BALL_RADIUS, VARIANTS re-exported)
     BALL_RADIUS, VARIANTS, FallingObjectMixin, FallingObjectParams)
 
@@ -33,7 +33,7 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
 
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

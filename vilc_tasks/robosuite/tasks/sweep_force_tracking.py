@@ -8,7 +8,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
 from vilc_tasks.robosuite.mjcf import SpringSurfaceObject
-from vilc_tasks.robosuite.scene import VilcTask, register_task, table_model
+from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
 from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
     CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
 
@@ -62,7 +62,7 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     end of the episode), overshoot (N above f_d in phase 1), steady-state force variance (N^2, phase 1
     after steady state and phase 2), RMS motion tracking error in the plane (m, phase 2).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

@@ -16,7 +16,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import find_elements
 
-from vilc_tasks.robosuite.scene import TABLE_TOP, VilcTask, register_task, table_model  # noqa: F401 (TABLE_TOP re-exported)
+from vilc_tasks.robosuite.base import TABLE_TOP, VilcTask, register_task, table_model  # noqa: F401 (TABLE_TOP re-exported)
 from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
     FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
     ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,
@@ -189,7 +189,7 @@ class WaterFilling(WaterFillingMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 45 env
     steps/s, 4.5 simulated s per wall s (50: 72, 200: 29 env steps/s; no water: 135).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
@@ -248,7 +248,7 @@ class WaterPouring(WaterPouringMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     steps/s, 2.8 simulated s per wall s, the full pile being the costly part (50: 53, 200: 12
     env steps/s; no water: 135); ``reset`` takes about 0.5 s (the water settles for ``settle_time``).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.scene.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
