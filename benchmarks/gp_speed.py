@@ -66,7 +66,7 @@ def devilc_section(args: argparse.Namespace) -> None:
           f"{'bmm GFLOP/s':>11} {'% of bmm':>8}")
     at_target = None
     for k in args.episodes:
-        env = ImpedanceToy(dofs=dofs, push="step", force=(8.0, -6.0, 10.0), t_on=1.0, t_off=2.0,
+        env = ImpedanceToy(dofs=dofs, force_profile="step", force=(8.0, -6.0, 10.0), t_on=1.0, t_off=2.0,
                            horizon=args.horizon)
         agent = DevilcAgent(n_random_episodes=k)
         stats = agent.train(env, budget=k * args.horizon, seed=args.seed)

@@ -115,7 +115,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--activation", nargs="+", default=["silu"], help="hidden activations to time")
     args = parser.parse_args()
-    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=50)
+    env = ImpedanceToy(dofs=("x", "y", "z"), force_profile="train", horizon=50)
     rows = []
     agents = {}
     for act in args.activation:

@@ -3,7 +3,7 @@ home pose, the flat observation, the cost, per-step info and episode statistics.
 
 A backend's task core subclasses :class:`TaskCoreBase` and provides ``arm`` (an object with
 the :class:`~vilc_tasks.controllers.laws.LawFacade` interface), the pre-episode settle and
-the external push.
+the external force profile.
 """
 from __future__ import annotations
 
@@ -73,7 +73,7 @@ class TaskCoreBase:
         self.spec = spec
         self.weights: CostWeights = spec.cost_weights(alpha_Q, alpha_R, q_mode)
         self.rng = np.random.default_rng()
-        self.push = np.zeros(3)
+        self.external_force = np.zeros(3)
         self.goal_pos = np.zeros(3)
         self.home_pos = np.zeros(3)
         self._last_action = np.zeros(spec.n_adapted)
@@ -149,7 +149,8 @@ class TaskCoreBase:
             "eef_pos": st.pos,
             "goal_pos": self.goal_pos.copy(),
             "deviation": float(np.linalg.norm(self.goal_pos - st.pos)),
-            "push": self.push.copy(),
+            "external_force": self.external_force.copy(),
+            "push": self.external_force.copy(),  # its former name
             "orientation_error": float(np.linalg.norm(orientation_error(arm.goal_ori, st.rot))),
         }
 
@@ -163,7 +164,7 @@ class TaskHooks:
     on the env, starts the task clock ``_t`` and calls :meth:`_configure`.
 
     Episode start, after the backend's own reset: :meth:`_init_objects` (objects placed),
-    the push cleared, :meth:`_settle` (the stiff pre-episode move), ``_t = 0``,
+    the external force cleared, :meth:`_settle` (the stiff pre-episode move), ``_t = 0``,
     :meth:`_episode_start`. Every policy step: :meth:`_law_action`, the core's action, then
     :meth:`_pre_step`. Every physics substep: :meth:`_substep_hook` (robosuite: before the
     controller's update; ManiSkill: after it), then the clock advances.
@@ -208,9 +209,9 @@ class TaskHooks:
         self.core.settle(self.SETTLE_SECONDS, target=self.settle_target(), yaw=self.SETTLE_YAW)
 
     def _begin_task_episode(self) -> None:
-        """What follows the backend's reset and :meth:`_init_objects`: no push, the settle, the
+        """What follows the backend's reset and :meth:`_init_objects`: no external force, the settle, the
         clock at 0, the task's start."""
-        self.core.apply_push(np.zeros(3))
+        self.core.apply_external_force(np.zeros(3))
         self._settle()
         self._t = 0.0
         self._episode_start()
@@ -226,7 +227,7 @@ class TaskHooks:
         """Task logic at the start of a policy step, after the core took the action (hook)."""
 
     def _substep_hook(self) -> None:
-        """Task logic every physics substep at time ``_t`` (hook), e.g. a reference or a push."""
+        """Task logic every physics substep at time ``_t`` (hook), e.g. a reference or an external force."""
 
     # --- the vilc interface's defaults ------------------------------------------------------------
     def task_info(self) -> Dict[str, Any]:
@@ -249,7 +250,7 @@ class TaskHooks:
 FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
 
 
-class PushProfile:
+class ExternalForceProfile:
     """External force profile of CartesianCompliance (N, world), the same on every backend.
 
     Args:
@@ -265,7 +266,7 @@ class PushProfile:
             versions), the draws falling on the physics substep at t = 0, T, 2T, ...
 
     A draw made at the start of a control step acts over that whole step, so the observation
-    that ends the step (its ``goal_pos``, the sensed ``f_ext``), the reward and ``info["push"]``
+    that ends the step (its ``goal_pos``, the sensed ``f_ext``), the reward and ``info["external_force"]``
     all belong to the draw that moved the arm.
     """
 
@@ -334,3 +335,14 @@ class PushProfile:
             return self._train_force
         phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
         return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
+
+
+def __getattr__(name: str) -> Any:
+    """``PushProfile``, the former name of :class:`ExternalForceProfile`, with a DeprecationWarning."""
+    if name == "PushProfile":
+        import warnings
+
+        warnings.warn("vilc_tasks.core.PushProfile is deprecated: use ExternalForceProfile", DeprecationWarning,
+                      stacklevel=2)
+        return ExternalForceProfile
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,8 +8,10 @@ catches any changed default, law or reading.
 Contact-rich tasks are chaotic in their contacts: under another BLAS kernel path
 (``OPENBLAS_CORETYPE=Haswell`` on an AVX-512 machine, as an AVX2-only CPU would run) robosuite's
 Push first differs at step 8, with a 17 N contact spike, and DrawerOpening at step 14, while the
-steps before agree bit for bit. For those the first :data:`CONTACT_STEPS` steps are compared;
-every other trace is compared whole.
+steps before agree bit for bit. ManiSkill's Push does the same between machines: replayed on an
+AMD EPYC (the trace was recorded on another CPU) its first 10 steps agree bit for bit and the cube's contact
+force first differs at step 10 (by 3.5 N, up to 21 N by step 18). For those the first
+:data:`CONTACT_STEPS` steps are compared; every other trace is compared whole.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from golden_traces import FILE, cases, key, trace
 RTOL = 1e-6
 #: (task id, backend) whose later steps depend chaotically on float rounding, and how many
 #: steps of them are compared
-CONTACT_CHAOTIC = {("vilc/Push-v0", "robosuite"), ("vilc/DrawerOpening-v0", "robosuite")}
+CONTACT_CHAOTIC = {("vilc/Push-v0", "robosuite"), ("vilc/Push-v0", "maniskill"), ("vilc/DrawerOpening-v0", "robosuite")}
 CONTACT_STEPS = 6
 
 with np.load(FILE) as _data:

@@ -18,7 +18,7 @@ def test_train_mode_per_step_and_hold_on_maniskill():
         pushes, goals = [], []
         for _ in range(6):
             obs, *_, info = env.step(np.zeros(3, np.float32))
-            pushes.append(info["push"]), goals.append(obs[lay["goal_pos"]])
+            pushes.append(info["external_force"]), goals.append(obs[lay["goal_pos"]])
         pushes, goals = np.array(pushes), np.array(goals)
         assert np.all(np.abs(pushes) <= 20.0) and np.all(np.abs(goals - home) <= 0.1 + 1e-6)
         assert int(np.sum(np.any(np.diff(pushes, axis=0) != 0, axis=1))) == changes

@@ -25,7 +25,7 @@ def test_train_mode_draws_a_new_push_and_goal_every_control_step():
     lay = env.unwrapped.obs_layout
     steps = _run(env, [np.zeros(3, np.float32)] * 6)
     home = steps[0][0][lay["goal_pos"]]
-    pushes = np.array([s[3]["push"] for s in steps[1:]])
+    pushes = np.array([s[3]["external_force"] for s in steps[1:]])
     goals = np.array([s[0][lay["goal_pos"]] for s in steps[1:]])
     assert np.all(np.abs(pushes) <= 20.0) and np.all(np.abs(goals - home) <= 0.1 + 1e-6)
     assert np.all(np.abs(np.diff(pushes, axis=0)) > 0) and np.all(np.abs(np.diff(goals, axis=0)) > 0)
@@ -41,7 +41,7 @@ def test_train_mode_hold_option_keeps_each_draw_one_second():
     env = gym.make("vilc/CartesianCompliance-v0", force_profile="train", resample_period=1.0)
     lay = env.unwrapped.obs_layout
     steps = _run(env, [np.zeros(3, np.float32)] * 12)
-    pushes = np.array([s[3]["push"] for s in steps[1:]])
+    pushes = np.array([s[3]["external_force"] for s in steps[1:]])
     goals = np.array([s[0][lay["goal_pos"]] for s in steps[1:]])
     assert np.all(pushes[:10] == pushes[0]) and np.all(goals[:10] == goals[0])
     assert np.all(pushes[10:] == pushes[10]) and np.all(pushes[10] != pushes[0]) and np.all(goals[10] != goals[0])

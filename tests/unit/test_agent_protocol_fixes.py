@@ -40,7 +40,7 @@ def _episode_return(env, agent, seed):
 
 # -- PETS fine-tuning ----------------------------------------------------------------------
 def test_pets_fine_tunes_a_saved_agent_on_a_new_env(tmp_path):
-    source_env = ImpedanceToy(dofs=("z",), push="constant", horizon=10)
+    source_env = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
     source = PETSAgent(save_data=True, **TINY_PETS)
     source.train(source_env, budget=20, seed=0)
     path = tmp_path / "source.npz"
@@ -49,7 +49,7 @@ def test_pets_fine_tunes_a_saved_agent_on_a_new_env(tmp_path):
 
     # A new env of the same layout (another push): the first episode plans with the file's model
     # as it is (no random episode), exactly as the loaded agent acts.
-    target_env = ImpedanceToy(dofs=("z",), push="step", horizon=10)
+    target_env = ImpedanceToy(dofs=("z",), force_profile="step", horizon=10)
     expected = _episode_return(target_env, loaded, seed=0)
     tuned = PETSAgent.from_model(str(path), save_data=True, **TINY_PETS)
     stats = tuned.train(target_env, budget=20, seed=0)
@@ -66,7 +66,7 @@ def test_pets_fine_tunes_a_saved_agent_on_a_new_env(tmp_path):
 
 
 def test_pets_fine_tuning_with_budget_zero_only_binds_and_acts_like_the_file(tmp_path):
-    env = ImpedanceToy(dofs=("z",), push="constant", horizon=10)
+    env = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
     source = PETSAgent(**TINY_PETS)  # no saved transitions: fine-tuning starts from the model alone
     source.train(env, budget=10, seed=4)
     source.save(tmp_path / "a.npz")
@@ -77,8 +77,8 @@ def test_pets_fine_tuning_with_budget_zero_only_binds_and_acts_like_the_file(tmp
 
 
 def test_pets_fine_tuning_refuses_another_layout_and_another_agent(tmp_path):
-    env_1d = ImpedanceToy(dofs=("z",), push="constant", horizon=10)
-    env_2d = ImpedanceToy(dofs=("x", "z"), push="constant", horizon=10)
+    env_1d = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
+    env_2d = ImpedanceToy(dofs=("x", "z"), force_profile="constant", horizon=10)
     agent = PETSAgent(**TINY_PETS)
     agent.train(env_1d, budget=10, seed=0)
     agent.save(tmp_path / "pets.npz")

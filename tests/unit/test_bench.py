@@ -411,7 +411,7 @@ def test_checkpointing_profile_resumes_an_interrupted_entry_and_cleans_up(tmp_pa
     toy = "vilc_test/ImpedanceToy-v0"
     if toy not in gym.registry:
         gym.register(toy, entry_point="vilc_tasks.toys.impedance:ImpedanceToy",
-                     kwargs={"dofs": ("z",), "push": "step", "horizon": 20})
+                     kwargs={"dofs": ("z",), "force_profile": "step", "horizon": 20})
     small = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
     profile = toy_profile(tasks=(toy,), env_kwargs={}, agents=("pets",), seeds=(0,), eval_episodes=1,
                           train_budget=50, checkpoints=True, agent_kwargs={"pets": small})
@@ -545,7 +545,7 @@ def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) 
     profile = toy_profile(agents=("pets-ft",), seeds=(0,), eval_episodes=1, transfer_source=TOY_ID,
                           transfer_agents=("pets",), agent_kwargs={"pets": small},
                           finetune={"pets-ft": FineTune("pets", 40, 20, curve_episodes=1)})
-    env = ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 8.0), horizon=10)
+    env = ImpedanceToy(dofs=("z",), force_profile="constant", force=(0.0, 0.0, 8.0), horizon=10)
     source = PETSAgent(**small)
     source.train(env, 20, 0)
     source.save(tmp_path / "source.npz")

@@ -12,7 +12,7 @@ from vilc_tasks.toys.impedance import ImpedanceToy
 
 #: announced one step ahead: with the sensed force (the simulators') the best two-level stiffness
 #: policy is only 10% cheaper than the best fixed one on this pulse (benchmarks/sensing_delay.py)
-PUSH = dict(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=30, f_ext_timing="ahead")
+PUSH = dict(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=30, f_ext_timing="ahead")
 
 
 @pytest.fixture(autouse=True)

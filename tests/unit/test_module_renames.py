@@ -34,3 +34,28 @@ def test_old_module_name_warns_and_gives_the_new_module(old, new, name):
     assert getattr(old_module, name) is getattr(new_module, name)
     package, _, leaf = old.rpartition(".")
     assert getattr(importlib.import_module(package), leaf) is new_module
+
+
+def test_the_toys_former_push_names_warn_and_still_work():
+    import numpy as np
+
+    from vilc_tasks.toys import impedance
+
+    with pytest.warns(DeprecationWarning, match="force_profile"):
+        old = impedance.ImpedanceToy(push="constant", force=(0.0, 0.0, 5.0), horizon=3)
+    new = impedance.ImpedanceToy(force_profile="constant", force=(0.0, 0.0, 5.0), horizon=3)
+    for env in (old, new):
+        env.reset(seed=0)
+    a = np.zeros(1, np.float32)
+    np.testing.assert_array_equal(old.step(a)[0], new.step(a)[0])
+    with pytest.warns(DeprecationWarning, match="ExternalForce"):
+        assert impedance.Push is impedance.ExternalForce
+    with pytest.warns(DeprecationWarning, match="FORCE_KINDS"):
+        assert impedance.PUSH_KINDS == impedance.FORCE_KINDS
+
+
+def test_the_external_force_profiles_former_name_warns():
+    from vilc_tasks import core
+
+    with pytest.warns(DeprecationWarning, match="ExternalForceProfile"):
+        assert core.PushProfile is core.ExternalForceProfile

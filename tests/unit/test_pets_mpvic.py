@@ -42,7 +42,7 @@ def _pulse_env():
     two-level policy "K_on while a force is sensed, else K_off" is then 10% cheaper than the
     best fixed stiffness, and 39% with the force announced (benchmarks/sensing_delay.py), so
     these tests take the delay out and test what the learners make of the force they are given."""
-    return ImpedanceToy(push="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50, f_ext_timing="ahead")
+    return ImpedanceToy(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50, f_ext_timing="ahead")
 
 
 def _best_fixed_return(env) -> float:
@@ -55,11 +55,11 @@ def _best_fixed_return(env) -> float:
 
 
 def test_mpc_with_the_true_model_stiffens_under_a_larger_push_and_relaxes_after_it():
-    env = ImpedanceToy(push="step", force=(0.0, 0.0, 5.0), t_on=1.0, t_off=3.0, horizon=45)
+    env = ImpedanceToy(force_profile="step", force=(0.0, 0.0, 5.0), t_on=1.0, t_off=3.0, horizon=45)
     weak = MPVICAgent(preset="fast")
     weak.use_analytic_model(env)
     _, k_weak, _ = _episode(env, weak)
-    strong_env = ImpedanceToy(push="step", force=(0.0, 0.0, 20.0), t_on=1.0, t_off=3.0, horizon=45)
+    strong_env = ImpedanceToy(force_profile="step", force=(0.0, 0.0, 20.0), t_on=1.0, t_off=3.0, horizon=45)
     strong = MPVICAgent(preset="fast")
     strong.use_analytic_model(strong_env)
     _, k_strong, _ = _episode(strong_env, strong)
@@ -101,7 +101,7 @@ TRANSFER_SEEDS = (0, 1, 2)
 
 def _learn_mpvic(path, seed):
     """An MPVIC model learnt on the toy's training mode (random pushes and goals), saved to ``path``."""
-    train_env = ImpedanceToy(dofs=("z",), push="train", horizon=50, f_ext_timing="ahead")
+    train_env = ImpedanceToy(dofs=("z",), force_profile="train", horizon=50, f_ext_timing="ahead")
     agent = MPVICAgent(**SMALL)
     stats = agent.train(train_env, budget=300, seed=seed)
     assert stats["samples"] == 300 and stats["eps"] and all(e == 1.0 for e in stats["eps"])
@@ -143,7 +143,7 @@ def test_mirrored_transitions_are_the_impedance_law_mirrored():
     """Under a force and goal redrawn every step, a transition pairs the state before the step
     with the force and goal that acted during it (sensed in ``next_obs``), and its mirror image
     is the impedance law's step from the mirrored state, force and goal."""
-    env = ImpedanceToy(dofs=("z",), push="train", period=None, horizon=20)
+    env = ImpedanceToy(dofs=("z",), force_profile="train", period=None, horizon=20)
     agent = MPVICAgent(**{**SMALL, "max_epochs": 1})
     agent.train(env, budget=20, seed=0)
     obs, _ = env.reset(seed=1)
@@ -191,9 +191,9 @@ def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step():
     errors = []
     for seed in (0, 1, 2):
         agent = MPVICAgent(**SMALL)
-        agent.train(ImpedanceToy(dofs=("z",), push="train", period=None, horizon=50), budget=300, seed=seed)
+        agent.train(ImpedanceToy(dofs=("z",), force_profile="train", period=None, horizon=50), budget=300, seed=seed)
         obs, actions, next_obs = _random_transitions(
-            ImpedanceToy(dofs=("z",), push="train", period=None, horizon=50), seed=100 + seed)
+            ImpedanceToy(dofs=("z",), force_profile="train", period=None, horizon=50), seed=100 + seed)
         x, y = agent._training_set(obs, actions, next_obs)
         x, y = x[: len(obs)], y[: len(obs)]  # the measured rows, not their mirror images
         with torch.no_grad():
@@ -204,7 +204,7 @@ def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step():
 
 
 def test_one_model_file_drives_tasks_with_other_adapted_dofs(mpvic_file):
-    env = ImpedanceToy(dofs=("x", "y"), push="constant", force=(8.0, 0.0, 0.0), horizon=10)
+    env = ImpedanceToy(dofs=("x", "y"), force_profile="constant", force=(8.0, 0.0, 0.0), horizon=10)
     agent = MPVICAgent.from_model(str(mpvic_file), **SMALL)
     assert agent.train(env, budget=100, seed=0)["samples"] == 0
     action = agent.act(env.reset(seed=0)[0])
@@ -213,7 +213,7 @@ def test_one_model_file_drives_tasks_with_other_adapted_dofs(mpvic_file):
 
 @pytest.mark.parametrize("agent_cls", [PETSAgent, MPVICAgent])
 def test_save_load_reproduces_actions_exactly(agent_cls, tmp_path):
-    env = ImpedanceToy(dofs=("z",), push="sinusoid", force=(0.0, 0.0, 10.0), horizon=20)
+    env = ImpedanceToy(dofs=("z",), force_profile="sinusoid", force=(0.0, 0.0, 10.0), horizon=20)
     agent = agent_cls(**{**SMALL, "max_epochs": 5})
     agent.train(env, budget=40, seed=3)
     path = tmp_path / "agent.npz"
@@ -226,8 +226,8 @@ def test_save_load_reproduces_actions_exactly(agent_cls, tmp_path):
 
 
 def test_files_for_other_dimensions_are_refused(tmp_path):
-    env_1d = ImpedanceToy(dofs=("z",), push="constant", horizon=10)
-    env_2d = ImpedanceToy(dofs=("x", "z"), push="constant", horizon=10)
+    env_1d = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
+    env_2d = ImpedanceToy(dofs=("x", "z"), force_profile="constant", horizon=10)
     pets = PETSAgent(**{**SMALL, "max_epochs": 2})
     pets.train(env_1d, budget=10, seed=0)
     pets.save(tmp_path / "pets.npz")
@@ -241,7 +241,7 @@ def test_files_for_other_dimensions_are_refused(tmp_path):
 
 
 def test_budget_is_respected_mid_episode():
-    env = ImpedanceToy(dofs=("z",), push="step", horizon=30)
+    env = ImpedanceToy(dofs=("z",), force_profile="step", horizon=30)
     stats = PETSAgent(**{**SMALL, "max_epochs": 2}).train(env, budget=45, seed=0)
     assert stats["samples"] == 45 and stats["episodes"] == 2
 
@@ -297,9 +297,9 @@ def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp
     """A run killed mid-episode resumes from the last episode's checkpoint: same returns, same plan;
     a checkpoint of another run (other budget) is refused."""
     opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2}
-    full = PETSAgent(**opts).train(ImpedanceToy(dofs=("z",), push="step", horizon=20), budget=70, seed=1)
+    full = PETSAgent(**opts).train(ImpedanceToy(dofs=("z",), force_profile="step", horizon=20), budget=70, seed=1)
 
-    env = ImpedanceToy(dofs=("z",), push="step", horizon=20)
+    env = ImpedanceToy(dofs=("z",), force_profile="step", horizon=20)
     ckpt = tmp_path / "pets-run.npz"
     with _killed_at_step(env, 50):  # mid third episode
         PETSAgent(**opts, checkpoint=str(ckpt)).train(env, budget=70, seed=1)
@@ -320,7 +320,7 @@ def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path):
     opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2}
 
     def make_env():
-        return ImpedanceToy(dofs=("z",), push="train", horizon=20)
+        return ImpedanceToy(dofs=("z",), force_profile="train", horizon=20)
 
     full = MPVICAgent(**opts)
     full_stats = full.train(make_env(), budget=70, seed=2)

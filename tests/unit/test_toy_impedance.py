@@ -8,7 +8,7 @@ from gymnasium.utils.env_checker import check_env
 
 from vilc_tasks.agents.base import EnvBinding
 from vilc_tasks.specs.base import TaskSpec
-from vilc_tasks.toys.impedance import ImpedanceToy, Push, impedance_step
+from vilc_tasks.toys.impedance import ExternalForce, ImpedanceToy, impedance_step
 
 
 def _settle(K: float, f: float, steps: int = 200, mass: float = 1.0):
@@ -51,11 +51,11 @@ def test_impedance_step_is_batched_and_backend_neutral():
 
 @pytest.mark.parametrize("kind", ["none", "constant", "step", "sinusoid", "train"])
 def test_passes_gymnasium_env_checker(kind):
-    check_env(ImpedanceToy(dofs=("x", "z"), push=kind), skip_render_check=True)
+    check_env(ImpedanceToy(dofs=("x", "z"), force_profile=kind), skip_render_check=True)
 
 
 def test_contract_and_layout_match_a_task_spec():
-    env = ImpedanceToy(dofs=("x", "y"), push="constant", force=(5.0, 0.0, 0.0))
+    env = ImpedanceToy(dofs=("x", "y"), force_profile="constant", force=(5.0, 0.0, 0.0))
     spec = TaskSpec(name="ImpedanceToy", adapted_dofs=("x", "y"))
     assert env.obs_layout == spec.obs_layout
     binding = EnvBinding.from_env(env)  # checks the linear stiffness map
@@ -71,7 +71,7 @@ def test_contract_and_layout_match_a_task_spec():
 
 
 def test_constant_push_deflects_by_f_over_K_and_truncates_at_horizon():
-    env = ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 12.0), horizon=40)
+    env = ImpedanceToy(dofs=("z",), force_profile="constant", force=(0.0, 0.0, 12.0), horizon=40)
     env.reset(seed=1)
     action = env.stiffness_to_action(np.array([600.0]))
     for t in range(40):
@@ -90,7 +90,7 @@ def test_constant_push_deflects_by_f_over_K_and_truncates_at_horizon():
 def test_step_push_switches_on_and_off(timing, first):
     """The push acts over steps 10-19 (t in [1, 2) s): sensed after each of them ("ended",
     observations 11-20), or announced before ("ahead", observations 10-19)."""
-    env = ImpedanceToy(push=Push(kind="step", force=(0.0, 0.0, 8.0), t_on=1.0, t_off=2.0), horizon=30,
+    env = ImpedanceToy(force_profile=ExternalForce(kind="step", force=(0.0, 0.0, 8.0), t_on=1.0, t_off=2.0), horizon=30,
                        f_ext_timing=timing)
     obs, _ = env.reset(seed=0)
     forces = [obs[env.obs_layout["f_ext"]][2]]
@@ -108,7 +108,7 @@ def test_step_push_switches_on_and_off(timing, first):
 
 
 def test_train_profile_is_seeded_and_resampled_every_second():
-    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", period=1.0, horizon=35)
+    env = ImpedanceToy(dofs=("x", "y", "z"), force_profile="train", period=1.0, horizon=35)
 
     def run(seed):
         obs, _ = env.reset(seed=seed)
@@ -145,9 +145,9 @@ def test_bad_actions_raise(bad):
     [
         (dict(dofs=("z", "x")), "ordered subset"),
         (dict(dofs=("roll",)), "ordered subset"),
-        (dict(push="gust"), "valid kinds"),
-        (dict(push="constant", force=(1.0, 2.0)), "3 finite"),
-        (dict(push="step", t_on=3.0, t_off=1.0), "before t_on"),
+        (dict(force_profile="gust"), "valid kinds"),
+        (dict(force_profile="constant", force=(1.0, 2.0)), "3 finite"),
+        (dict(force_profile="step", t_on=3.0, t_off=1.0), "before t_on"),
         (dict(horizon=0), "horizon"),
         (dict(fixed_stiffness=(1.0, 2.0)), "fixed_stiffness"),
     ],

@@ -109,8 +109,8 @@ def test_init_from_and_saved_critics(pretrained, tmp_path):
 
 
 def test_sac_fine_tunes_through_the_wrapper_across_toys(tmp_path):
-    source = CommonStiffness(ImpedanceToy(dofs=("x", "y", "z"), push="train", horizon=10))
-    target = CommonStiffness(ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 10.0), horizon=10))
+    source = CommonStiffness(ImpedanceToy(dofs=("x", "y", "z"), force_profile="train", horizon=10))
+    target = CommonStiffness(ImpedanceToy(dofs=("z",), force_profile="constant", force=(0.0, 0.0, 10.0), horizon=10))
     agent = SACAgent(**SMALL)
     agent.train(source, budget=120, seed=0)
     path = tmp_path / "sac.npz"
@@ -120,7 +120,7 @@ def test_sac_fine_tunes_through_the_wrapper_across_toys(tmp_path):
 
 
 def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task():
-    env = CommonStiffness(ImpedanceToy(dofs=("x", "z"), push="sinusoid", force=(5.0, 0.0, 5.0), horizon=8),
+    env = CommonStiffness(ImpedanceToy(dofs=("x", "z"), force_profile="sinusoid", force=(5.0, 0.0, 5.0), horizon=8),
                           k_min=10.0, k_max=3000.0)  # other bounds than the task's: actions are re-mapped
     task = env.task_env
     obs, _ = env.reset(seed=0)
@@ -143,7 +143,7 @@ def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task()
 
 
 def test_toy_train_push_draws_every_control_step_without_a_period():
-    env = ImpedanceToy(dofs=("x", "y", "z"), push="train", period=None, horizon=12)
+    env = ImpedanceToy(dofs=("x", "y", "z"), force_profile="train", period=None, horizon=12)
     obs, _ = env.reset(seed=0)
     f, g = [obs[env.obs_layout["f_ext"]]], [obs[env.obs_layout["goal_pos"]]]
     for _ in range(12):
@@ -157,7 +157,7 @@ def test_toy_train_push_draws_every_control_step_without_a_period():
 def test_pets_plans_on_the_wrapped_tasks_own_reward():
     """Through CommonStiffness the held axes keep the task's fixed stiffness; PETS's planning
     reward is the task's reward (the wrapper's), not one that charges all three axes."""
-    env = CommonStiffness(ImpedanceToy(dofs=("z",), push="constant", force=(0.0, 0.0, 10.0), horizon=6))
+    env = CommonStiffness(ImpedanceToy(dofs=("z",), force_profile="constant", force=(0.0, 0.0, 10.0), horizon=6))
     agent = PETSAgent(hidden=(8,), population=10, elites=2, iterations=1, particles=5, max_epochs=1)
     agent.train(env, budget=6, seed=0)
     obs, _ = env.reset(seed=1)

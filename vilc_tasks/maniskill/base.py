@@ -83,7 +83,7 @@ def build_box(scene: Any, name: str, half: Sequence[float], pos: Sequence[float]
 
 class ManiSkillTaskCore(TaskCoreBase):
     """:class:`~vilc_tasks.core.TaskCoreBase` on ManiSkill: the arm is our control mode's
-    controller; pushes are applied at the end-effector every physics substep."""
+    controller; external forces are applied at the end-effector every physics substep."""
 
     def __init__(self, env: "VilcManiSkillEnv", spec: TaskSpec, alpha_Q: Optional[float],
                  alpha_R: Optional[float], q_mode: Optional[str] = None) -> None:
@@ -96,10 +96,10 @@ class ManiSkillTaskCore(TaskCoreBase):
         return ctrl.controllers["arm"] if hasattr(ctrl, "controllers") else ctrl
 
     def substep(self) -> None:
-        """Physics substep without an env step (the law runs, the push acts)."""
+        """Physics substep without an env step (the law runs, the external force acts)."""
         env = self.env
         env.agent.before_simulation_step()
-        env.apply_push_now()
+        env.apply_external_force_now()
         env.scene.step()
 
     def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
@@ -121,9 +121,9 @@ class ManiSkillTaskCore(TaskCoreBase):
             arm.set_stiffness(saved)
         self.take_home()
 
-    def apply_push(self, force: np.ndarray) -> None:
-        """Set the push (N, world) acting as a pure force at the end-effector point from now on."""
-        self.push = np.asarray(force, dtype=float).copy()
+    def apply_external_force(self, force: np.ndarray) -> None:
+        """Set the external force (N, world) acting as a pure force at the end-effector point from now on."""
+        self.external_force = np.asarray(force, dtype=float).copy()
 
 
 class VilcManiSkillEnv(TaskHooks, BaseEnv):
@@ -162,7 +162,7 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
     #: the task's attributes (dotted paths from the env: numbers, bools, fixed-shape arrays) that
     #: join the state dict besides the base's (:meth:`task_snapshot`)
     TASK_STATE: Tuple[str, ...] = ()
-    _BASE_STATE = ("_t", "_steps", "core.push", "core.goal_pos", "core.home_pos", "core._last_action")
+    _BASE_STATE = ("_t", "_steps", "core.external_force", "core.goal_pos", "core.home_pos", "core._last_action")
 
     @classmethod
     def _register_backend(cls) -> None:
@@ -193,7 +193,7 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
             raise ConfigError(f"sim_freq ({sim_freq} Hz) must be a multiple of the control rate {control_freq} Hz")
         self.core = ManiSkillTaskCore(self, spec, alpha_Q, alpha_R, q_mode)
         self.horizon = int(horizon or params.default_horizon(spec.control_freq))
-        self._push_link = None
+        self._force_link = None
         self._steps = 0
         overrides = law_overrides(spec, law, self._controller_overrides(controller_overrides))
         agent = task_agent(self.AGENT, {law: overrides})
@@ -294,12 +294,12 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
 
     def _before_simulation_step(self) -> None:
         self._substep_hook()
-        self.apply_push_now()
+        self.apply_external_force_now()
         self._t += 1.0 / self.sim_freq
 
-    def apply_push_now(self) -> None:
-        """Apply the core's push at the end-effector for the coming substep (PhysX clears it)."""
-        f = self.core.push
+    def apply_external_force_now(self) -> None:
+        """Apply the core's external force at the end-effector for the coming substep (PhysX clears it)."""
+        f = self.core.external_force
         if f.any():
             st = self.core.arm.state
             st.ee.add_force_at_point(f.astype(np.float32), st.pos.astype(np.float32))
@@ -311,7 +311,7 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
     # --- state (ManiSkill's state dict) -----------------------------------------------------------
     def task_snapshot(self) -> Dict[str, np.ndarray]:
         """The task's part of the state (numpy copies): the task clock and step count, the core's
-        push, goal, home, last action, statistics and random generator, ManiSkill's step count
+        external force, goal, home, last action, statistics and random generator, ManiSkill's step count
         and the attributes of ``TASK_STATE`` (schedules, drawn parameters, ...)."""
         snap = {name: np.array(_get(self, name), dtype=float) for name in self._BASE_STATE + self.TASK_STATE}
         snap["core.rng"] = rng_words(self.core.rng)

@@ -2,7 +2,7 @@
 robosuite's ``ManipulationEnv`` directly, one level deep).
 
 :class:`TaskCore` owns the task's spec, cost weights and random generator and
-knows how to read the VIC state, apply external pushes at the end-effector and
+knows how to read the VIC state, apply external forces at the end-effector and
 assemble the flat observation.
 """
 from __future__ import annotations
@@ -257,7 +257,7 @@ class VilcTask(TaskHooks):
 
 class TaskCore(TaskCoreBase):
     """:class:`~vilc_tasks.core.TaskCoreBase` on robosuite: the arm part, the pre-episode
-    settle, pushes through ``xfrc_applied`` and the gripper command.
+    settle, external forces through ``xfrc_applied`` and the gripper command.
 
     Args:
         env: the robosuite environment that owns this core.
@@ -325,14 +325,14 @@ class TaskCore(TaskCoreBase):
         arm.set_stiffness(saved)
         self.take_home()
 
-    def apply_push(self, force: np.ndarray) -> None:
+    def apply_external_force(self, force: np.ndarray) -> None:
         """Apply ``force`` (N, world) as a pure force at the end-effector point (no torque about it)."""
         st = self.arm.state
         d = st.d
         body = st.ft_body
         d.xfrc_applied[body, :3] = force
         d.xfrc_applied[body, 3:] = cross3(st.pos - d.xipos[body], force)
-        self.push = np.asarray(force, dtype=float).copy()
+        self.external_force = np.asarray(force, dtype=float).copy()
 
     def gripper_action(self, value: float) -> np.ndarray:
         """Constant command for the gripper part (empty for the cup)."""

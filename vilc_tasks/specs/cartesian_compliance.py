@@ -2,7 +2,7 @@
 
 Both backends (:class:`vilc_tasks.robosuite.tasks.CartesianCompliance`,
 :class:`vilc_tasks.maniskill.tasks.cartesian_compliance.CartesianComplianceEnv`) mix in
-:class:`CartesianComplianceMixin`; the push itself is :class:`~vilc_tasks.core.PushProfile`.
+:class:`CartesianComplianceMixin`; the push itself is :class:`~vilc_tasks.core.ExternalForceProfile`.
 No simulator is imported here.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
-from vilc_tasks.core import PushProfile
+from vilc_tasks.core import ExternalForceProfile
 from vilc_tasks.specs.base import CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
@@ -22,7 +22,7 @@ CARTESIAN_COMPLIANCE = TaskSpec(name="CartesianCompliance", adapted_dofs=("x", "
 
 @dataclass(frozen=True)
 class CartesianComplianceParams(TaskParams):
-    """Parameters of CartesianCompliance (the external force profile, see :class:`PushProfile`)."""
+    """Parameters of CartesianCompliance (the external force profile, see :class:`ExternalForceProfile`)."""
 
     SPEC = CARTESIAN_COMPLIANCE
 
@@ -44,11 +44,11 @@ class CartesianComplianceParams(TaskParams):
     """"train": goal offsets ~ U(-goal_range, goal_range) m per axis."""
 
     def __post_init__(self) -> None:
-        self.push_profile()  # raises ValueError naming a bad field
+        self.make_profile()  # raises ValueError naming a bad field
 
-    def push_profile(self) -> PushProfile:
+    def make_profile(self) -> ExternalForceProfile:
         """A fresh push profile of these parameters."""
-        return PushProfile(self.force_profile, self.force, self.amplitude, self.frequency, self.noise,
+        return ExternalForceProfile(self.force_profile, self.force, self.amplitude, self.frequency, self.noise,
                            self.resample_period, self.force_range, self.goal_range)
 
 
@@ -61,7 +61,7 @@ class CartesianComplianceMixin:
 
     def _configure(self) -> None:
         super()._configure()
-        self.profile = self.params.push_profile()
+        self.profile = self.params.make_profile()
 
     def _episode_start(self) -> None:
         self.profile.reset()
@@ -70,7 +70,7 @@ class CartesianComplianceMixin:
         self.profile.begin_step(self.core)
 
     def _substep_hook(self) -> None:
-        self.core.apply_push(self.profile.substep(self._t, self.core))
+        self.core.apply_external_force(self.profile.substep(self._t, self.core))
 
     def external_force(self, t: float) -> np.ndarray:
         """External force (N, world) of the current profile at time t (s)."""

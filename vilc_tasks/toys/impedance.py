@@ -15,6 +15,7 @@ instead of minutes.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any, Dict, Optional, Sequence, Tuple
 
@@ -26,11 +27,11 @@ from vilc_tasks.controllers.config import AXES
 from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.specs.base import F_EXT_TIMINGS, CostWeights, TaskSpec
 
-PUSH_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sinusoid", "train")
+FORCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sinusoid", "train")
 
 
 @dataclass(frozen=True)
-class Push:
+class ExternalForce:
     """External force profile of :class:`ImpedanceToy` (N, world frame, time in s).
 
     Attributes:
@@ -59,20 +60,20 @@ class Push:
     train_goal: float = 0.1
 
     def __post_init__(self) -> None:
-        if self.kind not in PUSH_KINDS:
-            raise ValueError(f"unknown push kind {self.kind!r}; valid kinds are {list(PUSH_KINDS)}")
+        if self.kind not in FORCE_KINDS:
+            raise ValueError(f"unknown force kind {self.kind!r}; valid kinds are {list(FORCE_KINDS)}")
         force = np.asarray(self.force, dtype=float)
         if force.shape != (3,) or not np.all(np.isfinite(force)):
-            raise ValueError(f"push force must be 3 finite numbers (N, world x/y/z), got {self.force!r}")
+            raise ValueError(f"external force must be 3 finite numbers (N, world x/y/z), got {self.force!r}")
         object.__setattr__(self, "force", tuple(float(f) for f in force))
         scalars = ("t_on", "t_off", "frequency", "train_force", "train_goal") + (() if self.period is None else ("period",))
         bad = [n for n in scalars if not (np.isfinite(getattr(self, n)) and getattr(self, n) >= 0)]
         if bad:
-            raise ValueError(f"push parameters {bad} must be finite and >= 0")
+            raise ValueError(f"external force parameters {bad} must be finite and >= 0")
         if self.t_off < self.t_on:
-            raise ValueError(f"push t_off={self.t_off} s is before t_on={self.t_on} s")
+            raise ValueError(f"external force t_off={self.t_off} s is before t_on={self.t_on} s")
         if self.kind == "train" and self.period is not None and self.period <= 0:
-            raise ValueError(f"push period must be None (a new draw every control step) or > 0 s for the "
+            raise ValueError(f"external force period must be None (a new draw every control step) or > 0 s for the "
                              f"'train' profile, got {self.period!r}")
 
     def sample(self, times: np.ndarray, home: np.ndarray, rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
@@ -102,7 +103,7 @@ class Push:
 
 
 class ImpedanceToy(SpecEnvContract, gym.Env):
-    """Point mass under critically damped VIC, pushed by a force profile; vilc env contract.
+    """Point mass under critically damped VIC under an external force profile; vilc env contract.
 
     Observation (float32, layout of a :class:`TaskSpec` named "ImpedanceToy"):
     eef_pos (m), eef_vel (m/s), f_ext (N, force on the end-effector), goal_pos
@@ -118,7 +119,8 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
 
     Args:
         dofs: adapted axes, a non-empty subset of ("x", "y", "z") in that order.
-        push: a :class:`Push`, or a kind name (then ``push_options`` are its fields).
+        force_profile: an :class:`ExternalForce`, or a kind name (then ``profile_options`` are
+            its fields); ``push=`` is its former, deprecated name.
         horizon: episode length (steps of ``1 / control_freq`` s).
         mass: apparent mass (kg).
         k_min, k_max: adapted stiffness bounds (N/m).
@@ -129,7 +131,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         q_mode: the cost's tracking weight Q, "constant" (default) or "linear" in the deviation.
         f_ext_timing: "ended" (default) or "ahead": which step the observed force and goal describe.
         home: start position and goal without offset (m).
-        **push_options: fields of :class:`Push` when ``push`` is a kind name.
+        **profile_options: fields of :class:`ExternalForce` when ``force_profile`` is a kind name.
     """
 
     metadata: Dict[str, Any] = {"render_modes": []}
@@ -137,7 +139,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
     def __init__(
         self,
         dofs: Sequence[str] = ("z",),
-        push: Any = "none",
+        force_profile: Any = "none",
         horizon: int = 50,
         mass: float = 1.0,
         k_min: float = 20.0,
@@ -150,18 +152,21 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         home: Sequence[float] = (0.0, 0.0, 0.0),
         q_mode: str = "constant",
         f_ext_timing: str = "ended",
-        **push_options: Any,
+        **profile_options: Any,
     ) -> None:
         dofs = tuple(dofs)
         if not dofs or any(d not in AXES for d in dofs) or list(dofs) != sorted(set(dofs), key=AXES.index):
             raise ValueError(f"dofs must be a non-empty ordered subset of {AXES}, got {dofs}")
-        if isinstance(push, Push):
-            if push_options:
-                raise ValueError(f"push options {sorted(push_options)} given with a Push instance")
-        elif isinstance(push, str):
-            push = Push(kind=push, **push_options)
+        if "push" in profile_options:  # the former name of force_profile
+            warnings.warn("ImpedanceToy(push=...) is deprecated: use force_profile=...", DeprecationWarning, stacklevel=2)
+            force_profile = profile_options.pop("push")
+        if isinstance(force_profile, ExternalForce):
+            if profile_options:
+                raise ValueError(f"force profile options {sorted(profile_options)} given with an ExternalForce instance")
+        elif isinstance(force_profile, str):
+            force_profile = ExternalForce(kind=force_profile, **profile_options)
         else:
-            raise ValueError(f"push must be a Push or one of {list(PUSH_KINDS)}, got {push!r}")
+            raise ValueError(f"force_profile must be an ExternalForce or one of {list(FORCE_KINDS)}, got {force_profile!r}")
         if f_ext_timing not in F_EXT_TIMINGS:
             raise ValueError(f"unknown f_ext_timing {f_ext_timing!r}; valid ones are {list(F_EXT_TIMINGS)}")
         self.f_ext_timing = f_ext_timing
@@ -172,7 +177,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         fixed = np.asarray(fixed_stiffness, dtype=float)
         if fixed.shape != (3,) or not np.all(np.isfinite(fixed)) or np.any(fixed <= 0):
             raise ValueError(f"fixed_stiffness must be 3 positive N/m values, got {fixed_stiffness!r}")
-        self.push = push
+        self.force_profile = force_profile
         self.mass = float(mass)
         self.substeps = int(substeps)
         self.home = np.asarray(home, dtype=float)
@@ -212,7 +217,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         times = np.arange(self.task_spec.horizon + 1) * self.control_dt
-        self._forces, self._goals = self.push.sample(times, self.home, self.np_random)
+        self._forces, self._goals = self.force_profile.sample(times, self.home, self.np_random)
         self._t = 0
         self._pos = self._goals[0].copy()
         self._vel = np.zeros(3)
@@ -271,3 +276,15 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         f, goal = self._sensed()
         return {"stiffness": self._K.copy(), "f_ext": f, "goal_pos": goal,
                 "deviation": float(np.linalg.norm(goal - self._pos))}
+
+
+_FORMER_NAMES = {"Push": "ExternalForce", "PUSH_KINDS": "FORCE_KINDS"}
+
+
+def __getattr__(name: str) -> Any:
+    """The former names ``Push`` and ``PUSH_KINDS``, with a DeprecationWarning."""
+    if name in _FORMER_NAMES:
+        new = _FORMER_NAMES[name]
+        warnings.warn(f"vilc_tasks.toys.impedance.{name} is deprecated: use {new}", DeprecationWarning, stacklevel=2)
+        return globals()[new]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,7 +1,6 @@
 """CartesianCompliance on ManiSkill: hold a pose while external forces push the end-effector."""
 from __future__ import annotations
 
-from vilc_tasks.core import PushProfile  # noqa: F401 (re-exported)
 from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
@@ -14,7 +13,7 @@ class CartesianComplianceEnv(CartesianComplianceMixin, VilcManiSkillEnv):
     a Panda under force-based VIC (control mode ``"vic"``, K_x, K_y, K_z in [20, 2000] N/m)
     holds its end-effector at a goal while external forces push it (a pure force at the
     end-effector point, applied every physics substep). Force profiles ``"train"``,
-    ``"sinusoid"`` (default), ``"constant"``, ``"none"`` as on robosuite (:class:`PushProfile`);
+    ``"sinusoid"`` (default), ``"constant"``, ``"none"`` as on robosuite (:class:`ExternalForceProfile`);
     ``"train"`` draws a new force and goal at every control step unless ``resample_period`` (s)
     asks for a hold.
 

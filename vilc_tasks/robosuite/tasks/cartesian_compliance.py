@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
-from vilc_tasks.core import FORCE_PROFILES, PushProfile  # noqa: F401 (FORCE_PROFILES, PushProfile re-exported)
 from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
