@@ -77,10 +77,8 @@ class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
     **Success**: the drawer ends at least ``distance`` - 0.01 m open. **Metrics**: the core's
     impedance statistics, ``opening_m``, ``success``. **Episode**: 5 s at 10 Hz (50 steps).
 
-    **Measured** (seed 0; robosuite in brackets): final opening 0.141 m at K_x = 2000 N/m (0.151),
-    0.138 m at 1010 (0.139), 0.131 m at 515 (0.132), 0.109 m at 218 (0.023: robosuite's fingers
-    wedge in the handle), 0.000 m at 20 (0.029); success at K_x = 2000 for every friction draw, by
-    0.4 - 1.2 mm (the fingertips start 7 mm from the bar); about 60 env steps/s.
+    **Measured figures**: docs/measurements.md (DrawerOpening): final openings against K_x
+    beside robosuite's, the success margin, the speed.
     """
 
     GRIPPER_COMMAND = 1.0

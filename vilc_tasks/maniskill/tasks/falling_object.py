@@ -38,18 +38,19 @@ class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
 
     **Physics**: the scene's PhysX ``contact_offset`` is ``contact_offset``, 5 mm by default
     (ManiSkill's default is 2 cm; small objects want less). A ball's impact shows in
-    ``f_ext_peak``, 0.3-0.8 of m v / dt. Resting in the cup, it adds its weight to ``f_ext``
-    (within a few %), and the static sag is about m g / K_z.
+    ``f_ext_peak``, a fraction of m v / dt. Resting in the cup, it adds its weight to ``f_ext``,
+    and the static sag is about m g / K_z.
 
     **Unlike robosuite**, the impact moves the cup a lot. robosuite gives every Panda joint an
     armature of 5 / (i + 1) kg m^2, and ManiSkill's Panda has none, so the cup (0.2 m out on its
-    bracket) weighs about 1 kg at the TCP instead of tens of kg. On impact the wrist torques
-    (12 N m) saturate: even at K_z = 2000 N/m the cup drops 4-8 cm and tilts by up to 0.5 rad,
-    against 2.5 mm on robosuite. Then the ball bounces, or rolls, for a few tenths of a second.
-    In the sequence the stiff arm's rebound throws balls out of the cup; a compliant one (K_z
-    of about 100 N/m) keeps all four.
+    bracket) has a far smaller effective mass at the TCP. On impact the wrist torques (12 N m)
+    saturate: even at K_z = 2000 N/m the cup drops by centimetres and tilts, where robosuite's
+    moves by millimetres. Then the ball bounces, or rolls, for a while. In the sequence the stiff
+    arm's rebound throws balls out of the cup; a compliant one keeps all four.
 
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+
+    **Measured figures**: docs/measurements.md (FallingObject).
     """
 
     AGENT = PandaCup

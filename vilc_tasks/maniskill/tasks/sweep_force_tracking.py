@@ -49,10 +49,10 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     damping ``surface_damping`` (N s/m, default 5): the normal force is k * deflection + d *
     deflection rate (``surface_deflection()`` is that joint's). The tip touches a 10 g contact
     skin on a stiff damped slide on the plate (1e4 N/m, 20 N s/m: MuJoCo's soft contact, about
-    0.3 mm at 3 N; a rigid PhysX contact makes a 5-9 N one-substep spike at impact), which
+    0.3 mm at 3 N; a rigid PhysX contact makes a one-substep force spike at impact), which
     collides with the robot only (not the table); tip-skin Coulomb friction ``friction`` (0.1;
     both materials set to it, PhysX averages). The scene runs PhysX's PGS solver (TGS biases
-    the contact velocities by about 0.6 mm/s, a 0.2 N offset of HFMC's force).
+    the contact velocities, which offsets HFMC's force).
 
     **Controller** (``controller=``): ``"vic_force"`` (control mode ``vic_force``: VIC with the
     adaptive law on z, the z reference ``reference_depth`` (2 cm) below the resting surface;
@@ -76,10 +76,9 @@ class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
     ``steady_state_variance`` (N^2), ``mean_force_n``, ``motion_rmse_m`` (phase 2), from the
     per-substep log, as on robosuite. **Reward**: -force_tracking_cost. No success criterion.
 
-    **Measured** (default gains, seeds 0 / 1; robosuite in brackets): phase-2 force MSE
-    VIC-force 0.0031 / 0.0016 (0.0041 / 0.0022) N^2, HFMC 0.011 / 0.0074 (0.0017 / 0.0020) N^2
-    (HFMC has no integral action: its ~0.05 N offset differs between the simulators); time to
-    steady state 1.13 / 1.04 (1.13 / 1.01) s and 0.88 / 0.82 (0.75 / 0.72) s; about 120 env steps/s.
+    **Measured figures**: docs/measurements.md (SweepForceTracking): force MSE and time to
+    steady state of both controllers beside robosuite's, the contact spike, the TGS bias, the
+    speed.
     """
 
     AGENT = PandaSweepTip

@@ -5,7 +5,8 @@ The twins of :mod:`vilc_tasks.robosuite.tasks.water`. Water is a set of small ri
 physical and the wrist senses the water's weight through contacts with the cup link
 ``vilc_cup`` of :class:`~vilc_tasks.maniskill.robots.PandaCup`.
 
-PhysX settings (measured, see the task cards): physics at ``SIM_FREQ_WATER`` = 200 Hz
+PhysX settings (chosen from measurements, see the task cards and docs/measurements.md,
+WaterFilling and WaterPouring): physics at ``SIM_FREQ_WATER`` = 200 Hz
 (the law's 100 Hz control rate divides it, as robosuite's 500 Hz),
 ``contact_offset`` 0.002 m (ManiSkill's 0.02 m makes every sphere pair a contact),
 4 solver position iterations; sphere-sphere collisions stay on. The held cup's shapes and
@@ -16,8 +17,8 @@ the table, the ground, the target cup), never with the other robot links.
 
 PhysX keeps history across resets (contact caches, pair order), so a reset in a used scene
 does not repeat an episode bit for bit; the water tasks therefore rebuild the scene at every
-reset (ManiSkill ``reconfiguration_freq=1``, about 0.2 s), which makes the same seed give the
-same episode.
+reset (ManiSkill ``reconfiguration_freq=1``, at some cost in reset time), which makes the same
+seed give the same episode.
 """
 from __future__ import annotations
 
@@ -233,16 +234,16 @@ class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
 
     **Physics**: 200 Hz (robosuite: 500 Hz), PhysX contact offset 0.002 m (0.01 m on the
     cup), 4 position iterations, scene rebuilt at every reset. At 200 Hz the settled sag under
-    the 52 g of water equals W / K_z (K_z = 20 N/m: 25.9 mm vs 25.7 mm; robosuite 26.8 mm) and
-    the settled weight reading rises by the held weight (0.514 N vs 0.514 N). While the water
-    runs, single readings carry particle impacts (PhysX contacts are rigid): spread about
-    0.03-0.14 W (500 Hz alike) against robosuite's 0.025 W; their mean is the held weight.
-    100 Hz is faster still but reads 17 % too much while the water runs and leaves little
-    margin against particles passing through the cup floor.
+    the 52 g of water equals W / K_z and the settled weight reading rises by the held weight.
+    While the water runs, single readings carry particle impacts (PhysX contacts are rigid)
+    and spread more than on robosuite, at 500 Hz as at 200 Hz; their mean is the held weight.
+    100 Hz is faster still but reads too much while the water runs and leaves little margin
+    against particles passing through the cup floor. 200 Hz runs faster than 500 Hz and
+    faster than the robosuite twin.
 
-    **Speed** (2-core machine under load, 100 particles, best of 2 episodes): 75-100 env
-    steps/s, 7.5-10 simulated s per wall s (500 Hz: 53; 100 Hz: 154; the robosuite twin 37 in
-    the same run); reset about 0.25 s.
+    **Measured figures**: docs/measurements.md (WaterFilling and WaterPouring): sag and
+    weight readings beside robosuite's, the spread of the readings, the speed at 100, 200
+    and 500 Hz, the reset time.
     """
 
     TASK_STATE = ("_next", "release_times", "release_offsets", "water.released")
@@ -324,12 +325,11 @@ class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
     **Physics**: as WaterFilling (200 Hz, contact offset 0.002 m, 0.01 m on both cups,
     4 position iterations, scene rebuilt at every reset). Reset: ManiSkill's 0.6 s settle, then
     the 1 s stiff move to the start pose and ``settle_time`` with the water in the cup, as on
-    robosuite. With the defaults and K_z = 1000 N/m the scripted pour puts 98-100 % of the
-    water in the target (robosuite: 100 %), the pose deviation stays under 0.6 mm.
+    robosuite.
 
-    **Speed** (2-core machine under load, 100 particles, best of 2): about 70 env steps/s,
-    7 simulated s per wall s (500 Hz: 36; the robosuite twin 28 in the same run); reset about
-    0.4-0.5 s.
+    **Measured figures**: docs/measurements.md (WaterFilling and WaterPouring): the share of
+    the water the scripted pour puts in the target beside robosuite's, the pose deviation,
+    the speed, the reset time.
     """
 
     TASK_STATE = ("start_ori", "water.released")

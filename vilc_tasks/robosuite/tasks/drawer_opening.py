@@ -28,6 +28,8 @@ class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
 
     **Success**: the drawer ends at least 0.14 m open. **Metrics**: opening (m), success.
 
+    **Measured figures**: docs/measurements.md (DrawerOpening).
+
     **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only

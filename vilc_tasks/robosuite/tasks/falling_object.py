@@ -33,6 +33,8 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
 
     **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
 
+    **Measured figures**: docs/measurements.md (FallingObject).
+
     **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only

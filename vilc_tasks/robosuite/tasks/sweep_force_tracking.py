@@ -62,6 +62,8 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
     end of the episode), overshoot (N above f_d in phase 1), steady-state force variance (N^2, phase 1
     after steady state and phase 2), RMS motion tracking error in the plane (m, phase 2).
 
+    **Measured figures**: docs/measurements.md (SweepForceTracking).
+
     **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only

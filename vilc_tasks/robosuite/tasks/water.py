@@ -186,8 +186,8 @@ class WaterFilling(WaterFillingMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     ``n_spilled``, ``n_airborne``, ``n_unreleased``; pose deviation ``mean_deviation_mm`` /
     ``max_deviation_mm`` (mm) besides the common metrics.
 
-    **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 45 env
-    steps/s, 4.5 simulated s per wall s (50: 72, 200: 29 env steps/s; no water: 135).
+    **Speed**: the spheres set the cost (``benchmarks/particles.py`` measures it against the
+    particle count); measured figures: docs/measurements.md (WaterFilling and WaterPouring).
 
     **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
@@ -244,9 +244,9 @@ class WaterPouring(WaterPouringMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     ``n_in_cup``, ``n_spilled``, ``n_airborne``, ``water_mass`` held (kg), ``tilt`` (rad,
     measured), deviation ``mean_deviation_mm`` / ``max_deviation_mm`` (mm).
 
-    **Speed** (``benchmarks/particles.py``, quiet 2-core machine, 100 particles): about 28 env
-    steps/s, 2.8 simulated s per wall s, the full pile being the costly part (50: 53, 200: 12
-    env steps/s; no water: 135); ``reset`` takes about 0.5 s (the water settles for ``settle_time``).
+    **Speed**: the full pile is the costly part, and ``reset`` lets the water settle for
+    ``settle_time`` (``benchmarks/particles.py`` measures both against the particle count);
+    measured figures: docs/measurements.md (WaterFilling and WaterPouring).
 
     **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
