@@ -4,7 +4,8 @@ and what the gymnasium env reads from a simulator backend's task env.
 :class:`SpecEnvContract` gives a gymnasium env the contract's attributes and methods
 (observation layout, adapted DoFs, action kind and map, the stiffness <-> action map, the
 pure batched reward) and the common action check. The env sets ``task_spec``, ``weights``
-(its :class:`CostWeights`), ``stiffness_min`` / ``stiffness_max`` and ``action_space``.
+(its :class:`CostWeights`), ``action_low`` / ``action_high`` (the values at action -1 / +1:
+stiffness in N/m, or force gains) and ``action_space``.
 
 :class:`TaskBackend` is the interface a backend's task env (robosuite or ManiSkill) offers
 :class:`~vilc_tasks.envs.VilcEnv`: the ``vilc_*`` calls, the metrics, rendering and closing;
@@ -12,12 +13,23 @@ pure batched reward) and the common action check. The env sets ``task_spec``, ``
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Protocol, Tuple, runtime_checkable
+import warnings
+from typing import Any, Dict, Optional, Protocol, Tuple, runtime_checkable
 
 import numpy as np
 
 from vilc_tasks.checks import finite_action
 from vilc_tasks.specs.base import CostWeights, TaskSpec, action_to_values, reward, values_to_action
+
+
+def action_bounds(env: Any) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """(low, high): the values at action -1 / +1 of an env following the vilc contract
+    (``action_low`` / ``action_high``, or the former ``stiffness_min`` / ``stiffness_max`` of an
+    env written before the rename); None if it has neither."""
+    for low, high in (("action_low", "action_high"), ("stiffness_min", "stiffness_max")):
+        if hasattr(env, low):
+            return np.asarray(getattr(env, low), dtype=float), np.asarray(getattr(env, high), dtype=float)
+    return None
 
 
 class TaskCoreView(Protocol):
@@ -102,12 +114,24 @@ class SpecEnvContract:
 
     @property
     def action_map(self) -> str:
-        """``"linear"`` or ``"log"``: how [-1, 1] maps onto [stiffness_min, stiffness_max]."""
+        """``"linear"`` or ``"log"``: how [-1, 1] maps onto [action_low, action_high]."""
         return self.task_spec.action_map
 
     #: what ``f_ext`` and ``goal_pos`` of an observation describe (see ``specs.base.F_EXT_TIMINGS``):
     #: the control step that just ended, as a wrist sensor reads it, on every simulator task
     f_ext_timing: str = "ended"
+
+    @property
+    def stiffness_min(self) -> np.ndarray:
+        """Former name of ``action_low`` (deprecated: it also holds force gains)."""
+        warnings.warn("env.stiffness_min is deprecated: use env.action_low", DeprecationWarning, stacklevel=2)
+        return self.action_low
+
+    @property
+    def stiffness_max(self) -> np.ndarray:
+        """Former name of ``action_high`` (deprecated)."""
+        warnings.warn("env.stiffness_max is deprecated: use env.action_high", DeprecationWarning, stacklevel=2)
+        return self.action_high
 
     @property
     def supports_adaptive_law(self) -> bool:
@@ -116,11 +140,11 @@ class SpecEnvContract:
 
     def stiffness_to_action(self, K: np.ndarray) -> np.ndarray:
         """Normalised action for stiffness K (N/m) of the adapted axes (or for gains)."""
-        return values_to_action(K, self.stiffness_min, self.stiffness_max, self.action_map).astype(np.float32)
+        return values_to_action(K, self.action_low, self.action_high, self.action_map).astype(np.float32)
 
     def action_to_stiffness(self, a: np.ndarray) -> np.ndarray:
         """Stiffness (N/m) or gains commanded by a normalised action."""
-        return action_to_values(a, self.stiffness_min, self.stiffness_max, self.action_map)
+        return action_to_values(a, self.action_low, self.action_high, self.action_map)
 
     def reward_fn(self, obs: Any, action: Any, next_obs: Any) -> Any:
         """The env's reward as a pure, batched function (numpy or torch)."""

@@ -53,8 +53,8 @@ class VilcEnv(SpecEnvContract, gym.Env):
         n = spec.n_adapted
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (spec.obs_dim,), np.float32)
-        self.stiffness_min = spec.action_low
-        self.stiffness_max = spec.action_high
+        self.action_low = spec.action_low
+        self.action_high = spec.action_high
         self.fixed_stiffness = np.array(spec.fixed_stiffness, dtype=float)
         self.control_dt = 1.0 / self.sim_env.control_freq
         self._obs: Optional[np.ndarray] = None

@@ -18,7 +18,7 @@ right, Table 11.2).
   charges the stiffness of the adapted axes only, as the task does.
 
 The wrapper carries the vilc env contract agents read (``obs_layout``, ``adapted_dofs``,
-``stiffness_min`` / ``stiffness_max``, the stiffness <-> action maps, ``reward_fn``,
+``action_low`` / ``action_high``, the stiffness <-> action maps, ``reward_fn``,
 ``fixed_stiffness``, ``weights``, ``control_dt``, ``episode_metrics``), and agents read the
 contract off ``env.unwrapped``: the wrapper's ``unwrapped`` is therefore the wrapper itself; the
 wrapped task is :attr:`CommonStiffness.task_env`.
@@ -37,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 from vilc_tasks.checks import finite_action
+from vilc_tasks.contract import action_bounds
 from vilc_tasks.controllers.config import AXES
 from vilc_tasks.specs.base import TaskSpec, reward
 
@@ -80,8 +81,8 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         task = env.unwrapped
         name = type(task).__name__
-        missing = [a for a in ("obs_layout", "adapted_dofs", "stiffness_min", "stiffness_max", "fixed_stiffness",
-                               "stiffness_to_action") if not hasattr(task, a)]
+        missing = [a for a in ("obs_layout", "adapted_dofs", "fixed_stiffness", "stiffness_to_action")
+                   if not hasattr(task, a)] + ([] if action_bounds(task) is not None else ["action_low", "action_high"])
         if missing:
             raise ValueError(f"CommonStiffness needs a vilc stiffness task; {name} lacks {missing}")
         kind, mapping = getattr(task, "action_kind", "stiffness"), getattr(task, "action_map", "linear")
@@ -106,8 +107,7 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
         self._idx = [AXES.index(d) for d in task.adapted_dofs]
         self._held = [i for i in range(3) if i not in self._idx]
-        self._task_lo = np.asarray(task.stiffness_min, dtype=float).reshape(-1)
-        self._task_hi = np.asarray(task.stiffness_max, dtype=float).reshape(-1)
+        self._task_lo, self._task_hi = (b.reshape(-1) for b in action_bounds(task))
         self._identity = bool(np.all(self._task_lo == k_min) and np.all(self._task_hi == k_max))
         self._k_min, self._k_max = k_min, k_max
         self._fixed = fixed
@@ -119,7 +119,7 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
                                      k_min=float(self._task_lo[0]), k_max=float(self._task_hi[0]))
         if spec is not None and (spec.k_min, spec.k_max) != (self._reward_spec.k_min, self._reward_spec.k_max):
             raise ValueError(f"{name}: stiffness bounds {spec.k_min}-{spec.k_max} of its spec differ from its "
-                             f"stiffness_min / stiffness_max")
+                             f"action_low / action_high")
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (COMMON_SPEC.obs_dim,), np.float32)
 
@@ -144,8 +144,10 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
     action_kind = property(lambda self: "stiffness")
     action_map = property(lambda self: "linear")
     supports_adaptive_law = property(lambda self: False)
-    stiffness_min = property(lambda self: np.full(3, self._k_min), doc="Stiffness at action -1 per axis (N/m).")
-    stiffness_max = property(lambda self: np.full(3, self._k_max), doc="Stiffness at action +1 per axis (N/m).")
+    action_low = property(lambda self: np.full(3, self._k_min), doc="Stiffness at action -1 per axis (N/m).")
+    action_high = property(lambda self: np.full(3, self._k_max), doc="Stiffness at action +1 per axis (N/m).")
+    #: the action is always stiffness here, so the former names stay exact
+    stiffness_min, stiffness_max = action_low, action_high
     fixed_stiffness = property(lambda self: self._fixed.copy(),
                                doc="The task's fixed stiffness of the 3 axes (N/m): that of the held axes.")
 

@@ -17,7 +17,7 @@ def _deflections(backend):
     u = env.unwrapped
     out = []
     for K, steps in SCHEDULE:
-        a = np.full(3, 2 * (K - u.stiffness_min[0]) / (u.stiffness_max[0] - u.stiffness_min[0]) - 1, np.float32)
+        a = np.full(3, 2 * (K - u.action_low[0]) / (u.action_high[0] - u.action_low[0]) - 1, np.float32)
         for _ in range(steps):
             obs, r, *_ , info = env.step(a)
         out.append((info["eef_pos"] - home, info["f_ext"].copy(), r))

@@ -98,7 +98,7 @@ def test_pets_fine_tuning_refuses_another_layout_and_another_agent(tmp_path):
 # -- PETS's reward rebuilt from a binding --------------------------------------------------------
 def _binding_of(spec):
     return EnvBinding(obs_dim=spec.obs_dim, action_dim=spec.n_adapted, adapted_dofs=spec.adapted_dofs,
-                      stiffness_min=tuple(spec.action_low), stiffness_max=tuple(spec.action_high),
+                      action_low=tuple(spec.action_low), action_high=tuple(spec.action_high),
                       obs_layout={k: (v.start, v.stop) for k, v in spec.obs_layout.items()}, control_dt=0.1,
                       action_kind=spec.action_kind, action_map=spec.action_map, task_id=spec.name)
 

@@ -59,3 +59,21 @@ def test_the_external_force_profiles_former_name_warns():
 
     with pytest.warns(DeprecationWarning, match="ExternalForceProfile"):
         assert core.PushProfile is core.ExternalForceProfile
+
+
+def test_the_action_bounds_former_names_warn_and_old_binding_files_load():
+    import numpy as np
+
+    from vilc_tasks.agents.binding import EnvBinding
+    from vilc_tasks.toys.impedance import ImpedanceToy
+
+    env = ImpedanceToy(dofs=("x", "z"))
+    binding = EnvBinding.from_env(env)
+    assert binding.action_low == (20.0, 20.0) and binding.action_high == (2000.0, 2000.0)
+    with pytest.warns(DeprecationWarning, match="action_low"):
+        np.testing.assert_array_equal(env.stiffness_min, env.action_low)
+    with pytest.warns(DeprecationWarning, match="action_high"):
+        assert binding.stiffness_max == binding.action_high
+    old = binding.to_dict()
+    old["stiffness_min"], old["stiffness_max"] = old.pop("action_low"), old.pop("action_high")
+    assert EnvBinding.from_dict(old) == binding  # an agent file written before the rename

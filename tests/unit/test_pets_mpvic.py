@@ -90,7 +90,7 @@ def test_pets_comes_near_the_best_fixed_stiffness_within_600_samples():
         assert agent.train(env, budget=600, seed=seed)["samples"] == 600
         returns.append(_episode(env, agent)[0])
     median, best = float(np.median(returns)), _best_fixed_return(env)
-    stiff = FixedStiffnessAgent(stiffness=float(env.stiffness_max[0]))
+    stiff = FixedStiffnessAgent(stiffness=float(env.action_high[0]))
     stiff.train(env, 0, 0)
     assert median > 1.25 * best, (returns, best)  # returns are negative: within 25% of the best
     assert median > 0.7 * _episode(env, stiff)[0], returns  # at least 30% cheaper than K_max

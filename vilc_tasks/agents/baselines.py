@@ -114,7 +114,7 @@ class FixedStiffnessAgent(_UntrainedAgent):
 
     def _resolve(self, binding: EnvBinding) -> np.ndarray:
         n = binding.action_dim
-        k_min, k_max = np.asarray(binding.stiffness_min), np.asarray(binding.stiffness_max)
+        k_min, k_max = np.asarray(binding.action_low), np.asarray(binding.action_high)
         if self.config.stiffness is None:
             return (k_min if self.default_level == "min" else k_max).copy()
         k = np.asarray(self.config.stiffness, dtype=float)
@@ -145,7 +145,7 @@ class FixedStiffnessAgent(_UntrainedAgent):
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
         self._expect_arrays(arrays, {"stiffness": (self.binding.action_dim,)})
         stiffness = np.asarray(arrays["stiffness"], dtype=float)
-        k_min, k_max = np.asarray(self.binding.stiffness_min), np.asarray(self.binding.stiffness_max)
+        k_min, k_max = np.asarray(self.binding.action_low), np.asarray(self.binding.action_high)
         if not np.all(np.isfinite(stiffness)) or np.any(stiffness < k_min - 1e-9) or np.any(stiffness > k_max + 1e-9):
             raise ValueError(f"saved stiffness {stiffness.tolist()} N/m lies outside its saved range")
         self._set_stiffness(stiffness)
@@ -215,7 +215,7 @@ class ForceScheduledAgent(_UntrainedAgent):
         """Scheduled stiffness (n,) in N/m for a sensed force ``f_ext`` (3,) in N."""
         binding = self._require_binding()
         k = np.abs(np.asarray(f_ext, dtype=float)[self._axes]) / self.config.d_allow
-        return np.clip(k, binding.stiffness_min, binding.stiffness_max)
+        return np.clip(k, binding.action_low, binding.action_high)
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """Action for the stiffness scheduled on the observation's f_ext."""

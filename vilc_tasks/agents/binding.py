@@ -8,15 +8,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
 
+from vilc_tasks.contract import action_bounds
 from vilc_tasks.specs.base import ACTION_KINDS, ACTION_MAPS, F_EXT_TIMINGS, action_to_values, values_to_action
 
 TRANSLATIONAL_AXES: Tuple[str, ...] = ("x", "y", "z")
+#: keys of binding files written before the action bounds were renamed
+_FORMER_KEYS = {"stiffness_min": "action_low", "stiffness_max": "action_high"}
+
+
+def _warn_former(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated: use {new}", DeprecationWarning, stacklevel=3)
 
 
 @dataclass(frozen=True)
@@ -27,8 +35,9 @@ class EnvBinding:
         obs_dim: length of the flat observation vector.
         action_dim: number n of adapted DoFs (= action length).
         adapted_dofs: names of the adapted DoFs, e.g. ``("z",)`` or ``("x", "y")``.
-        stiffness_min: (n,) stiffness at action -1 (N/m).
-        stiffness_max: (n,) stiffness at action +1 (N/m).
+        action_low: (n,) value at action -1 of each action entry: stiffness (N/m), or a
+            force gain in its own unit (``action_kind == "force_gains"``).
+        action_high: (n,) value at action +1 of each action entry.
         obs_layout: observation part name -> ``(start, stop)`` index range.
         control_dt: agent decision period (s).
         supports_adaptive_law: whether the task's controller has its own adaptive law.
@@ -44,8 +53,8 @@ class EnvBinding:
     obs_dim: int
     action_dim: int
     adapted_dofs: Tuple[str, ...]
-    stiffness_min: Tuple[float, ...]
-    stiffness_max: Tuple[float, ...]
+    action_low: Tuple[float, ...]
+    action_high: Tuple[float, ...]
     obs_layout: Mapping[str, Tuple[int, int]]
     control_dt: float
     supports_adaptive_law: bool = False
@@ -63,21 +72,21 @@ class EnvBinding:
             problems.append(f"action_map {self.action_map!r} is not one of {ACTION_MAPS}")
         if self.f_ext_timing not in F_EXT_TIMINGS:
             problems.append(f"f_ext_timing {self.f_ext_timing!r} is not one of {F_EXT_TIMINGS}")
-        if self.action_map == "log" and not all(lo > 0 for lo in self.stiffness_min):
-            problems.append(f"a log action map needs positive lower bounds, got {self.stiffness_min}")
+        if self.action_map == "log" and not all(lo > 0 for lo in self.action_low):
+            problems.append(f"a log action map needs positive lower bounds, got {self.action_low}")
         if self.obs_dim <= 0 or n <= 0:
             problems.append(f"obs_dim={self.obs_dim} and action_dim={n} must be positive")
         if len(self.adapted_dofs) != n:
             problems.append(f"{len(self.adapted_dofs)} adapted_dofs {self.adapted_dofs} for action_dim={n}")
-        if len(self.stiffness_min) != n or len(self.stiffness_max) != n:
+        if len(self.action_low) != n or len(self.action_high) != n:
             problems.append(
-                f"stiffness bounds of lengths {len(self.stiffness_min)}/{len(self.stiffness_max)} "
+                f"action bounds of lengths {len(self.action_low)}/{len(self.action_high)} "
                 f"for action_dim={n}"
             )
-        elif not all(0.0 <= lo < hi and math.isfinite(hi) for lo, hi in zip(self.stiffness_min, self.stiffness_max)):
+        elif not all(0.0 <= lo < hi and math.isfinite(hi) for lo, hi in zip(self.action_low, self.action_high)):
             problems.append(
-                f"stiffness bounds must satisfy 0 <= K_min < K_max < inf, got "
-                f"K_min={self.stiffness_min}, K_max={self.stiffness_max}"
+                f"action bounds must satisfy 0 <= low < high < inf, got "
+                f"low={self.action_low}, high={self.action_high}"
             )
         for key, (start, stop) in self.obs_layout.items():
             if not 0 <= start < stop <= self.obs_dim:
@@ -95,12 +104,12 @@ class EnvBinding:
             ValueError: naming the first contract attribute the env lacks or breaks.
         """
         base = env.unwrapped
+        bounds = action_bounds(base)
         missing = [
             attr
-            for attr in ("obs_layout", "adapted_dofs", "stiffness_min", "stiffness_max",
-                         "stiffness_to_action", "action_to_stiffness")
+            for attr in ("obs_layout", "adapted_dofs", "stiffness_to_action", "action_to_stiffness")
             if not hasattr(base, attr)
-        ]
+        ] + ([] if bounds is not None else ["action_low", "action_high"])
         if missing:
             raise ValueError(f"{type(base).__name__} lacks {missing} required by the vilc env contract")
         obs_space, act_space = env.observation_space, env.action_space
@@ -119,8 +128,8 @@ class EnvBinding:
             obs_dim=int(obs_space.shape[0]),
             action_dim=int(act_space.shape[0]),
             adapted_dofs=tuple(str(d) for d in base.adapted_dofs),
-            stiffness_min=tuple(float(k) for k in np.ravel(base.stiffness_min)),
-            stiffness_max=tuple(float(k) for k in np.ravel(base.stiffness_max)),
+            action_low=tuple(float(k) for k in np.ravel(bounds[0])),
+            action_high=tuple(float(k) for k in np.ravel(bounds[1])),
             obs_layout=layout,
             control_dt=float(getattr(base, "control_dt", 0.1)),
             supports_adaptive_law=bool(getattr(base, "supports_adaptive_law", False)),
@@ -135,7 +144,7 @@ class EnvBinding:
     def _check_action_map(self, base: Any) -> None:
         """Agents replicate the env's stiffness <-> action map to act without an env;
         make sure that map is the (linear or log) one the binding records."""
-        k_min, k_max = np.asarray(self.stiffness_min), np.asarray(self.stiffness_max)
+        k_min, k_max = np.asarray(self.action_low), np.asarray(self.action_high)
         mid = np.sqrt(k_min * k_max) if self.action_map == "log" else 0.5 * (k_min + k_max)
         for k, a in ((k_min, -1.0), (k_max, 1.0), (mid, 0.0)):
             got = np.asarray(base.stiffness_to_action(k), dtype=float)
@@ -152,6 +161,7 @@ class EnvBinding:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "EnvBinding":
+        data = {_FORMER_KEYS.get(k, k): v for k, v in data.items()}  # files written before the rename
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         missing = sorted(f.name for f in dataclasses.fields(cls)
@@ -162,8 +172,8 @@ class EnvBinding:
             obs_dim=int(data["obs_dim"]),
             action_dim=int(data["action_dim"]),
             adapted_dofs=tuple(data["adapted_dofs"]),
-            stiffness_min=tuple(float(k) for k in data["stiffness_min"]),
-            stiffness_max=tuple(float(k) for k in data["stiffness_max"]),
+            action_low=tuple(float(k) for k in data["action_low"]),
+            action_high=tuple(float(k) for k in data["action_high"]),
             obs_layout={str(k): (int(v[0]), int(v[1])) for k, v in data["obs_layout"].items()},
             control_dt=float(data["control_dt"]),
             supports_adaptive_law=bool(data.get("supports_adaptive_law", False)),
@@ -180,17 +190,30 @@ class EnvBinding:
             mine, theirs = getattr(self, name), getattr(other, name)
             if mine != theirs:
                 diffs.append(f"{name} {mine} vs {theirs}")
-        if len(self.stiffness_min) == len(other.stiffness_min) and not (
-            np.allclose(self.stiffness_min, other.stiffness_min)
-            and np.allclose(self.stiffness_max, other.stiffness_max)
+        what, unit = ("stiffness", " N/m") if self.action_kind == "stiffness" else ("gain", "")
+        if len(self.action_low) == len(other.action_low) and not (
+            np.allclose(self.action_low, other.action_low)
+            and np.allclose(self.action_high, other.action_high)
         ):
             diffs.append(
-                f"stiffness range [{list(self.stiffness_min)}, {list(self.stiffness_max)}] vs "
-                f"[{list(other.stiffness_min)}, {list(other.stiffness_max)}] N/m"
+                f"{what} range [{list(self.action_low)}, {list(self.action_high)}] vs "
+                f"[{list(other.action_low)}, {list(other.action_high)}]{unit}"
             )
         if dict(self.obs_layout) != dict(other.obs_layout):
             diffs.append(f"obs_layout {dict(self.obs_layout)} vs {dict(other.obs_layout)}")
         return diffs
+
+    @property
+    def stiffness_min(self) -> Tuple[float, ...]:
+        """Former name of :attr:`action_low` (deprecated)."""
+        _warn_former("EnvBinding.stiffness_min", "action_low")
+        return self.action_low
+
+    @property
+    def stiffness_max(self) -> Tuple[float, ...]:
+        """Former name of :attr:`action_high` (deprecated)."""
+        _warn_former("EnvBinding.stiffness_max", "action_high")
+        return self.action_high
 
     def obs_part(self, obs: np.ndarray, key: str) -> np.ndarray:
         """The named part of a flat observation (e.g. ``"f_ext"``, N, world frame)."""
@@ -214,13 +237,13 @@ class EnvBinding:
 
     def stiffness_to_action(self, stiffness: np.ndarray) -> np.ndarray:
         """Map stiffness (n,) in N/m (or gains) to the normalised action in [-1, 1] (clipped)."""
-        return values_to_action(stiffness, np.asarray(self.stiffness_min), np.asarray(self.stiffness_max),
+        return values_to_action(stiffness, np.asarray(self.action_low), np.asarray(self.action_high),
                                 self.action_map).astype(np.float32)
 
     def action_to_stiffness(self, action: np.ndarray) -> np.ndarray:
         """Map a normalised action (n,) to stiffness in N/m (or gains)."""
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        return action_to_values(a, np.asarray(self.stiffness_min), np.asarray(self.stiffness_max), self.action_map)
+        return action_to_values(a, np.asarray(self.action_low), np.asarray(self.action_high), self.action_map)
 
 
 def env_name(env: gym.Env) -> str:

@@ -7,8 +7,11 @@ independent outputs, n = adapted axes) on
     output (x_{t+1} - x_t, v_{t+1} - v_t)  (m, m/s)
 
 with x the end-effector position, e_t = x_t - goal_t its offset from the
-reference held over the step, v the velocity and f_t the external force acting
-over the step (``f_ext`` of the observation). The thesis's state is the absolute
+reference held over the step, v the velocity and f_t the external force sensed
+when the step starts (``f_ext`` of the observation: on the simulator tasks the
+force of the step before, ``f_ext_timing == "ended"``). The policy sees the same
+reading, so model, rollouts and acting share one sensing delay; a push that
+starts within a step shows in the model's noise until it is sensed. The thesis's state is the absolute
 [x, dx/dt]; using the offset from the reference makes the model independent of
 where the task puts its goal, and a moving reference (Push) enters the rollout
 through the replayed goal sequence: e_{t+1} = e_t + dx - (goal_{t+1} - goal_t).
@@ -360,7 +363,7 @@ class DevilcAgent(Agent):
         goal_steps = torch.as_tensor(np.stack([np.diff(ep.goal, axis=0) for ep in replay]), dtype=dtype)
         starts = torch.as_tensor(np.stack([np.concatenate([ep.e[0], ep.v[0]]) for ep in replay]), dtype=dtype)
         k_range = tuple(torch.as_tensor(np.asarray(k), dtype=dtype)
-                        for k in (self.binding.stiffness_min, self.binding.stiffness_max))
+                        for k in (self.binding.action_low, self.binding.action_high))
         offset, scale = torch.as_tensor(self.in_offset, dtype=dtype), torch.as_tensor(self.in_scale, dtype=dtype)
 
         def objective(thetas: np.ndarray) -> np.ndarray:

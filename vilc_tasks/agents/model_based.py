@@ -94,15 +94,15 @@ def task_spec_of(binding: EnvBinding) -> TaskSpec:
                    if k not in common)
     try:
         if binding.action_kind == "stiffness":
-            if len(set(binding.stiffness_min)) > 1 or len(set(binding.stiffness_max)) > 1:
-                raise ValueError(f"per-axis stiffness bounds {binding.stiffness_min}, {binding.stiffness_max}")
+            if len(set(binding.action_low)) > 1 or len(set(binding.action_high)) > 1:
+                raise ValueError(f"per-axis stiffness bounds {binding.action_low}, {binding.action_high}")
             spec = TaskSpec(name=binding.task_id or "task", adapted_dofs=binding.adapted_dofs,
-                            k_min=binding.stiffness_min[0], k_max=binding.stiffness_max[0], extras=extras,
+                            k_min=binding.action_low[0], k_max=binding.action_high[0], extras=extras,
                             action_map=binding.action_map)
         else:
             spec = TaskSpec(name=binding.task_id or "task", adapted_dofs=binding.adapted_dofs, extras=extras,
                             action_kind=binding.action_kind, action_map=binding.action_map,
-                            action_bounds=tuple(zip(binding.stiffness_min, binding.stiffness_max)))
+                            action_bounds=tuple(zip(binding.action_low, binding.action_high)))
     except ValueError as exc:  # ConfigError is a ValueError
         raise ValueError(f"the binding's action bounds are not those of a vilc task spec: {exc}") from None
     layout = {k: (s.start, s.stop) for k, s in spec.obs_layout.items()}

@@ -121,8 +121,8 @@ class _ImpedanceFeatures:
         self.pos, self.vel, self.f, self.goal = (slice(*lay[k]) for k in ("eef_pos", "eef_vel", "f_ext", "goal_pos"))
         self.axes = list(binding.axis_indices())
         self.fixed = torch.as_tensor(fixed_stiffness, dtype=torch.float32)
-        self.k_min = torch.as_tensor(binding.stiffness_min, dtype=torch.float32)
-        self.k_max = torch.as_tensor(binding.stiffness_max, dtype=torch.float32)
+        self.k_min = torch.as_tensor(binding.action_low, dtype=torch.float32)
+        self.k_max = torch.as_tensor(binding.action_high, dtype=torch.float32)
         self.state_index = torch.cat([torch.arange(*lay[k]) for k in STATE_PARTS])
 
     def stiffness(self, action: torch.Tensor) -> torch.Tensor:

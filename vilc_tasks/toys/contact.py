@@ -22,7 +22,7 @@ log-uniform (``action_map="log"``):
   f_ext[2] > 0; with sensor noise), goal_pos (3, the impedance reference, m),
   force_gains (2, the current (gamma_P, gamma_D), m^2 s and m^2/s),
   f_desired (1, N), phase (1);
-- action (2,) in [-1, 1], mapped linearly to [stiffness_min, stiffness_max],
+- action (2,) in [-1, 1], mapped linearly to [action_low, action_high],
   which hold the bounds of (gamma_P, gamma_D);
 - reward -(f_ext_z - f_d)^2 on the next observation (:meth:`reward_fn`).
 """
@@ -170,8 +170,8 @@ class ForceContactToyEnv(gym.Env):
         self.param_mode = p.param_mode
         self.control_dt = p.control_dt
         self.horizon = p.horizon
-        self.stiffness_min = np.array([p.gamma_p_bounds[0], p.gamma_d_bounds[0]])
-        self.stiffness_max = np.array([p.gamma_p_bounds[1], p.gamma_d_bounds[1]])
+        self.action_low = np.array([p.gamma_p_bounds[0], p.gamma_d_bounds[0]])
+        self.action_high = np.array([p.gamma_p_bounds[1], p.gamma_d_bounds[1]])
         self.obs_layout: Dict[str, slice] = {}
         start = 0
         for name, size in OBS_SIZES:
@@ -187,12 +187,12 @@ class ForceContactToyEnv(gym.Env):
     # -- the vilc contract --------------------------------------------------------------
     def stiffness_to_action(self, params: np.ndarray) -> np.ndarray:
         """Normalised action for controller parameters (gamma_P, gamma_D)."""
-        return stiffness_to_action(np.asarray(params, dtype=float), self.stiffness_min,
-                                   self.stiffness_max).astype(np.float32)
+        return stiffness_to_action(np.asarray(params, dtype=float), self.action_low,
+                                   self.action_high).astype(np.float32)
 
     def action_to_stiffness(self, action: np.ndarray) -> np.ndarray:
         """Controller parameters (gamma_P m^2 s, gamma_D m^2/s) commanded by a normalised action."""
-        return action_to_stiffness(np.asarray(action, dtype=float), self.stiffness_min, self.stiffness_max)
+        return action_to_stiffness(np.asarray(action, dtype=float), self.action_low, self.action_high)
 
     def adaptive_law_action(self) -> np.ndarray:
         """The action of the default law parameters (VICForceConfig: gamma_P 3e-4, gamma_D 5e-2)."""

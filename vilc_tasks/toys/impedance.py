@@ -194,8 +194,8 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         n = len(dofs)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.task_spec.obs_dim,), np.float32)
-        self.stiffness_min = np.full(n, self.task_spec.k_min)
-        self.stiffness_max = np.full(n, self.task_spec.k_max)
+        self.action_low = np.full(n, self.task_spec.k_min)
+        self.action_high = np.full(n, self.task_spec.k_max)
         self.fixed_stiffness = fixed
         self.control_dt = 1.0 / float(control_freq)
         self._axes = np.asarray(self.task_spec.adapted_index)
@@ -222,7 +222,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         self._pos = self._goals[0].copy()
         self._vel = np.zeros(3)
         self._K = self.fixed_stiffness.copy()
-        self._K[self._axes] = np.clip(self._K[self._axes], self.stiffness_min, self.stiffness_max)
+        self._K[self._axes] = np.clip(self._K[self._axes], self.action_low, self.action_high)
         self._n, self._dev_sum, self._dev_max, self._k_sum, self._f_max, self._cost_sum = 0, 0.0, 0.0, 0.0, 0.0, 0.0
         self._needs_reset = False
         self._obs = self._observe()
