@@ -119,6 +119,30 @@ def test_sac_fine_tunes_through_the_wrapper_across_toys(tmp_path):
     assert stats["fine_tuned"] and stats["samples"] == 120
 
 
+def test_sac_with_save_data_carries_its_replay_buffer_through_the_file(tmp_path):
+    """Chunked fine-tuning: the file holds the transitions, and training from it starts with
+    them in the replay buffer (oldest first), then adds the new ones."""
+    agent = SACAgent(**SMALL, save_data=True)
+    agent.train(Target(), budget=130, seed=0)
+    first = agent._data
+    assert first is not None and len(first["rewards"]) == 130
+    path = tmp_path / "chunk1.npz"
+    agent.save(path)
+    again = SACAgent.from_model(str(path), **SMALL, save_data=True)
+    again.train(Target(), 0, 0)
+    np.testing.assert_array_equal(again._data["observations"], first["observations"])
+    again.train(Target(), budget=110, seed=1)
+    both = again._data
+    assert len(both["rewards"]) == 240
+    for key in ("observations", "actions", "rewards", "next_observations"):
+        np.testing.assert_array_equal(both[key][:130], first[key])
+    # without save_data neither the agent nor its file keeps them
+    plain = SACAgent(**SMALL)
+    plain.train(Target(), budget=110, seed=0)
+    plain.save(tmp_path / "plain.npz")
+    assert plain._data is None and not any(k.startswith("data.") for k in np.load(tmp_path / "plain.npz").files)
+
+
 def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task():
     env = CommonStiffness(ImpedanceToy(dofs=("x", "z"), force_profile="sinusoid", force=(5.0, 0.0, 5.0), horizon=8),
                           k_min=10.0, k_max=3000.0)  # other bounds than the task's: actions are re-mapped

@@ -10,15 +10,17 @@ normalised stiffness action in [-1, 1]^n.
 
 Save / load stores the actor's weights (float32), the action bounds and, for
 fine-tuning, the critics' weights and the entropy coefficient as plain arrays,
-so a loaded agent acts exactly like the trained one; the replay buffer is not
-kept (files without critics, from earlier versions, still load and act).
+so a loaded agent acts exactly like the trained one; the replay buffer's
+transitions only with ``save_data=True`` (files without critics, from earlier
+versions, still load and act).
 
 Fine-tuning: ``train`` on an agent that already holds a policy (loaded with
 :meth:`SACAgent.load`, or trained before) continues from its actor, critics and
 entropy coefficient on the env it is given, which must have the same spaces and
 contract (e.g. another task seen through :class:`vilc_tasks.wrappers.CommonStiffness`);
 ``SACConfig(init_from=path)`` starts a new agent from a saved file the same way. The
-replay buffer starts empty, and during the ``learning_starts`` warm-up the actions
+replay buffer starts empty (or with the saved transitions, see ``save_data``), and
+during the ``learning_starts`` warm-up the actions
 come from the loaded (stochastic) policy instead of uniform noise, so the warm-up
 does not throw away what was learnt::
 
@@ -61,11 +63,12 @@ from vilc_tasks.agents.binding import env_name
 __all__ = ["SACAgent", "SACConfig"]
 
 # Attributes of the vilc env contract; an env with none of them is a plain control problem.
-_CONTRACT_ATTRS = ("obs_layout", "adapted_dofs", "stiffness_min", "stiffness_max",
+_CONTRACT_ATTRS = ("obs_layout", "adapted_dofs", "action_low", "action_high",
                    "stiffness_to_action", "action_to_stiffness")
 _ACTOR_PREFIX = "actor."
 _CRITIC_PREFIX = "critic."
 _ENT_KEY = "log_ent_coef"
+_DATA_PREFIX = "data."
 _N_CRITICS = 2  # SB3 SAC's default pair of Q networks
 # Offset between the training env's seed and the evaluation env's, so the two draw different episodes.
 _EVAL_SEED_OFFSET = 1
@@ -102,6 +105,10 @@ class SACConfig:
         init_from: path of a saved SAC agent file (:meth:`SACAgent.save`) to start training
             from (fine-tuning; see the module docstring); its binding must match the env's.
             None: train from scratch, or from the agent's own policy if it holds one.
+        save_data: also keep the replay buffer's transitions after training and write them to
+            the agent file; training that starts from such an agent or file first refills its
+            replay buffer with them (the newest ``buffer_size`` of them), so fine-tuning in
+            chunks learns from all its data, as one run would.
     """
 
     learning_rate: float = 3e-4
@@ -122,6 +129,7 @@ class SACConfig:
     checkpoint: Optional[str] = None
     checkpoint_freq: int = 10_000
     init_from: Optional[str] = None
+    save_data: bool = False
 
     def __post_init__(self) -> None:
         for name, minimum in (("buffer_size", 1), ("batch_size", 1), ("learning_starts", 0), ("train_freq", 1),
@@ -175,8 +183,8 @@ def _binding_of(env: gym.Env) -> EnvBinding:
         obs_dim=int(obs_space.shape[0]),
         action_dim=n,
         adapted_dofs=tuple(f"action{i}" for i in range(n)),
-        stiffness_min=(0.0,) * n,
-        stiffness_max=(1.0,) * n,
+        action_low=(0.0,) * n,
+        action_high=(1.0,) * n,
         obs_layout={},
         # Informative only: MuJoCo and classic-control envs expose their step as ``dt``.
         control_dt=float(getattr(base, "dt", 1.0)),
@@ -306,6 +314,28 @@ class _ProgressBar(BaseCallback):
         self._bar.close()
 
 
+def _data_shapes(n: int, obs_dim: int, action_dim: int) -> Dict[str, Tuple[int, ...]]:
+    """Shapes of ``n`` saved transitions' arrays (see :func:`_buffer_data`)."""
+    return {"observations": (n, obs_dim), "next_observations": (n, obs_dim), "actions": (n, action_dim),
+            "rewards": (n,), "dones": (n,), "timeouts": (n,)}
+
+
+def _buffer_data(buffer: Any) -> Dict[str, np.ndarray]:
+    """The transitions an SB3 replay buffer (one env) holds, oldest first, as (N, ...) arrays."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    order = np.r_[buffer.pos:buffer.buffer_size, 0:buffer.pos] if buffer.full else np.arange(n)
+    return {k: np.asarray(getattr(buffer, k)[order, 0]).copy() for k in _data_shapes(0, 0, 0)}
+
+
+def _fill_buffer(buffer: Any, data: Mapping[str, np.ndarray]) -> None:
+    """Put saved transitions (oldest first) into an empty SB3 replay buffer, keeping the newest
+    ``buffer_size`` of them."""
+    n = min(len(data["rewards"]), buffer.buffer_size)
+    for k in _data_shapes(0, 0, 0):
+        getattr(buffer, k)[:n, 0] = data[k][len(data[k]) - n:]
+    buffer.pos, buffer.full = n % buffer.buffer_size, n == buffer.buffer_size
+
+
 class _FineTuneSAC(SAC):
     """SB3 SAC whose warm-up acts with the (loaded) policy instead of uniform random actions;
     gradient steps still wait for ``learning_starts``."""
@@ -328,6 +358,8 @@ class SACAgent(Agent):
         # critics' weights and log entropy coefficient of the policy held (for fine-tuning), or None
         self._critic_state: Optional[Dict[str, np.ndarray]] = None
         self._log_ent_coef: Optional[np.ndarray] = None
+        # replay buffer transitions kept with ``save_data`` (name -> (N, ...) array), or None
+        self._data: Optional[Dict[str, np.ndarray]] = None
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
@@ -423,7 +455,8 @@ class SACAgent(Agent):
             "MlpPolicy",
             env,
             learning_rate=cfg.learning_rate,
-            buffer_size=min(cfg.buffer_size, budget),
+            buffer_size=min(cfg.buffer_size, budget + (0 if start is None or start[3] is None
+                                                        else len(start[3]["rewards"]))),
             learning_starts=cfg.learning_starts,
             batch_size=cfg.batch_size,
             tau=cfg.tau,
@@ -437,7 +470,9 @@ class SACAgent(Agent):
             verbose=0,
         )
         if start is not None:
-            _load_policy(model, *start)
+            _load_policy(model, *start[:3])
+            if start[3] is not None:
+                _fill_buffer(model.replay_buffer, start[3])
         return model
 
     def _callbacks(self, evaluator: Optional[_Evaluator], ckpt: Optional[Path], run: Dict[str, Any],
@@ -458,6 +493,7 @@ class SACAgent(Agent):
         self._critic_state = {k: v.detach().cpu().numpy().copy() for k, v in model.critic.state_dict().items()}
         self._log_ent_coef = (None if model.log_ent_coef is None
                               else model.log_ent_coef.detach().cpu().numpy().reshape(1).astype(np.float32))
+        self._data = _buffer_data(model.replay_buffer) if self.config.save_data else None
 
     def _bind_held(self, env: gym.Env) -> Dict[str, Any]:
         """A budget of 0: bind ``env`` to the held (or ``init_from``) policy without training."""
@@ -471,6 +507,7 @@ class SACAgent(Agent):
             source = SACAgent.load(self.config.init_from)
             self.binding, self._actor = source.binding, source._actor
             self._critic_state, self._log_ent_coef = source._critic_state, source._log_ent_coef
+            self._data = source._data
         self._start_policy(env, binding)  # refuses an env the policy does not fit
         self.binding = binding
         return {"samples": 0, "episodes": 0, "gradient_steps": 0, "fine_tuned": True, "eval": []}
@@ -482,8 +519,9 @@ class SACAgent(Agent):
         return cls(init_from=str(path), **options)
 
     def _start_policy(self, env: gym.Env, binding: EnvBinding) -> Optional[Tuple[Any, ...]]:
-        """(actor state, critic state or None, log entropy coefficient or None) to start from: the
-        held policy, else ``init_from``'s, else None (from scratch); refuses an env it does not fit."""
+        """(actor state, critic state or None, log entropy coefficient or None, saved transitions
+        or None) to start from: the held policy, else ``init_from``'s, else None (from scratch);
+        refuses an env it does not fit."""
         source: Optional[SACAgent] = self if self._actor is not None else None
         where = "the agent's policy"
         if source is None and self.config.init_from is not None:
@@ -506,7 +544,7 @@ class SACAgent(Agent):
             raise ValueError(f"cannot fine-tune {where} on {env_name(env)}: other dimensions (saved vs env): "
                              + "; ".join(diffs))
         actor = {k: v.detach().clone() for k, v in source._actor.state_dict().items()}
-        return actor, source._critic_state, source._log_ent_coef
+        return actor, source._critic_state, source._log_ent_coef, source._data
 
     def _make_eval_env(self, env: gym.Env, budget: int, seed: int) -> Optional[DummyVecEnv]:
         """A seeded second env from ``env``'s gymnasium spec, or None when no evaluation falls in the budget."""
@@ -542,6 +580,8 @@ class SACAgent(Agent):
             arrays.update({_CRITIC_PREFIX + k: np.asarray(v, dtype=np.float32) for k, v in self._critic_state.items()})
         if self._log_ent_coef is not None:
             arrays[_ENT_KEY] = np.asarray(self._log_ent_coef, dtype=np.float32)
+        if self.config.save_data and self._data is not None:
+            arrays.update({_DATA_PREFIX + k: v for k, v in self._data.items()})
         return arrays
 
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
@@ -556,6 +596,10 @@ class SACAgent(Agent):
             expected.update(critic_shapes)
             if _ENT_KEY in arrays:
                 expected[_ENT_KEY] = (1,)
+        data = {k[len(_DATA_PREFIX):]: np.asarray(v) for k, v in arrays.items() if k.startswith(_DATA_PREFIX)}
+        if data:  # written with save_data: the replay buffer's transitions
+            n_data = len(data.get("rewards", ()))
+            expected.update({_DATA_PREFIX + k: shape for k, shape in _data_shapes(n_data, self.binding.obs_dim, n).items()})
         self._expect_arrays(arrays, expected)
         if not all(np.all(np.isfinite(arrays[k])) for k in list(shapes) + list(critic_shapes)):
             raise ValueError("saved actor or critic weights contain NaN or inf")
@@ -568,6 +612,7 @@ class SACAgent(Agent):
         self._critic_state = ({k[len(_CRITIC_PREFIX):]: np.asarray(arrays[k], dtype=np.float32) for k in critic_shapes}
                               if critic_shapes else None)
         self._log_ent_coef = np.asarray(arrays[_ENT_KEY], dtype=np.float32) if _ENT_KEY in arrays else None
+        self._data = data or None
 
     def _build_actor(self, action_space: gym.spaces.Box) -> Actor:
         """An SB3 SAC actor of the bound dimensions and configured widths (what ``MlpPolicy`` builds)."""

@@ -14,10 +14,12 @@ entries are recorded too and retried on the next run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
 import shutil
+import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -380,6 +382,7 @@ def run_entry(
         "eval_time_s": finished - trained,
         "wall_time_s": finished - started,
         "trace": trace,
+        "code": code_version(),
         "finished_at": _now(),
     }
 
@@ -393,8 +396,9 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
     Between chunks the agent is written to ``folder`` and read back with ``from_model`` (a
     PETS agent keeps its transitions: ``save_data``), so a killed entry resumes from its last
     chunk (with no ``folder``, a temporary one); chunk ``c`` trains with seed
-    ``seed + 1000 * (c + 1)``. The replay buffer of an agent whose file does not hold one
-    (SAC) restarts at every chunk.
+    ``seed + 1000 * (c + 1)``. An agent whose options have ``save_data`` (PETS's transitions,
+    SAC's replay buffer) writes its data with it, so every chunk learns from all the
+    fine-tuning data so far.
 
     Returns:
         The fine-tuned agent and its training stats: ``samples`` (fine-tuning env steps),
@@ -425,8 +429,13 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
             state = json.loads(state_file.read_text())
             agent = reload(state["agent_file"])
         else:
-            state = {"samples": 0, "curve": [], "chunks": [], "agent_file": None}
-            agent.train(env, 0, seed)  # bind the transferred agent to this task
+            # the transferred agent, bound to this task and rebuilt with the fine-tuning options
+            # (save_data: the first chunk's data is kept too)
+            state = {"samples": 0, "curve": [], "chunks": [], "agent_file": "agent-0.npz"}
+            agent.train(env, 0, seed)
+            folder.mkdir(parents=True, exist_ok=True)
+            agent.save(folder / state["agent_file"])
+            agent = reload(state["agent_file"])
             evaluate(agent)
         while state["samples"] < tune.budget:
             chunk = len(state["chunks"])
@@ -513,6 +522,26 @@ def _checkpoint_path(agent_name: str, task: str, seed: int, profile: Profile,
 def _remove(checkpoint: Optional[Path]) -> None:
     if checkpoint is not None and checkpoint.exists():
         shutil.rmtree(checkpoint) if checkpoint.is_dir() else checkpoint.unlink()
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> Dict[str, Any]:
+    """What code made a record: the package version and, in a git checkout, the commit and
+    whether tracked files differed from it (``None`` where git cannot tell)."""
+    from vilc_tasks import __version__
+
+    root = Path(__file__).resolve().parents[2]
+
+    def git(*args: str) -> Optional[str]:
+        try:
+            done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"version": __version__, "commit": commit, "modified": None if status is None else bool(status)}
 
 
 def _now() -> str:
