@@ -17,6 +17,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
+from vilc_tasks.bench.claims import claims_table
 from vilc_tasks.bench.plots import (  # noqa: F401  (re-exported)
     LEARNING_CURVE_KEYS, learning_curves, plot_learning_curves, plot_task_traces, plot_traces, sample_curves,
 )
@@ -126,6 +127,12 @@ def _member_profile(member: Union[str, Profile]) -> Tuple[str, Optional[Profile]
     return str(member), PROFILES.get(str(member))
 
 
+def _group_records(top_dir: Path, members: Sequence[Union[str, Profile]]) -> List[Dict[str, Any]]:
+    """Every record of the group's members' results files (those that exist)."""
+    paths = (Path(top_dir) / _member_profile(m)[0] / RESULTS_FILE for m in members)
+    return [r for path in paths if path.exists() for r in read_records(path)]
+
+
 def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], title: str, *,
                        plots: bool = True) -> Path:
     """Write each member's report into ``top_dir/<member>/`` and a combined ``top_dir/README.md``
@@ -169,6 +176,7 @@ def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], ti
                 pending=pending_entries(profile, records) if profile is not None else ())
         except Exception as exc:  # one broken member must not hide the others
             lines += [f"Report failed: {type(exc).__name__}: {exc}", ""]
+    lines += claims_table(_group_records(top_dir, members))
     path = top_dir / GROUP_FILE
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
@@ -205,6 +213,8 @@ def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Prof
         tables = summarise(records)
         body = overall_table(tables) + force_tracking_table(tables) + transfer_table(tables)
         lines += [f"###{line[1:]}" if line.startswith("## ") else line for line in body]  # below the README's own
+    lines += [f"###{line[1:]}" if line.startswith("## ") else line
+              for line in claims_table(_group_records(top_dir, members))]
     lines.append(README_END)
     head, rest = text.split(README_START, 1)
     readme.write_text(head + "\n".join(lines) + rest.split(README_END, 1)[1], encoding="utf-8")

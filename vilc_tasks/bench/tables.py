@@ -279,6 +279,19 @@ def leaderboard_sections(
     return [extra + line if line.startswith("## ") else line for line in lines]
 
 
+def code_line(records: Sequence[Mapping[str, Any]]) -> str:
+    """Which code made the entries: their commits (first 10 hex digits; "(modified)" where tracked
+    files differed from the commit), each with its number of entries, in record order."""
+    counts: Dict[str, int] = {}
+    for r in latest_records(records):
+        code = r.get("code") or {}
+        name = (code.get("commit") or "")[:10] or code.get("version") or "not recorded"
+        if code.get("modified"):
+            name += " (modified)"
+        counts[name] = counts.get(name, 0) + 1
+    return "Code: " + ", ".join(f"`{k}` ({n})" for k, n in counts.items()) + "." if counts else ""
+
+
 def leaderboard_markdown(
     records: Sequence[Mapping[str, Any]],
     *,
@@ -294,7 +307,7 @@ def leaderboard_markdown(
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         f"# {title}", "",
-        f"From `{source}` ({len(latest_records(records))} entries), {stamp}.", "",
+        f"From `{source}` ({len(latest_records(records))} entries), {stamp}. {code_line(records)}", "",
         "Return: sum of rewards (= -cost) per evaluation episode, mean over seeds of each seed's mean "
         "[95% bootstrap interval]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
         "< 1 better). Samples: training env steps per seed. Wall: train + evaluation time per seed (s).", "",

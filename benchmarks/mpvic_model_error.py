@@ -1,0 +1,66 @@
+"""Held-out one-step error of MPVIC's impedance model learnt on CartesianCompliance's training mode.
+
+The training mode draws a new push U(-20, 20) N and goal offset U(-10, 10) cm at every control
+step; the observation that ends a step senses the push and goal that acted during it. This
+learns MPVIC's model (Algorithm 6, ``--budget`` env steps, fast planner) twice: pairing each
+transition with that acted push (the agent's behaviour) and with the previous observation's
+push (what it did before), and prints each model's relative L2 error on the position and
+velocity change of one held-out episode of random stiffness.
+
+    python benchmarks/mpvic_model_error.py [--budget 400] [--backend robosuite]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import vilc_tasks  # noqa: F401  (registers the tasks)
+from vilc_tasks.agents.mpvic import HELD_PARTS, MPVICAgent
+
+
+def random_transitions(env: gym.Env, seed: int):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    rows = []
+    while True:
+        action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        next_obs, _, terminated, truncated, _ = env.step(action)
+        rows.append((obs, action, next_obs))
+        obs = next_obs
+        if terminated or truncated:
+            return [np.array(part) for part in zip(*rows)]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=int, default=400, help="env steps of model learning")
+    parser.add_argument("--backend", default="robosuite", choices=("robosuite", "maniskill"))
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    def make() -> gym.Env:
+        return gym.make("vilc/CartesianCompliance-v0", backend=args.backend, force_profile="train")
+
+    held_out = random_transitions(make(), seed=10_000 + args.seed)
+    for pairing, parts in (("acted push (next observation)", HELD_PARTS), ("previous observation's push", ())):
+        agent = MPVICAgent(preset="fast")
+        agent._held_parts = lambda parts=parts: parts  # how the training set pairs each transition
+        started = time.perf_counter()
+        agent.train(make(), budget=args.budget, seed=args.seed)
+        agent._held_parts = lambda: HELD_PARTS  # score both models on the acted push
+        x, y = agent._training_set(*held_out)
+        x, y = x[: len(held_out[0])], y[: len(held_out[0])]  # the measured rows, not their mirror images
+        with torch.no_grad():
+            pred = agent.model.predict_mean(torch.as_tensor(x)).mean(0).numpy()
+        error = np.linalg.norm(pred - y, axis=0) / np.linalg.norm(y, axis=0)
+        pos, vel = (" / ".join(f"{e:.2f}" for e in part) for part in (error[:3], error[3:]))
+        print(f"{pairing:32s} position x/y/z {pos}  velocity x/y/z {vel}  ({time.perf_counter() - started:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+"""The thesis-claims table: verdicts from the ratio's bootstrap interval, on synthetic records."""
+from __future__ import annotations
+
+import numpy as np
+
+from vilc_tasks.bench.claims import COST, REFERENCE, Claim, check, claims_table
+
+TASK = "vilc/FallingObject-v0"
+
+
+def _records(agent, costs, profile="reference-ch10", metric=None):
+    out = []
+    for seed, c in enumerate(costs):
+        out.append({"status": "ok", "profile": profile, "agent": agent, "task": TASK, "backend": "robosuite",
+                    "seed": seed, "return_mean": -float(c), "metrics": {} if metric is None else {metric: float(c)}})
+    return out
+
+
+CLAIM = Claim("ch. 10", "learnt beats fixed", TASK, COST, "devilc", REFERENCE, experiment="ch10")
+
+
+def test_verdicts_follow_the_interval_of_the_ratio():
+    rng = np.random.default_rng(0)
+    fixed = _records("stiff", 10 + rng.normal(0, 0.1, 5)) + _records("compliant", 100 + rng.normal(0, 1, 5))
+    cheaper = check(CLAIM, fixed + _records("devilc", 5 + rng.normal(0, 0.1, 5)))
+    assert cheaper.verdict == "holds" and cheaper.baseline == "stiff" and cheaper.hi < 1
+    assert abs(cheaper.ratio - 0.5) < 0.02
+    dearer = check(CLAIM, fixed + _records("devilc", 20 + rng.normal(0, 0.1, 5)))
+    assert dearer.verdict == "does not hold" and dearer.lo > 1
+    same = check(CLAIM, fixed + _records("devilc", 10 + rng.normal(0, 3, 5)))
+    assert same.verdict == "not resolved" and same.lo < 1 < same.hi
+
+
+def test_pending_with_fewer_than_two_seeds_and_other_experiments_ignored():
+    fixed = _records("stiff", [10, 11, 9])
+    assert check(CLAIM, fixed + _records("devilc", [5])).verdict == "pending"
+    # the same task recorded by another experiment (ch. 11's FallingObject) does not count
+    other = _records("devilc", [5, 5.1, 4.9], profile="reference-ch11")
+    assert check(CLAIM, fixed + other).verdict == "pending"
+    metric_claim = Claim("ch. 9", "lower mse", TASK, "force_mse", "pilco", "adaptive", experiment="ch10")
+    v = check(metric_claim, _records("pilco", [0.1, 0.12], metric="force_mse")
+              + _records("adaptive", [0.2, 0.21], metric="force_mse"))
+    assert v.verdict == "holds"
+
+
+def test_table_lists_every_claim_with_its_verdict():
+    lines = claims_table(_records("stiff", [10, 11]) + _records("devilc", [5, 6]), [CLAIM, CLAIM])
+    rows = [line for line in lines if line.startswith("| ch. 10")]
+    assert len(rows) == 2 and all("**holds**" in r and "stiff (best fixed)" in r for r in rows)
+    assert "Now: 2 holds." in "\n".join(lines)

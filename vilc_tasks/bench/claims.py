@@ -1,0 +1,175 @@
+"""Which of the thesis's claims the reference results support: each claim compared on our
+recorded entries, with a verdict that a reader can trace to the results files.
+
+A claim says that a method does better (lower) than a baseline on one task and one
+quantity: a task metric (``force_mse``, N^2; ``time_to_steady_state_s``, s) or the episode
+cost (= -return). Ours is the ratio of the method's mean over seeds to the baseline's, with
+a 95% percentile-bootstrap interval (each side's seeds resampled on their own, fixed seed):
+
+- **holds**: the whole interval lies below 1 (the method is lower on every resample);
+- **does not hold**: the whole interval lies above 1;
+- **not resolved**: the interval contains 1 (these seeds cannot tell them apart);
+- **pending**: fewer than two seeds of either side are recorded yet.
+
+The baseline ``REFERENCE`` is the task's reference of the leaderboard (the best
+fixed-stiffness baseline that ran, see :func:`~vilc_tasks.bench.summary.reference_agent`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from vilc_tasks.bench.summary import _bootstrap, latest_records, reference_agent, summarise, task_label
+from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
+
+#: the baseline name that stands for the task's reference (best fixed stiffness)
+REFERENCE = "reference"
+#: the quantity that stands for the episode cost (= -return)
+COST = "cost"
+VERDICTS = ("holds", "does not hold", "not resolved", "pending")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the thesis: ``agent`` is lower than ``baseline`` in ``quantity`` on ``task``.
+
+    Attributes:
+        source: where the thesis makes it.
+        text: the claim in words.
+        task: the task id it is checked on.
+        quantity: a task metric (mean over the evaluation episodes) or :data:`COST`.
+        agent: our label of the method.
+        baseline: our label of what it beats, or :data:`REFERENCE`.
+        thesis: the thesis's own figures, as printed ("" if it gives none).
+        experiment: the profile group member whose records check it (``ch9``, ``ch10``,
+            ``ch11``: records of a profile named ``<group>-<experiment>``).
+    """
+
+    source: str
+    text: str
+    task: str
+    quantity: str
+    agent: str
+    baseline: str
+    thesis: str = ""
+    experiment: str = ""
+
+
+def _ch9(task: str, controller: str, mse: str) -> Tuple[Claim, ...]:
+    claims = []
+    for agent, gains in (("pilco", "held per episode"), ("pilco-feedback", "state feedback")):
+        claims += [
+            Claim("ch. 9", f"PILCO-learnt gains ({gains}) track the force of {controller} better than the hand-set ones",
+                  task, "force_mse", agent, "adaptive", mse, "ch9"),
+            Claim("ch. 9", f"PILCO-learnt gains ({gains}) reach steady state sooner on {controller}",
+                  task, "time_to_steady_state_s", agent, "adaptive", "1.5 -> 0.35 s", "ch9"),
+        ]
+    return tuple(claims)
+
+
+CH10_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0", "vilc/WaterPouring-v0")
+CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpening-v0")
+
+#: the claims checked, in the order the README lists them
+CLAIMS: Tuple[Claim, ...] = (
+    *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2"),
+    *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2"),
+    *(Claim("ch. 10", "DEVILC's learnt stiffness costs less than the best fixed stiffness", task, COST, "devilc",
+            REFERENCE, experiment="ch10") for task in CH10_TASKS),
+    Claim("ch. 11", "MPVIC costs less than the best fixed stiffness on the task it learnt on",
+          "vilc/CartesianCompliance-v0", COST, "mpvic", REFERENCE, experiment="ch11"),
+    *(Claim("ch. 11", "MPVIC, transferred with no retraining, costs less than the best fixed stiffness", task, COST,
+            "mpvic", REFERENCE, experiment="ch11") for task in CH11_TRANSFER_TASKS),
+    *(Claim("ch. 11 (Table 11.2)", f"transferred MPVIC costs less than {learner.upper()} transferred from task a",
+            task, COST, "mpvic", learner, experiment="ch11") for learner in ("sac", "pets") for task in CH11_TRANSFER_TASKS),
+)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A claim checked on the records: the two sides' means, their ratio with its interval."""
+
+    claim: Claim
+    verdict: str
+    agent_mean: float = math.nan
+    baseline_mean: float = math.nan
+    baseline: str = ""
+    ratio: float = math.nan
+    lo: float = math.nan
+    hi: float = math.nan
+    seeds: Tuple[int, int] = (0, 0)
+
+
+def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str) -> np.ndarray:
+    values = []
+    for r in records:
+        if r.get("status") != "ok" or r["task"] != task or r["agent"] != agent:
+            continue
+        value = -float(r["return_mean"]) if quantity == COST else r.get("metrics", {}).get(quantity)
+        if value is not None and math.isfinite(value):
+            values.append(float(value))
+    return np.asarray(values, dtype=float)
+
+
+def check(claim: Claim, records: Iterable[Mapping[str, Any]]) -> Verdict:
+    """The verdict of ``claim`` on ``records``: those of its task, from a profile of its experiment."""
+    recs = [r for r in latest_records(records)
+            if not claim.experiment or str(r.get("profile", "")).endswith(f"-{claim.experiment}")]
+    baseline = claim.baseline
+    if baseline == REFERENCE:
+        ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
+        baseline = ref.agent if ref is not None else ""
+    a = _per_seed(recs, claim.task, claim.agent, claim.quantity)
+    b = _per_seed(recs, claim.task, baseline, claim.quantity) if baseline else np.zeros(0)
+    if a.size < 2 or b.size < 2:
+        return Verdict(claim, "pending", baseline=baseline, seeds=(int(a.size), int(b.size)))
+    ratio = float(a.mean() / b.mean()) if b.mean() != 0 else math.nan
+    if np.all(a == a[0]) and np.all(b == b[0]):
+        lo = hi = ratio
+    else:
+        lo, hi = _bootstrap([a, b], lambda x, y, axis=-1: np.mean(x, axis=axis) / np.mean(y, axis=axis))
+    verdict = "holds" if hi < 1 else "does not hold" if lo > 1 else "not resolved"
+    return Verdict(claim, verdict, float(a.mean()), float(b.mean()), baseline, ratio, lo, hi, (int(a.size), int(b.size)))
+
+
+def _num(x: float) -> str:
+    if not math.isfinite(x):
+        return "-"
+    return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
+
+
+def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS) -> List[str]:
+    """The Markdown section "Which thesis claims hold": one row per claim, with its verdict."""
+    recs = list(records)
+    rows: List[List[str]] = []
+    counts: Dict[str, int] = {v: 0 for v in VERDICTS}
+    for claim in claims:
+        v = check(claim, recs)
+        counts[v.verdict] += 1
+        what = "cost" if claim.quantity == COST else claim.quantity
+        if v.verdict == "pending":
+            ours = f"{v.seeds[0]} / {v.seeds[1]} seeds recorded"
+        else:
+            ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)}: ratio {_num(v.ratio)} "
+                    f"[{_num(v.lo)}, {_num(v.hi)}] ({v.seeds[0]} / {v.seeds[1]} seeds)")
+        against = claim.baseline
+        if claim.baseline == REFERENCE:
+            against = f"{v.baseline} (best fixed)" if v.baseline else "best fixed stiffness"
+        rows.append([claim.source, claim.text, task_label(claim.task), f"{claim.agent} vs {against}", what,
+                     claim.thesis or "-", ours, f"**{v.verdict}**"])
+    tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)
+    header = ["Thesis", "Claim", "Task", "Compared", "Quantity", "Thesis figures", "Ours: mean vs mean, ratio [95% CI]",
+              "Verdict"]
+    return (["## Which thesis claims hold", "",
+             "Each claim compared on the recorded entries: the ratio of the method's mean over seeds to the "
+             "baseline's (lower is better for every quantity here; cost = -return per episode), with a 95% "
+             "bootstrap interval over seeds. Holds: the interval lies below 1; does not hold: above 1; not "
+             f"resolved: it contains 1; pending: fewer than 2 seeds of a side recorded. Now: {tally}.", "",
+             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            + ["| " + " | ".join(r) + " |" for r in rows] + [""])
+
+
+__all__ = ["CLAIMS", "COST", "REFERENCE", "VERDICTS", "Claim", "Verdict", "check", "claims_table"]
