@@ -9,6 +9,7 @@ import vilc_tasks  # noqa: F401
 from vilc_tasks import CommonStiffness
 from vilc_tasks.agents.base import EnvBinding, make_agent
 from vilc_tasks.specs.base import LINEAR_Q_SLOPE, impedance_cost
+from vilc_tasks.specs.cartesian_compliance import CARTESIAN_COMPLIANCE
 
 
 def _run(env, actions, seed=0):
@@ -82,7 +83,7 @@ def test_linear_q_grows_with_the_deviation_on_real_transitions():
         assert (-r_l - stiff) == pytest.approx((-r_c - stiff) * (1.0 + LINEAR_Q_SLOPE * d), rel=1e-6)
     assert max(devs) > 0.02  # the check covers deviations where linear Q is > 3 Q
     # the effective Q (tracking cost / squared deviation) is linear in the deviation
-    lin = vilc_tasks.specs.tasks.CARTESIAN_COMPLIANCE.cost_weights(q_mode="linear")
+    lin = CARTESIAN_COMPLIANCE.cost_weights(q_mode="linear")
     d = np.array([0.001, 0.01, 0.1])
     err = np.stack([d, 0 * d, 0 * d], -1)
     q_eff = impedance_cost(err, np.zeros_like(err), np.zeros((3, 1)), lin) / d ** 2
