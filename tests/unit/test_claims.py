@@ -46,5 +46,5 @@ def test_pending_with_fewer_than_two_seeds_and_other_experiments_ignored():
 def test_table_lists_every_claim_with_its_verdict():
     lines = claims_table(_records("stiff", [10, 11]) + _records("devilc", [5, 6]), [CLAIM, CLAIM])
     rows = [line for line in lines if line.startswith("| ch. 10")]
-    assert len(rows) == 2 and all("**holds**" in r and "stiff (best fixed)" in r for r in rows)
+    assert len(rows) == 2 and all("**holds**" in r and "stiff (the better fixed)" in r for r in rows)
     assert "Now: 2 holds." in "\n".join(lines)

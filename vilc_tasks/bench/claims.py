@@ -11,8 +11,9 @@ a 95% percentile-bootstrap interval (each side's seeds resampled on their own, f
 - **not resolved**: the interval contains 1 (these seeds cannot tell them apart);
 - **pending**: fewer than two seeds of either side are recorded yet.
 
-The baseline ``REFERENCE`` is the task's reference of the leaderboard (the best
-fixed-stiffness baseline that ran, see :func:`~vilc_tasks.bench.summary.reference_agent`).
+The baseline ``REFERENCE`` is the task's reference of the leaderboard: the better of the
+fixed-stiffness baselines that ran (compliant at K_min, stiff at K_max; see
+:func:`~vilc_tasks.bench.summary.reference_agent`), not the best stiffness of a sweep.
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ import numpy as np
 from vilc_tasks.bench.summary import _bootstrap, latest_records, reference_agent, summarise, task_label
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
 
-#: the baseline name that stands for the task's reference (best fixed stiffness)
+#: the baseline name that stands for the task's reference: the better of the fixed-stiffness
+#: baselines that ran (compliant at K_min, stiff at K_max), not the best K of a sweep
 REFERENCE = "reference"
 #: the quantity that stands for the episode cost (= -return)
 COST = "cost"
@@ -77,11 +79,11 @@ CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpen
 CLAIMS: Tuple[Claim, ...] = (
     *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2"),
     *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2"),
-    *(Claim("ch. 10", "DEVILC's learnt stiffness costs less than the best fixed stiffness", task, COST, "devilc",
+    *(Claim("ch. 10", "DEVILC's learnt stiffness costs less than fixed stiffness (the better of K_min and K_max)", task, COST, "devilc",
             REFERENCE, experiment="ch10") for task in CH10_TASKS),
-    Claim("ch. 11", "MPVIC costs less than the best fixed stiffness on the task it learnt on",
+    Claim("ch. 11", "MPVIC costs less than fixed stiffness (the better of K_min and K_max) on the task it learnt on",
           "vilc/CartesianCompliance-v0", COST, "mpvic", REFERENCE, experiment="ch11"),
-    *(Claim("ch. 11", "MPVIC, transferred with no retraining, costs less than the best fixed stiffness", task, COST,
+    *(Claim("ch. 11", "MPVIC, transferred with no retraining, costs less than fixed stiffness (the better of K_min and K_max)", task, COST,
             "mpvic", REFERENCE, experiment="ch11") for task in CH11_TRANSFER_TASKS),
     *(Claim("ch. 11 (Table 11.2)", f"transferred MPVIC costs less than {learner.upper()} transferred from task a",
             task, COST, "mpvic", learner, experiment="ch11") for learner in ("sac", "pets") for task in CH11_TRANSFER_TASKS),
@@ -157,7 +159,7 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
                     f"[{_num(v.lo)}, {_num(v.hi)}] ({v.seeds[0]} / {v.seeds[1]} seeds)")
         against = claim.baseline
         if claim.baseline == REFERENCE:
-            against = f"{v.baseline} (best fixed)" if v.baseline else "best fixed stiffness"
+            against = f"{v.baseline} (the better fixed)" if v.baseline else "the better fixed stiffness"
         rows.append([claim.source, claim.text, task_label(claim.task), f"{claim.agent} vs {against}", what,
                      claim.thesis or "-", ours, f"**{v.verdict}**"])
     tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)
