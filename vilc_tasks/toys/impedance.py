@@ -112,8 +112,9 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
     step that just ended, as a wrist sensor reads them on the simulator tasks
     (zero force and the first step's goal at reset); with ``"ahead"`` they are
     those of the coming step, announced one step early (a feed-forward signal
-    that no simulator task gives: it takes the sensing delay out of a test). Action: normalised stiffness of
-    the adapted axes in [-1, 1]; the other axes keep ``fixed_stiffness``.
+    that no simulator task gives: it takes the sensing delay out of a test).
+    Action: normalised stiffness of the adapted axes in [-1, 1]; the other axes
+    keep ``fixed_stiffness``.
     Reward: the spec's pure reward (thesis eq. 11.2). The episode is truncated
     after ``horizon`` steps; it never terminates.
 
