@@ -33,18 +33,18 @@ def test_verdicts_follow_the_interval_of_the_ratio():
 
 def test_pending_with_fewer_than_two_seeds_and_other_experiments_ignored():
     fixed = _records("stiff", [10, 11, 9])
-    assert check(CLAIM, fixed + _records("devilc", [5])).verdict == "pending"
+    assert check(CLAIM, fixed + _records("devilc", [5, 5.2])).verdict == "pending"  # 2 seeds: too few
     # the same task recorded by another experiment (ch. 11's FallingObject) does not count
     other = _records("devilc", [5, 5.1, 4.9], profile="reference-ch11")
     assert check(CLAIM, fixed + other).verdict == "pending"
     metric_claim = Claim("ch. 9", "lower mse", TASK, "force_mse", "pilco", "adaptive", experiment="ch10")
-    v = check(metric_claim, _records("pilco", [0.1, 0.12], metric="force_mse")
-              + _records("adaptive", [0.2, 0.21], metric="force_mse"))
+    v = check(metric_claim, _records("pilco", [0.1, 0.12, 0.11], metric="force_mse")
+              + _records("adaptive", [0.2, 0.21, 0.22], metric="force_mse"))
     assert v.verdict == "holds"
 
 
 def test_table_lists_every_claim_with_its_verdict():
-    lines = claims_table(_records("stiff", [10, 11]) + _records("devilc", [5, 6]), [CLAIM, CLAIM])
+    lines = claims_table(_records("stiff", [10, 11, 12]) + _records("devilc", [5, 6, 5.5]), [CLAIM, CLAIM])
     rows = [line for line in lines if line.startswith("| ch. 10")]
     assert len(rows) == 2 and all("**holds**" in r and "stiff (the better fixed)" in r for r in rows)
     assert "Now: 2 holds." in "\n".join(lines)

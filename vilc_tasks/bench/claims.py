@@ -9,7 +9,8 @@ a 95% percentile-bootstrap interval (each side's seeds resampled on their own, f
 - **holds**: the whole interval lies below 1 (the method is lower on every resample);
 - **does not hold**: the whole interval lies above 1;
 - **not resolved**: the interval contains 1 (these seeds cannot tell them apart);
-- **pending**: fewer than two seeds of either side are recorded yet.
+- **pending**: fewer than :data:`MIN_SEEDS` seeds of either side are recorded yet (with two, a
+  percentile bootstrap has three distinct resamples per side: no interval worth the name).
 
 The baseline ``REFERENCE`` is the task's reference of the leaderboard: the better of the
 fixed-stiffness baselines that ran (compliant at K_min, stiff at K_max; see
@@ -32,6 +33,8 @@ REFERENCE = "reference"
 #: the quantity that stands for the episode cost (= -return)
 COST = "cost"
 VERDICTS = ("holds", "does not hold", "not resolved", "pending")
+#: seeds each side needs before a claim gets a verdict
+MIN_SEEDS = 3
 
 
 @dataclass(frozen=True)
@@ -126,7 +129,7 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]]) -> Verdict:
         baseline = ref.agent if ref is not None else ""
     a = _per_seed(recs, claim.task, claim.agent, claim.quantity)
     b = _per_seed(recs, claim.task, baseline, claim.quantity) if baseline else np.zeros(0)
-    if a.size < 2 or b.size < 2:
+    if a.size < MIN_SEEDS or b.size < MIN_SEEDS:
         return Verdict(claim, "pending", baseline=baseline, seeds=(int(a.size), int(b.size)))
     ratio = float(a.mean() / b.mean()) if b.mean() != 0 else math.nan
     if np.all(a == a[0]) and np.all(b == b[0]):
@@ -169,9 +172,9 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
              "Each claim compared on the recorded entries: the ratio of the method's mean over seeds to the "
              "baseline's (lower is better for every quantity here; cost = -return per episode), with a 95% "
              "bootstrap interval over seeds. Holds: the interval lies below 1; does not hold: above 1; not "
-             f"resolved: it contains 1; pending: fewer than 2 seeds of a side recorded. Now: {tally}.", "",
+             f"resolved: it contains 1; pending: fewer than {MIN_SEEDS} seeds of a side recorded. Now: {tally}.", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
             + ["| " + " | ".join(r) + " |" for r in rows] + [""])
 
 
-__all__ = ["CLAIMS", "COST", "REFERENCE", "VERDICTS", "Claim", "Verdict", "check", "claims_table"]
+__all__ = ["CLAIMS", "COST", "MIN_SEEDS", "REFERENCE", "VERDICTS", "Claim", "Verdict", "check", "claims_table"]
