@@ -19,20 +19,16 @@ import numpy as np
 import torch
 
 import vilc_tasks  # noqa: F401  (registers the tasks)
+from vilc_tasks.agents.model_based import collect_episode
 from vilc_tasks.agents.mpvic import HELD_PARTS, MPVICAgent
 
 
 def random_transitions(env: gym.Env, seed: int):
-    obs, _ = env.reset(seed=seed)
+    """(obs, actions, next_obs) of one episode of uniformly random stiffness."""
     rng = np.random.default_rng(seed)
-    rows = []
-    while True:
-        action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        next_obs, _, terminated, truncated, _ = env.step(action)
-        rows.append((obs, action, next_obs))
-        obs = next_obs
-        if terminated or truncated:
-            return [np.array(part) for part in zip(*rows)]
+    obs, actions, next_obs, _ = collect_episode(
+        env, lambda _: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32), 10**6, seed)
+    return obs, actions, next_obs
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ import torch
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
 from vilc_tasks.agents.penn import PENN, PENNConfig
+from vilc_tasks.agents.model_based import collect_episode
 from vilc_tasks.agents.mpvic import MPVICAgent
 from vilc_tasks.agents.pets import PETSAgent
 from vilc_tasks.toys.impedance import ImpedanceToy, impedance_step
@@ -168,16 +169,11 @@ def test_mirrored_transitions_are_the_impedance_law_mirrored():
 
 
 def _random_transitions(env, seed):
-    obs, _ = env.reset(seed=seed)
+    """(obs, actions, next_obs) of one episode of uniformly random stiffness."""
     rng = np.random.default_rng(seed)
-    rows = []
-    while True:
-        action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        next_obs, _, terminated, truncated, _ = env.step(action)
-        rows.append((obs, action, next_obs))
-        obs = next_obs
-        if terminated or truncated:
-            return [np.array(part) for part in zip(*rows)]
+    obs, actions, next_obs, _ = collect_episode(
+        env, lambda _: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32), 10**6, seed)
+    return obs, actions, next_obs
 
 
 def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step():
