@@ -197,8 +197,9 @@ class ModelBasedAgent(Agent):
         """
         acted = np.array(obs, copy=True)
         parts = self._held_parts()
-        if parts and self._require_binding().f_ext_timing == "ended":
-            layout = self._require_binding().obs_layout
+        binding = self._require_binding() if parts else None
+        if binding is not None and binding.f_ext_timing == "ended":
+            layout = binding.obs_layout
             for sl in (slice(*layout[p]) for p in parts if p in layout):
                 acted[:, sl] = next_obs[:, sl]
         return self._inputs(acted, actions), self._targets(obs, next_obs)

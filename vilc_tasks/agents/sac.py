@@ -314,6 +314,10 @@ class _ProgressBar(BaseCallback):
         self._bar.close()
 
 
+#: the arrays of an SB3 replay buffer that ``save_data`` keeps
+_DATA_KEYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
 def _data_shapes(n: int, obs_dim: int, action_dim: int) -> Dict[str, Tuple[int, ...]]:
     """Shapes of ``n`` saved transitions' arrays (see :func:`_buffer_data`)."""
     return {"observations": (n, obs_dim), "next_observations": (n, obs_dim), "actions": (n, action_dim),
@@ -324,14 +328,14 @@ def _buffer_data(buffer: Any) -> Dict[str, np.ndarray]:
     """The transitions an SB3 replay buffer (one env) holds, oldest first, as (N, ...) arrays."""
     n = buffer.buffer_size if buffer.full else buffer.pos
     order = np.r_[buffer.pos:buffer.buffer_size, 0:buffer.pos] if buffer.full else np.arange(n)
-    return {k: np.asarray(getattr(buffer, k)[order, 0]).copy() for k in _data_shapes(0, 0, 0)}
+    return {k: np.asarray(getattr(buffer, k)[order, 0]).copy() for k in _DATA_KEYS}
 
 
 def _fill_buffer(buffer: Any, data: Mapping[str, np.ndarray]) -> None:
     """Put saved transitions (oldest first) into an empty SB3 replay buffer, keeping the newest
     ``buffer_size`` of them."""
     n = min(len(data["rewards"]), buffer.buffer_size)
-    for k in _data_shapes(0, 0, 0):
+    for k in _DATA_KEYS:
         getattr(buffer, k)[:n, 0] = data[k][len(data[k]) - n:]
     buffer.pos, buffer.full = n % buffer.buffer_size, n == buffer.buffer_size
 
