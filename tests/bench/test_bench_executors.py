@@ -174,6 +174,7 @@ def test_estimate_calibrates_here_and_schedules_on_workers() -> None:
         assert cost.episode_steps == 20 and 0 < cost.step_s < 1
     pets = est.agents["pets"]
     assert pets.samples == 20 and pets.act_s > 0 and pets.train_s_per_sample >= pets.act_s
+    assert pets.fit_s_per_transition > 0  # its one fit, counted apart from the per-sample cost
     hours = est.process_hours()
     assert set(hours) == {(a, t) for a in ("stiff", "pets") for t in est.tasks}
     assert hours[("pets", "vilc/Push-v0")] > hours[("stiff", "vilc/Push-v0")] > 0

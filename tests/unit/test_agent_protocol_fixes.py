@@ -65,6 +65,20 @@ def test_pets_fine_tunes_a_saved_agent_on_a_new_env(tmp_path):
     assert action.shape == (1,) and np.all(np.abs(action) <= 1.0)
 
 
+def test_pets_fine_tuning_refits_once_its_data_has_grown_past_the_files(tmp_path):
+    """On a refit schedule the file's model counts as fitted on the file's transitions: with 40
+    saved and growth 0.5 the first refit waits for 20 new ones (fits at 60, 90 and 100 transitions)."""
+    env = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
+    source = PETSAgent(save_data=True, **TINY_PETS)
+    source.train(env, budget=40, seed=0)
+    source.save(tmp_path / "source.npz")
+    tuned = PETSAgent(init_from=str(tmp_path / "source.npz"), refit_growth=0.5, **TINY_PETS)
+    stats = tuned.train(ImpedanceToy(dofs=("z",), force_profile="step", horizon=10), budget=60, seed=0)
+    assert stats["prior_samples"] == 40 and stats["fits"] == 3
+    every = PETSAgent(init_from=str(tmp_path / "source.npz"), **TINY_PETS)
+    assert every.train(ImpedanceToy(dofs=("z",), force_profile="step", horizon=10), budget=60, seed=0)["fits"] == 6
+
+
 def test_pets_fine_tuning_with_budget_zero_only_binds_and_acts_like_the_file(tmp_path):
     env = ImpedanceToy(dofs=("z",), force_profile="constant", horizon=10)
     source = PETSAgent(**TINY_PETS)  # no saved transitions: fine-tuning starts from the model alone

@@ -579,3 +579,21 @@ def test_pending_entries_match_records_when_the_profile_names_tasks_short() -> N
                       eval_episodes=1, train_budget=0)
     records = [{"agent": "stiff", "task": "vilc/Push-v0", "seed": 0, "status": "ok"}]
     assert pending_entries(profile, records) == [("stiff", "vilc/Push-v0", 1)]
+
+
+def test_estimate_counts_the_model_fits_of_the_refit_schedule() -> None:
+    """A planner's fits cost seconds per fitted transition times the transitions of every fit:
+    at growth 0 a 20 000-step run of 100-step episodes fits about 100x its data, at 0.1 about 11x;
+    a fine-tuning's later chunks refit on the chunks before as well."""
+    from vilc_tasks.bench.estimate import AgentCost, _fit_seconds
+
+    def cost(growth: float) -> AgentCost:
+        return AgentCost("task", 100, 0.0, 0.0, 0.0, fit_s_per_transition=1e-3, refit_growth=growth)
+
+    every, scheduled = _fit_seconds(cost(0.0), 20_000, 100), _fit_seconds(cost(0.1), 20_000, 100)
+    assert every == pytest.approx(1e-3 * (sum(range(100, 20_000, 100)) + 20_000))
+    assert 10 < scheduled / 20 < 12.5 and every / scheduled > 8
+    assert _fit_seconds(cost(0.1), 0, 100) == 0.0
+    assert _fit_seconds(AgentCost("task", 100, 0.0, 0.0, 0.0), 20_000, 100) == 0.0  # not a planner
+    chunked = _fit_seconds(cost(0.1), 20_000, 100, chunk=5_000)
+    assert chunked > _fit_seconds(cost(0.1), 5_000, 100) * 4  # later chunks start from 5k, 10k, 15k

@@ -11,7 +11,7 @@ import torch
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
 from vilc_tasks.agents.penn import PENN, PENNConfig
-from vilc_tasks.agents.model_based import collect_episode
+from vilc_tasks.agents.model_based import collect_episode, fit_schedule, refit_due
 from vilc_tasks.agents.mpvic import MPVICAgent
 from vilc_tasks.agents.pets import PETSAgent
 from vilc_tasks.toys.impedance import ImpedanceToy, impedance_step
@@ -176,17 +176,19 @@ def _random_transitions(env, seed):
     return obs, actions, next_obs
 
 
-def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step():
+@pytest.mark.parametrize("refit_growth", [0.0, 0.5])
+def test_mpvic_learns_the_impedance_law_from_a_force_redrawn_every_step(refit_growth):
     """Thesis Alg. 6's excitation: a new force U(-20, 20) N and goal offset U(-10, 10) cm at every
     step, sensed one step late as on the simulator tasks. Pairing each transition with the force
     that acted (``next_obs``'s), the model predicts held-out transitions' z change within 20% / 30%
     (position / velocity, relative L2, median over 3 seeds).
 
     Measured (seeds 0-2, 300 samples): 0.04-0.05 / 0.07-0.12; paired with the previous step's
-    force (``obs``'s, as before) 0.77-1.01 / 0.48-0.64: that model had learnt nearly nothing."""
+    force (``obs``'s, as before) 0.77-1.01 / 0.48-0.64: that model had learnt nearly nothing.
+    Refitting only once the data has grown by half (4 fits instead of 6) keeps within the bounds."""
     errors = []
     for seed in (0, 1, 2):
-        agent = MPVICAgent(**SMALL)
+        agent = MPVICAgent(**SMALL, refit_growth=refit_growth)
         agent.train(ImpedanceToy(dofs=("z",), force_profile="train", period=None, horizon=50), budget=300, seed=seed)
         obs, actions, next_obs = _random_transitions(
             ImpedanceToy(dofs=("z",), force_profile="train", period=None, horizon=50), seed=100 + seed)
@@ -267,6 +269,33 @@ def test_bad_options_raise():
         PETSAgent(particles=7)
     with pytest.raises(ValueError, match="valid ones"):
         MPVICAgent(exploration="greedy")
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="refit_growth must be a finite fraction >= 0"):
+            PETSAgent(refit_growth=bad)
+
+
+def test_refit_schedule_grows_the_fits_geometrically():
+    """Every episode refits at growth 0; at 0.1 a 20 000-step run of 100-step episodes fits about
+    11x its final data in all (every episode: about 100x), and a fine-tuning counts its prior."""
+    assert refit_due(500, None, 0.1) and refit_due(101, 100, 0.0)
+    assert not refit_due(109, 100, 0.1) and refit_due(110, 100, 0.1)
+    every = fit_schedule(20_000, 100, 0.0)
+    assert every == list(range(100, 20_000, 100)) + [20_000]  # before each planned episode, then the last
+    scheduled = fit_schedule(20_000, 100, 0.1)
+    # each fit at the first episode end where the data has grown by 10%
+    assert all(refit_due(b, a, 0.1) and not refit_due(b - 100, a, 0.1) for a, b in zip(scheduled[:-2], scheduled[1:-1]))
+    assert sum(every) / 20_000 > 100 and 10 < sum(scheduled) / 20_000 < 12.5
+    tuned = fit_schedule(1_000, 100, 0.1, prior=5_000)
+    assert tuned == [5_500, 6_000]  # first fit once the data has grown by 10%, then the last
+
+
+@pytest.mark.parametrize("agent_cls, growth", [(PETSAgent, 0.0), (PETSAgent, 0.5), (MPVICAgent, 0.5)])
+def test_agents_fit_on_the_schedule(agent_cls, growth):
+    opts = {**SMALL, "max_epochs": 2, "population": 20, "elites": 4, "iterations": 1, "refit_growth": growth}
+    stats = agent_cls(**opts).train(ImpedanceToy(dofs=("z",), force_profile="train", horizon=20), budget=200, seed=0)
+    sizes = fit_schedule(200, 20, growth)
+    assert stats["fits"] == len(sizes) and stats["fit_seconds"] > 0
+    assert len(sizes) == (10 if growth == 0 else 6)  # 9 planned episodes + the last; 20, 40, 60, 100, 160, 200
 
 
 @contextmanager
@@ -311,9 +340,11 @@ def test_interrupted_training_resumes_from_its_checkpoint_to_the_same_result(tmp
         PETSAgent(**opts, checkpoint=str(tmp_path / "bad.npz")).train(env, budget=70, seed=1)
 
 
-def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path):
-    """MPVIC's Algorithm 6 killed mid-training resumes from its checkpoint to the same model."""
-    opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2}
+@pytest.mark.parametrize("refit_growth", [0.0, 0.5])
+def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path, refit_growth):
+    """MPVIC's Algorithm 6 killed mid-training resumes from its checkpoint to the same model (on a
+    refit schedule too: the checkpoint holds when the model was last fitted)."""
+    opts = {**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2, "refit_growth": refit_growth}
 
     def make_env():
         return ImpedanceToy(dofs=("z",), force_profile="train", horizon=20)
@@ -327,5 +358,6 @@ def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path):
     resumed = MPVICAgent(**opts, checkpoint=str(ckpt))
     stats = resumed.train(env, budget=70, seed=2)
     assert stats["samples"] == full_stats["samples"] and stats["eps"] == full_stats["eps"]
+    assert stats["fits"] <= full_stats["fits"]  # the fits before the interruption are not repeated
     for a, b in zip(full.model.state_dict().values(), resumed.model.state_dict().values()):
         assert torch.equal(a, b)

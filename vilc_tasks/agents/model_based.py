@@ -9,6 +9,7 @@ plans on the same objective. PETS (:mod:`~vilc_tasks.agents.pets`) and MPVIC
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, ClassVar, Dict, List, Mapping, Optional, Tuple
 
@@ -40,6 +41,12 @@ class MPCConfig:
         sample_noise: rollouts draw each step from the member's Gaussian (aleatoric
             noise, as PETS); False propagates the member means, and each member then
             needs one particle per sequence.
+        refit_growth: refit the model only once its transitions have grown by this fraction
+            since the last fit (:func:`refit_due`); 0 (default) refits after every episode, as
+            PETS and Algorithm 6 do. A fit over N transitions costs about N x epochs / batch_size
+            gradient steps, so refitting after every 100-step episode of a 20 000-step run costs
+            about 100 fits over the final data; at 0.1 about 11 (the fits grow geometrically).
+            The last fit of a ``train`` always runs.
     """
 
     horizon: int = 5
@@ -56,9 +63,12 @@ class MPCConfig:
     batch_size: int = 256
     lr: float = 1e-3
     sample_noise: bool = True
+    refit_growth: float = 0.0
 
     def __post_init__(self) -> None:
         self.hidden = tuple(int(h) for h in self.hidden)
+        if not (np.isfinite(self.refit_growth) and self.refit_growth >= 0):
+            raise ValueError(f"refit_growth must be a finite fraction >= 0, got {self.refit_growth!r}")
         if self.particles % self.ensemble_size or self.particles <= 0:
             raise ValueError(
                 f"particles ({self.particles}) must be a positive multiple of ensemble_size ({self.ensemble_size})"
@@ -130,6 +140,39 @@ def task_reward_fn(binding: EnvBinding, weights: CostWeights) -> RewardFn:
 
 
 
+def refit_due(samples: int, fitted_at: Optional[int], growth: float) -> bool:
+    """Whether a model last fitted on ``fitted_at`` transitions (None: never) is refitted on ``samples``.
+
+    Due when there is no fit yet, when ``growth`` is 0 (every call), or once the data has grown
+    by the fraction ``growth``: ``samples >= (1 + growth) * fitted_at``.
+    """
+    if fitted_at is None or growth <= 0:
+        return True
+    return samples - fitted_at >= growth * fitted_at * (1.0 - 1e-9)  # 10% of 100 is 10, not 10.000000000000002
+
+
+def fit_schedule(budget: int, episode_steps: int, growth: float, random_episodes: int = 1,
+                 prior: int = 0) -> List[int]:
+    """Transitions of every fit of a ``train`` of ``budget`` steps in episodes of ``episode_steps``.
+
+    ``prior``: transitions a fine-tuning starts from (its file's model was fitted on them). The
+    same :func:`refit_due` as the agents; the last entry is the final fit on everything.
+    """
+    sizes: List[int] = []
+    fitted_at = prior if prior else None
+    samples, episode = 0, 0
+    while samples < budget:
+        planned = prior > 0 or episode >= random_episodes
+        if planned and samples > 0 and refit_due(prior + samples, fitted_at, growth):
+            sizes.append(prior + samples)
+            fitted_at = prior + samples
+        samples += min(episode_steps, budget - samples)
+        episode += 1
+    if samples:
+        sizes.append(prior + samples)
+    return sizes
+
+
 def collect_episode(
     env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], max_steps: int, seed: int
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -171,6 +214,8 @@ class ModelBasedAgent(Agent):
         self.seed = 0
         self._cem: Optional[CEM] = None
         self._disagreement_weight = 0.0
+        self._fitted_at: Optional[int] = None  # transitions of the last fit (refit_due)
+        self._fit_log = {"fits": 0, "fit_seconds": 0.0}
 
     # -- what the model sees (per subclass) ---------------------------------------------
     def _model_dims(self) -> Tuple[int, int]:
@@ -239,10 +284,29 @@ class ModelBasedAgent(Agent):
         self.dynamics = dynamics
 
     def _fit(self, data: List[Tuple[np.ndarray, np.ndarray, np.ndarray]], seed: int) -> Dict[str, Any]:
+        started = time.perf_counter()
         obs, actions, next_obs = (np.concatenate(c) for c in zip(*data))
         if self.model is None:
             self.set_model(self._new_model(seed))
-        return self.model.fit(*self._training_set(obs, actions, next_obs), self.config.fit_config(), seed)
+        fit = self.model.fit(*self._training_set(obs, actions, next_obs), self.config.fit_config(), seed)
+        self._fitted_at = len(obs)
+        self._fit_log["fits"] += 1
+        self._fit_log["fit_seconds"] += time.perf_counter() - started
+        return fit
+
+    def _start_fits(self, fitted_at: Optional[int] = None) -> None:
+        """A new ``train``: no fit counted yet; the model (if any) was fitted on ``fitted_at`` transitions."""
+        self._fitted_at = fitted_at
+        self._fit_log = {"fits": 0, "fit_seconds": 0.0}
+
+    def _fit_if_due(self, data: List[Tuple[np.ndarray, np.ndarray, np.ndarray]], seed: int) -> None:
+        """Refit on ``data`` if the refit schedule says so (``refit_growth``, :func:`refit_due`)."""
+        if refit_due(sum(len(d[0]) for d in data), self._fitted_at, self.config.refit_growth):
+            self._fit(data, seed)
+
+    def _fit_stats(self) -> Dict[str, Any]:
+        """What the fits of the last ``train`` cost: their number and seconds."""
+        return {"fits": self._fit_log["fits"], "fit_seconds": round(self._fit_log["fit_seconds"], 3)}
 
     def _start_planner(self, seed: int) -> None:
         n = self._action_dim()
@@ -298,4 +362,5 @@ class ModelBasedAgent(Agent):
         self._start_planner(int(arrays["seed"]))
 
 
-__all__ = ["MPCConfig", "ModelBasedAgent", "collect_episode", "task_reward_fn", "task_spec_of"]
+__all__ = ["MPCConfig", "ModelBasedAgent", "collect_episode", "fit_schedule", "refit_due", "task_reward_fn",
+           "task_spec_of"]

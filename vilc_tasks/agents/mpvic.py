@@ -22,7 +22,8 @@ charged by the cost as position error, again most at low stiffness.
 Model learning (Algorithm 6), on the training-mode env (CartesianCompliance
 with ``force_profile="train"``, or :class:`~vilc_tasks.toys.impedance.ImpedanceToy`
 with push "train"): random episodes, then episodes of CEM-MPC maximising the
-ensemble disagreement rho (eq. 11.1), the model refit after each. A transition
+ensemble disagreement rho (eq. 11.1), the model refit after each (or on the schedule
+``refit_growth``, warm-started and early-stopped on held-out transitions). A transition
 pairs the state before the step with the force and goal that acted during it,
 those the next observation senses (see ``ModelBasedAgent._training_set``). With
 ``exploration="adaptive"`` the objective is eps rho + (1 - eps) r (eq. 3.2)
@@ -266,17 +267,19 @@ class MPVICAgent(ModelBasedAgent):
         samples, episode, rho_max = 0, 0, 0.0
         ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
         run = run_identity(env, budget, seed, n)
+        self._start_fits()
         if ckpt is not None and ckpt.exists():
             meta, data, model = read_checkpoint(ckpt, run)
             samples, episode, eps_history, rho_max = meta["samples"], meta["episode"], meta["eps"], meta["rho_max"]
             rng.bit_generator.state = meta["rng"]
+            self._start_fits(meta.get("fitted_at"))
             if model is not None:
                 self.set_model(model)
         while samples < budget:
             if episode < cfg.random_episodes:
                 policy = lambda obs: rng.uniform(-1, 1, n).astype(np.float32)  # noqa: E731
             else:
-                self._fit(data, seed + episode)
+                self._fit_if_due(data, seed + episode)
                 if roi is None:  # the region of interest: the inputs of the random episodes
                     first = data[: cfg.random_episodes]
                     roi = torch.as_tensor(self._inputs(*[np.concatenate(c) for c in list(zip(*first))[:2]]))
@@ -297,11 +300,12 @@ class MPVICAgent(ModelBasedAgent):
             episode += 1
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "samples": samples, "episode": episode, "eps": eps_history,
-                                        "rho_max": rho_max, "rng": rng.bit_generator.state}, data, self.model)
+                                        "rho_max": rho_max, "rng": rng.bit_generator.state,
+                                        "fitted_at": self._fitted_at}, data, self.model)
         fit = self._fit(data, seed + episode)
         self._disagreement_weight = 0.0
         self.reset()
-        return {"samples": samples, "episodes": episode, "eps": eps_history, "final_fit": fit}
+        return {"samples": samples, "episodes": episode, "eps": eps_history, "final_fit": fit, **self._fit_stats()}
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """Stiffness action of Algorithm 7: first step of the CEM-MPC plan on the task cost."""

@@ -204,6 +204,11 @@ class PETSAgent(ModelBasedAgent):
         With ``init_from`` (fine-tuning) there are no random episodes: the first episode plans
         with the file's model, then every episode refits it on the file's transitions (if saved)
         and the new ones; a budget of 0 only binds ``env`` to the file's model.
+
+        With ``refit_growth`` > 0 an episode refits only once the transitions have grown by that
+        fraction since the last fit (a fine-tuning's file model counts as fitted on the file's
+        transitions); the fit after the last episode always runs. The result counts the fits
+        and their seconds (``fits``, ``fit_seconds``).
         """
         reason = self.why_not_applicable(env)
         if reason is not None:
@@ -218,10 +223,13 @@ class PETSAgent(ModelBasedAgent):
         data, returns, ends, samples, episode = [], [], [], 0, 0
         ckpt = Path(self.config.checkpoint) if self.config.checkpoint else None
         run = run_identity(env, budget, seed, self._action_dim(), self.config.init_from)
+        prior_samples = int(sum(len(d[0]) for d in prior))
+        self._start_fits(prior_samples or None)
         if ckpt is not None and ckpt.exists():
             meta, data, model = read_checkpoint(ckpt, run)
             returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
             rng.bit_generator.state = meta["rng"]
+            self._start_fits(meta.get("fitted_at", prior_samples or None))
             if model is not None:
                 self.set_model(model)
         n = self._action_dim()
@@ -230,7 +238,7 @@ class PETSAgent(ModelBasedAgent):
                 policy = lambda obs: self._to_env_action(rng.uniform(-1, 1, n).astype(np.float32))  # noqa: E731
             else:
                 if data:  # a fine-tuning's first episode plans with the file's model as it is
-                    self._fit(prior + data, seed + episode)
+                    self._fit_if_due(prior + data, seed + episode)
                 self.reset()
                 policy = lambda obs: self._to_env_action(self._plan(np.asarray(obs, float)))  # noqa: E731
             o, a, nx, ret = collect_episode(env, policy, budget - samples, seed + episode)
@@ -243,14 +251,15 @@ class PETSAgent(ModelBasedAgent):
             episode += 1
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
-                                         "episode": episode, "rng": rng.bit_generator.state}, data, self.model)
+                                         "episode": episode, "rng": rng.bit_generator.state,
+                                         "fitted_at": self._fitted_at}, data, self.model)
         everything = prior + data
         fit = self._fit(everything, seed + episode) if data else None
         self._data = tuple(np.concatenate(c) for c in zip(*everything)) if everything else None
         self.reset()
         return {"samples": samples, "episodes": episode, "episode_returns": returns, "episode_end_samples": ends,
-                "final_fit": fit, "fine_tuned_from": self.config.init_from,
-                "prior_samples": int(sum(len(d[0]) for d in prior))}
+                "final_fit": fit, "fine_tuned_from": self.config.init_from, "prior_samples": prior_samples,
+                **self._fit_stats()}
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """First action of the CEM-MPC plan (normalised on vilc envs, env units otherwise)."""

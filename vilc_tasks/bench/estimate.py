@@ -11,9 +11,12 @@ Calibration, each piece timed here and now:
 An entry's process time is then: env construction + resets + budget x (env step + the agent's
 training time per sample) + evaluation episodes x episode length x (env step + act). The
 training time per sample is the calibration's, and never less than one ``act`` for a planner
-(it plans at every step after its first episode). Learners whose cost grows with their data
-(GP fits, ensemble fits over a growing buffer) cost more per sample late in a long run than
-in the calibration, so their figures are lower bounds.
+(it plans at every step after its first episode). A planner's model fits are counted apart:
+the calibration's seconds per fitted transition times the transitions of every fit of the
+entry's refit schedule (:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's
+chunks start from the transitions of the chunks before). The calibration's fit starts cold
+and runs more epochs than a warm-started one, so that term leans high. PILCO's GP fits grow
+with its data too and are not counted apart: its figures are lower bounds.
 
 Wall time at W workers comes from list scheduling the entries (source models first) on W
 CPUs, each entry holding its CPUs for its estimated time.
@@ -30,6 +33,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from vilc_tasks.agents.base import make_agent, why_not_applicable
+from vilc_tasks.agents.model_based import fit_schedule
 from vilc_tasks.bench.executors import thread_limits
 from vilc_tasks.bench.profiles import PLANNERS, Profile
 from vilc_tasks.bench.runner import (
@@ -55,6 +59,9 @@ class AgentCost:
     train_s_per_sample: float  # beyond the env step
     act_s: float
     train_wall_s: float
+    fit_s_per_transition: float = 0.0  # a planner's model fit, per transition fitted
+    refit_growth: float = 0.0
+    random_episodes: int = 1
 
 
 @dataclass
@@ -171,18 +178,38 @@ def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profi
     if _in_episodes(agent_name, profile):
         samples = int(stats.get("samples", samples * cost.episode_steps)) or samples * cost.episode_steps
     episodes = math.ceil(samples / max(cost.episode_steps, 1))
+    fitting = {}
+    if profile.agent_of(agent_name) in PLANNERS:
+        cfg = agent.config
+        fitted = sum(fit_schedule(samples, cost.episode_steps, cfg.refit_growth, cfg.random_episodes))
+        fit_s = float(stats.get("fit_seconds", 0.0))
+        fitting = dict(fit_s_per_transition=fit_s / max(fitted, 1), refit_growth=cfg.refit_growth,
+                       random_episodes=cfg.random_episodes)
+        train_wall -= fit_s
     per_sample = (train_wall - samples * cost.step_s - episodes * cost.reset_s) / samples
     if profile.agent_of(agent_name) in PLANNERS:
         per_sample = max(per_sample, act_s)
-    return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall)
+    return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall, **fitting)
 
 
-def _entry_seconds(task: TaskCost, agent: Optional[AgentCost], budget: int, episodes: int) -> float:
+def _fit_seconds(agent: Optional[AgentCost], budget: int, episode_steps: int, chunk: int = 0) -> float:
+    """A planner's model fits over a ``train`` of ``budget`` steps (in chunks of ``chunk`` steps,
+    each starting from the transitions of the chunks before: a fine-tuning)."""
+    if agent is None or not agent.fit_s_per_transition or budget <= 0:
+        return 0.0
+    chunk = chunk or budget
+    fitted = sum(sum(fit_schedule(min(chunk, budget - start), episode_steps, agent.refit_growth,
+                                  agent.random_episodes, prior=start))
+                 for start in range(0, budget, chunk))
+    return fitted * agent.fit_s_per_transition
+
+
+def _entry_seconds(task: TaskCost, agent: Optional[AgentCost], budget: int, episodes: int, chunk: int = 0) -> float:
     train_eps = math.ceil(budget / max(task.episode_steps, 1)) if budget else 0
     per_train = task.step_s + (agent.train_s_per_sample if agent else 0.0)
     per_eval = task.step_s + (agent.act_s if agent else 0.0)
     return (task.build_s + (train_eps + episodes) * task.reset_s + budget * per_train
-            + episodes * task.episode_steps * per_eval)
+            + episodes * task.episode_steps * per_eval + _fit_seconds(agent, budget, task.episode_steps, chunk))
 
 
 def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Estimate:
@@ -266,7 +293,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
             tune = profile.finetune[agent]
             evals = (math.ceil(tune.budget / tune.eval_every) + 1) * tune.curve_episodes
             entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(tune.source), tune.budget,
-                                                          profile.eval_episodes + evals)
+                                                          profile.eval_episodes + evals, tune.eval_every)
         elif agent in transfer:
             backend = split_entry_task(task)[1]
             source = entry_task(profile.transfer_source, backend)

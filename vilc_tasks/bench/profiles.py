@@ -434,12 +434,17 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
 
 #: budgets that fit these machines (every entry within 2 process-hours, the whole group about
 #: 30): PILCO and DEVILC as the thesis; MPVIC and PETS 20k samples with the fast planner, SAC 100k
-#: on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task
+#: on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task. MPVIC and PETS refit their
+#: model once its data has grown by 10% (``refit_growth``; the thesis refits after every episode):
+#: a fit over 40k transitions took 132 s warm-started here, and 200 of them would not fit in 2 h
+REFERENCE_REFIT_GROWTH = 0.1
 REFERENCE = _chapters(
     "reference", {"pilco": 15, "devilc": 12, "mpvic": 20_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
     (0, 1, 2),
     {"sac-finetune": FineTune("sac", 50_000, 10_000), "pets-finetune": FineTune("pets", 20_000, 5_000)},
-    {"mpvic": {"preset": "fast"}, "pets": dict(PLANNER_PRESETS["fast"]), "sac": {"eval_freq": 0}}, "reference budgets")
+    {"mpvic": {"preset": "fast", "refit_growth": REFERENCE_REFIT_GROWTH},
+     "pets": {**PLANNER_PRESETS["fast"], "refit_growth": REFERENCE_REFIT_GROWTH}, "sac": {"eval_freq": 0}},
+    "reference budgets")
 #: the thesis's budgets (SAC 500k, PETS and MPVIC 100k, 20 trials), thesis planner settings
 THESIS = _chapters(
     "thesis", {"pilco": 15, "devilc": 12, "mpvic": 100_000, "pets": 100_000, "sac": 500_000}, (0, 1, 2, 3, 4),
