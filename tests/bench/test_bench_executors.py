@@ -184,3 +184,18 @@ def test_estimate_calibrates_here_and_schedules_on_workers() -> None:
     text = format_estimate(est, 2)
     assert "profile tiny: 8 entries (8 applicable, 0 not)" in text
     assert "| pets |" in text and "wall time at 2 worker(s)" in text
+
+
+def test_ray_storage_probe_names_the_nodes_that_do_not_answer_in_time(tmp_path) -> None:
+    pytest.importorskip("ray")
+    from vilc_tasks.bench.executors import ExecutorError, RayExecutor
+
+    with pytest.raises(ExecutorError, match="probe_timeout_s must be"):
+        RayExecutor(num_cpus=1, probe_timeout_s=-1)
+    executor = RayExecutor(num_cpus=1, probe_timeout_s=0)  # no worker answers in no time
+    try:
+        with pytest.raises(ExecutorError, match=r"1 of 1 Ray node\(s\) \(.+\) did not answer the storage probe within 0 s"):
+            executor.check_storage(tmp_path)
+        assert not list(tmp_path.glob(".storage-probe-*"))  # the token is removed
+    finally:
+        executor.close()

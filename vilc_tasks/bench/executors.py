@@ -19,6 +19,7 @@ times.
 """
 from __future__ import annotations
 
+import math
 import os
 import socket
 import threading
@@ -437,14 +438,19 @@ class RayExecutor(Executor):
             starts a local cluster on this machine with ``num_cpus`` CPUs (default: all).
         num_cpus: CPUs of the local cluster; with an address, at most this many CPUs are
             used at once (default: the cluster's).
+        probe_timeout_s: seconds every node has to answer the storage probe
+            (:meth:`check_storage`); a node busy with other work may need long to start a worker.
     """
 
     name = "ray"
 
     def __init__(self, address: Optional[str] = None, *, num_cpus: Optional[int] = None,
-                 max_retries: int = DEFAULT_MAX_RETRIES) -> None:
+                 max_retries: int = DEFAULT_MAX_RETRIES, probe_timeout_s: float = 120.0) -> None:
         if num_cpus is not None and (isinstance(num_cpus, bool) or not isinstance(num_cpus, int) or num_cpus < 1):
             raise ExecutorError(f"--jobs must be a whole number >= 1, got {num_cpus!r}")
+        if not (isinstance(probe_timeout_s, (int, float)) and math.isfinite(probe_timeout_s) and probe_timeout_s >= 0):
+            raise ExecutorError(f"probe_timeout_s must be a finite number of seconds >= 0, got {probe_timeout_s!r}")
+        self.probe_timeout_s = float(probe_timeout_s)
         if address is not None:
             check_address(address)
         ray = _import_ray()
@@ -480,7 +486,14 @@ class RayExecutor(Executor):
             nodes = [n for n in ray.nodes() if n.get("Alive")]
             refs = [probe.options(num_cpus=0, scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False))
                     .remote(str(out_dir), token_name, token) for n in nodes]
-            problems = [p for p in ray.get(refs, timeout=120) if p is not None]
+            _, late = ray.wait(refs, num_returns=len(refs), timeout=self.probe_timeout_s)
+            if late:
+                silent = [n.get("NodeManagerAddress", n["NodeID"]) for n, r in zip(nodes, refs) if r in late]
+                raise ExecutorError(
+                    f"{len(silent)} of {len(nodes)} Ray node(s) ({', '.join(silent)}) did not answer the storage "
+                    f"probe within {self.probe_timeout_s:g} s: a node too busy to start a worker, or one that "
+                    "cannot be reached; retry, or give it longer (RayExecutor(probe_timeout_s=...))")
+            problems = [p for p in ray.get(refs) if p is not None]
         finally:
             (out_dir / token_name).unlink(missing_ok=True)
         if problems:
