@@ -152,3 +152,23 @@ def test_learning_curves_plot_bands_for_fine_tuning_and_episode_costs(tmp_path) 
     assert np.array_equal(band(runs[:2])[0], runs[:2].min(0))  # under 3 seeds: the range
     path = plot_learning_curves(records, tmp_path)[TASK_B]
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_learning_episodes_table_sets_each_training_episode_against_the_evaluated_baselines() -> None:
+    costs = {0: [400.0, 6.0, 3.0], 1: [500.0, 8.0, 2.0], 2: [450.0, 7.0, 4.0]}
+    kinds = ["random", "policy", "policy"]
+    records = [rec("devilc", TASK_B, s, -5.0 - s, samples=300,
+                   train_stats={"episode_costs": c, "episode_kinds": kinds}) for s, c in costs.items()]
+    records += [rec("stiff", TASK_B, s, -4.0) for s in range(3)]
+    records += [rec("compliant", TASK_B, s, -1300.0 + s) for s in range(3)]
+    records += [rec("sac", TASK_B, s, -9.0, samples=1000) for s in range(3)]  # learns in steps: not listed
+    md = leaderboard_markdown(records)
+    table = md.split("Training episodes: the summed cost")[1].split("\n\n")[1]
+    lines = table.splitlines()
+    assert lines[0] == "| Episode | devilc (3 seeds) |"
+    assert lines[2].startswith("| 1 (random) | 450 [") and lines[4].startswith("| 3 | 3.00 [")
+    assert "| evaluated: stiff | 4.00 [4.00, 4.00] |" in lines
+    assert "| evaluated: devilc | 6.00 [" in table and "| evaluated: compliant | 1299 [" in table
+    assert "sac" not in table
+    # a task with no episode learner has no such table
+    assert "Training episodes" not in leaderboard_markdown([r for r in records if r["agent"] != "devilc"])

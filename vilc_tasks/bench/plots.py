@@ -17,7 +17,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from vilc_tasks.bench.summary import latest_records, pointwise_ci, slug, task_label, training_curve
+from vilc_tasks.bench.summary import (  # noqa: F401  (LEARNING_CURVE_KEYS: also read from here)
+    LEARNING_CURVE_KEYS, episode_costs, latest_records, pointwise_ci, slug, task_label, training_curve,
+)
 
 _AXES = ("x", "y", "z")
 #: fewest seeds for a bootstrap band; with fewer the band is the range over seeds
@@ -102,28 +104,16 @@ def plot_traces(records: Iterable[Mapping[str, Any]], plot_dir: Path) -> Dict[st
             for task, per_task in traces.items()}
 
 
-#: per-episode training costs an agent may report in its train stats (DEVILC: summed env
-#: cost; PILCO: force MSE); the first one found is the agent's learning curve
-LEARNING_CURVE_KEYS = ("episode_costs", "episode_force_mse")
-
-
 def learning_curves(records: Iterable[Mapping[str, Any]]) -> Dict[str, Dict[str, np.ndarray]]:
     """Task -> agent -> (seeds, episodes) per-episode training cost normalised by each seed's
     largest episode cost (thesis fig. 10.7); seeds with fewer episodes are cut to the shortest."""
-    raw: Dict[str, Dict[str, List[List[float]]]] = {}
-    for rec in latest_records(records):
-        stats = rec.get("train_stats") or {} if rec["status"] == "ok" else {}
-        key = next((k for k in LEARNING_CURVE_KEYS if stats.get(k)), None)
-        if key is None:
-            continue
-        costs = np.abs(np.asarray(stats[key], dtype=float))
-        if costs.size and np.nanmax(costs) > 0:
-            raw.setdefault(rec["task"], {}).setdefault(rec["agent"], []).append(list(costs / np.nanmax(costs)))
     out: Dict[str, Dict[str, np.ndarray]] = {}
-    for task, agents in raw.items():
-        for agent, runs in agents.items():
-            n = min(len(r) for r in runs)
-            out.setdefault(task, {})[agent] = np.array([r[:n] for r in runs])
+    for task, agents in episode_costs(records).items():
+        for agent, (_, runs) in agents.items():
+            runs = [r / np.nanmax(r) for r in runs if r.size and np.nanmax(r) > 0]
+            if runs:
+                n = min(len(r) for r in runs)
+                out.setdefault(task, {})[agent] = np.array([r[:n] for r in runs])
     return out
 
 

@@ -159,6 +159,24 @@ def geometric_mean_ci(per_task: Sequence[Sequence[float]]) -> Estimate:
 Curve = Tuple[Tuple[float, float], ...]
 
 
+#: per-episode training costs an agent may report in its train stats (DEVILC: summed env
+#: cost; PILCO: force MSE); the first one found is the agent's learning curve
+LEARNING_CURVE_KEYS = ("episode_costs", "episode_force_mse")
+
+
+def episode_costs(records: Iterable[Mapping[str, Any]]) -> Dict[str, Dict[str, Tuple[str, List[np.ndarray]]]]:
+    """Task -> agent -> (key, one array per seed): the cost of every training episode of the
+    agents that learn in episodes (:data:`LEARNING_CURVE_KEYS`), seeds in record order."""
+    out: Dict[str, Dict[str, Tuple[str, List[np.ndarray]]]] = {}
+    for rec in latest_records(records):
+        stats = rec.get("train_stats") or {} if rec["status"] == "ok" else {}
+        key = next((k for k in LEARNING_CURVE_KEYS if stats.get(k)), None)
+        if key is not None:
+            per_task = out.setdefault(rec["task"], {})
+            per_task.setdefault(rec["agent"], (key, []))[1].append(np.abs(np.asarray(stats[key], dtype=float)))
+    return out
+
+
 def training_curve(record: Mapping[str, Any]) -> Curve:
     """(samples, return) points of an entry's training: a fine-tuning's evaluations
     (``curve``, the first at 0 samples), SAC's evaluations (``eval``), or the returns of

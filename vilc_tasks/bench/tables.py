@@ -9,7 +9,8 @@ Cells of a mean over seeds read ``mean [lo, hi]``: the 95% percentile-bootstrap 
 - transfer and fine-tuning (thesis Table 11.2), with the thesis's figures;
 - backend parity (tasks run on more than one simulator);
 - one table per task: return, cost relative to the reference, the task's metrics, samples,
-  wall-clock time and seeds.
+  wall-clock time and seeds; where agents learn in episodes (DEVILC, PILCO), the cost of each
+  training episode against what the other agents' evaluation episodes cost.
 """
 from __future__ import annotations
 
@@ -19,8 +20,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_task
 from vilc_tasks.bench.summary import (
-    FALLBACK_REFERENCE, REFERENCE_AGENTS, AgentSummary, Estimate, curve_samples_to_match, latest_records,
-    overall_scores, short_task_labels, summarise, task_label,
+    FALLBACK_REFERENCE, REFERENCE_AGENTS, AgentSummary, Estimate, bootstrap_ci, curve_samples_to_match,
+    episode_costs, latest_records, overall_scores, short_task_labels, summarise, task_label,
 )
 from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
 
@@ -241,6 +242,46 @@ def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
     return lines + (notes + [""] if notes else [])
 
 
+#: what a training episode's cost is, per :data:`~vilc_tasks.bench.summary.LEARNING_CURVE_KEYS`
+#: key, and the evaluated quantity of the other agents it is set against (None: the episode cost)
+_EPISODE_COST = {"episode_costs": ("summed cost", None), "episode_force_mse": ("force MSE (N^2)", "force_mse")}
+
+
+def learning_episodes_table(task: str, records: Sequence[Mapping[str, Any]],
+                            rows: Sequence[AgentSummary]) -> List[str]:
+    """The cost of every training episode of the agents that learn in episodes (DEVILC,
+    PILCO; thesis figs. 9.5 and 10.7), mean over seeds with its interval, above what each
+    agent's evaluation episodes cost (the fixed baselines, the hand-set gains and the learnt
+    policy itself). Empty if no agent on ``task`` learns in episodes."""
+    learners = episode_costs(records).get(task, {})
+    if not learners:
+        return []
+    names = sorted(learners)
+    key = learners[names[0]][0]
+    meaning, metric = _EPISODE_COST[key]
+    length = max(len(r) for _, runs in learners.values() for r in runs)
+    kinds: Dict[int, str] = {}  # episodes every learner's seeds ran at random (train_stats["episode_kinds"])
+    for rec in latest_records(records):
+        if rec["task"] == task and rec["agent"] in learners and rec["status"] == "ok":
+            for i, kind in enumerate((rec.get("train_stats") or {}).get("episode_kinds") or ()):
+                kinds[i] = kind if kinds.get(i, kind) == kind else "mixed"
+    body = []
+    for i in range(length):
+        label = f"{i + 1} (random)" if kinds.get(i) == "random" else str(i + 1)
+        body.append([label] + [_est(bootstrap_ci([r[i] for r in learners[a][1] if len(r) > i])) for a in names])
+    for s in rows:
+        if s.status != "ok" or (s.agent not in learners and s.samples > 0):
+            continue
+        value = s.metrics.get(metric) if metric else Estimate(-s.ret.mean, -s.ret.hi, -s.ret.lo, s.ret.n)
+        if value is not None:  # a learnt policy's in its own column, a baseline's in every column
+            body.append([f"evaluated: {s.agent}"] + [_est(value) if s.agent == a or s.agent not in learners
+                                                       else "" for a in names])
+    seeds = {a: len(learners[a][1]) for a in names}
+    return ([f"Training episodes: the {meaning} of each learning episode, mean over seeds; below, the {meaning} "
+             "of an evaluation episode of each agent that did not learn here, and of the learnt policy.", ""]
+            + _table(["Episode"] + [f"{a} ({seeds[a]} seeds)" for a in names], body) + [""])
+
+
 def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
     """A list of (agent, task, seed) entries not in the results yet; empty if none."""
     if not pending:
@@ -272,6 +313,7 @@ def leaderboard_sections(
             lines += task_table(task, rows)
             if plots and task in plots:
                 lines += [f"![{task_label(task)} profiles]({plots[task]})", ""]
+            lines += learning_episodes_table(task, records, rows)
             if learning_plots and task in learning_plots:
                 lines += [f"![{task_label(task)} learning curves]({learning_plots[task]})", ""]
     lines += pending_lines(pending)
