@@ -170,5 +170,9 @@ def test_learning_episodes_table_sets_each_training_episode_against_the_evaluate
     assert "| evaluated: stiff | 4.00 [4.00, 4.00] |" in lines
     assert "| evaluated: devilc | 6.00 [" in table and "| evaluated: compliant | 1299 [" in table
     assert "sac" not in table
+    pilco = [rec("pilco", TASK_C, s, -3.0, samples=90, train_stats={"episode_force_mse": [1.0, 0.4, 0.2],
+                                                                   "episode_random": [True, False, False]})
+             for s in range(2)]
+    assert "| 1 (random) | 1.00 [1.00, 1.00] |" in leaderboard_markdown(pilco)
     # a task with no episode learner has no such table
     assert "Training episodes" not in leaderboard_markdown([r for r in records if r["agent"] != "devilc"])

@@ -260,10 +260,13 @@ def learning_episodes_table(task: str, records: Sequence[Mapping[str, Any]],
     key = learners[names[0]][0]
     meaning, metric = _EPISODE_COST[key]
     length = max(len(r) for _, runs in learners.values() for r in runs)
-    kinds: Dict[int, str] = {}  # episodes every learner's seeds ran at random (train_stats["episode_kinds"])
+    # the episodes every learner's seeds ran at random: DEVILC's episode_kinds, PILCO's episode_random
+    kinds: Dict[int, str] = {}
     for rec in latest_records(records):
         if rec["task"] == task and rec["agent"] in learners and rec["status"] == "ok":
-            for i, kind in enumerate((rec.get("train_stats") or {}).get("episode_kinds") or ()):
+            stats = rec.get("train_stats") or {}
+            listed = stats.get("episode_kinds") or ["random" if r else "policy" for r in stats.get("episode_random", ())]
+            for i, kind in enumerate(listed):
                 kinds[i] = kind if kinds.get(i, kind) == kind else "mixed"
     body = []
     for i in range(length):
