@@ -15,8 +15,8 @@ training time per sample is the calibration's, and never less than one ``act`` f
 the calibration's seconds per fitted transition times the transitions of every fit of the
 entry's refit schedule (:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's
 chunks start from the transitions of the chunks before). The calibration's fit starts cold
-and runs more epochs than a warm-started one, so that term leans high. PILCO's GP fits grow
-with its data too and are not counted apart: its figures are lower bounds.
+and runs more epochs than a warm-started one, so that term leans high. PILCO's and DEVILC's GP fits grow
+with their data too and are not counted apart: their figures are lower bounds.
 
 Wall time at W workers comes from list scheduling the entries (source models first) on W
 CPUs, each entry holding its CPUs for its estimated time.
@@ -376,5 +376,6 @@ def format_estimate(est: Estimate, workers: int) -> str:
     lines += ["", f"total: {total_h:.4g} process-hours; longest entry {_duration(longest)}",
               f"wall time at {workers} worker(s): {_duration(est.wall_s(workers))}"
               + "".join(f"; at {w}: {_duration(est.wall_s(w))}" for w in (2, 8, 32, 128) if w != workers)]
-    lines.append("(learners whose cost grows with their data are extrapolated from a short run: lower bounds)")
+    lines.append("(PILCO's and DEVILC's GP fits are extrapolated from a short run: lower bounds; PETS's and MPVIC's "
+                 "fits are counted on their refit schedule at the cost of one cold fit: they lean high)")
     return "\n".join(lines)
