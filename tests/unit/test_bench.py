@@ -583,7 +583,7 @@ def test_pending_entries_match_records_when_the_profile_names_tasks_short() -> N
 
 def test_estimate_counts_the_model_fits_of_the_refit_schedule() -> None:
     """A planner's fits cost seconds per fitted transition times the transitions of every fit:
-    at growth 0 a 20 000-step run of 100-step episodes fits about 100x its data, at 0.1 about 11x;
+    at growth 0 a 20 000-step run of 100-step episodes fits about 100x its data, at 0.1 about 10x;
     a fine-tuning's later chunks refit on the chunks before as well."""
     from vilc_tasks.bench.estimate import AgentCost, _fit_seconds
 

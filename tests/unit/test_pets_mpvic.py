@@ -276,7 +276,7 @@ def test_bad_options_raise():
 
 def test_refit_schedule_grows_the_fits_geometrically():
     """Every episode refits at growth 0; at 0.1 a 20 000-step run of 100-step episodes fits about
-    11x its final data in all (every episode: about 100x), and a fine-tuning counts its prior."""
+    10x its final data in all (every episode: about 100x), and a fine-tuning counts its prior."""
     assert refit_due(500, None, 0.1) and refit_due(101, 100, 0.0)
     assert not refit_due(109, 100, 0.1) and refit_due(110, 100, 0.1)
     every = fit_schedule(20_000, 100, 0.0)

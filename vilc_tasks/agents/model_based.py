@@ -45,7 +45,7 @@ class MPCConfig:
             since the last fit (:func:`refit_due`); 0 (default) refits after every episode, as
             PETS and Algorithm 6 do. A fit over N transitions costs about N x epochs / batch_size
             gradient steps, so refitting after every 100-step episode of a 20 000-step run costs
-            about 100 fits over the final data; at 0.1 about 11 (the fits grow geometrically).
+            about 100 fits over the final data; at 0.1 about 10 (the fits grow geometrically).
             The last fit of a ``train`` always runs.
     """
 

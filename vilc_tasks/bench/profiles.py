@@ -436,7 +436,7 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
 #: 30): PILCO and DEVILC as the thesis; MPVIC and PETS 20k samples with the fast planner, SAC 100k
 #: on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task. MPVIC and PETS refit their
 #: model once its data has grown by 10% (``refit_growth``; the thesis refits after every episode):
-#: over 20k samples that fits about 11x the final data in all instead of about 100x
+#: over 20k samples that fits about 10x the final data in all instead of about 100x
 REFERENCE_REFIT_GROWTH = 0.1
 REFERENCE = _chapters(
     "reference", {"pilco": 15, "devilc": 12, "mpvic": 20_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
