@@ -16,8 +16,8 @@ class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
     **Overview**: the closed Panda fingers hang inside a U-shaped drawer handle. At
     ``t_command`` the end-effector reference moves ``distance`` (0.15 m) towards the
     robot over ``ramp_time`` s. The drawer (2 kg, slide damping 10 N s/m, dry friction
-    8 N) only follows if K_x is high enough to overcome its inertia and friction;
-    once it is open the stiffness can fall again.
+    ~ U(6, 10) N, ``friction_range``) only follows if K_x is high enough to overcome its
+    inertia and friction; once it is open the stiffness can fall again.
 
     **Adapted stiffness**: K_x in [20, 2000] N/m; K_y = K_z = 1000 N/m.
 
