@@ -176,3 +176,16 @@ def test_learning_episodes_table_sets_each_training_episode_against_the_evaluate
     assert "| 1 (random) | 1.00 [1.00, 1.00] |" in leaderboard_markdown(pilco)
     # a task with no episode learner has no such table
     assert "Training episodes" not in leaderboard_markdown([r for r in records if r["agent"] != "devilc"])
+
+
+def test_median_episode_cost_shows_a_mean_dominated_by_a_few_failed_episodes() -> None:
+    episodes = [{"return": -2.0}] * 18 + [{"return": -2000.0}] * 2  # 2 failed drops of 20
+    records = [rec("devilc", TASK_B, s, -201.8, episodes=episodes, samples=300) for s in range(3)]
+    records += [rec("stiff", TASK_B, s, -4.0, episodes=[{"return": -4.0}] * 20) for s in range(3)]
+    rows = {s.agent: s for s in summarise(records)[TASK_B]}
+    assert rows["devilc"].median_episode_cost == pytest.approx(2.0) and rows["stiff"].median_episode_cost == 4.0
+    assert rows["devilc"].cost_ratio.mean == pytest.approx(201.8 / 4.0)
+    table = leaderboard_markdown(records).split("## vilc/FallingObject-v0")[1]
+    assert "| Agent | Return | Cost / ref | Median cost |" in table
+    assert "| devilc | -202 [-202, -202] | 50.45 [50.45, 50.45] | 2.00 |" in table
+    assert math.isnan(summarise([rec("stiff", TASK_B, 0, -4.0)])[TASK_B][0].median_episode_cost)  # no episodes

@@ -256,6 +256,8 @@ class AgentSummary:
             interval; NaN without a reference. 1 = as good as the reference, < 1 better.
         reference: the task's reference agent ("" if none).
         mean_cost: mean cost per step, averaged over seeds.
+        median_episode_cost: the median cost (= -return) of all evaluation episodes of all
+            seeds: a mean dominated by a few failed episodes shows here (NaN without episodes).
         metrics: task metric -> its mean over seeds with interval.
         samples: mean training samples (env steps) per seed on this task.
         wall_time_s: mean train + evaluation time per seed (s).
@@ -279,6 +281,7 @@ class AgentSummary:
     cost_ratio: Estimate = NO_ESTIMATE
     reference: str = ""
     mean_cost: float = math.nan
+    median_episode_cost: float = math.nan
     metrics: Dict[str, Estimate] = field(default_factory=dict)
     samples: float = math.nan
     wall_time_s: float = math.nan
@@ -304,6 +307,11 @@ def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
     return ok.get(FALLBACK_REFERENCE)
 
 
+def _median_episode_cost(records: Sequence[Mapping[str, Any]]) -> float:
+    costs = [-float(e["return"]) for r in records for e in (r.get("episodes") or ()) if "return" in e]
+    return float(np.median(costs)) if costs else math.nan
+
+
 def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentSummary:
     ok = sorted((r for r in recs if r["status"] == "ok"), key=lambda r: r["seed"])
     notes = [f"seed {r['seed']} failed: {r.get('error', '?')}" for r in recs if r["status"] == "error"]
@@ -318,6 +326,7 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentS
         agent, task, "ok", tuple(r["seed"] for r in ok), returns, bootstrap_ci(returns),
         float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0,
         mean_cost=float(np.mean([r.get("mean_cost_mean", math.nan) for r in ok])),
+        median_episode_cost=_median_episode_cost(ok),
         metrics={m: bootstrap_ci([r["metrics"][m] for r in ok if m in r["metrics"]]) for m in names},
         samples=float(np.mean([r.get("samples", 0) for r in ok])),
         wall_time_s=float(np.mean([r.get("wall_time_s", math.nan) for r in ok])), note="; ".join(notes),

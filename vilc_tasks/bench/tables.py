@@ -223,7 +223,7 @@ def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
 def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
     """One task's table (best cost ratio first) and the notes of skipped or failed agents."""
     metric_names = _metric_order({m for r in rows for m in r.metrics})
-    header = ["Agent", "Return", "Cost / ref"] + metric_names + ["Samples", "Wall (s)", "Seeds"]
+    header = ["Agent", "Return", "Cost / ref", "Median cost"] + metric_names + ["Samples", "Wall (s)", "Seeds"]
     body, notes = [], []
     for s in rows:
         if s.status != "ok":
@@ -231,7 +231,7 @@ def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
             body.append([s.agent, label] + [""] * (len(header) - 2))
             notes.append(f"- {s.agent}: {label}: {s.note}")
             continue
-        body.append([s.agent, _est(s.ret), _ratio_est(s.cost_ratio)]
+        body.append([s.agent, _est(s.ret), _ratio_est(s.cost_ratio), _num(s.median_episode_cost)]
                     + [_est(s.metrics[m]) if m in s.metrics else "" for m in metric_names]
                     + [f"{s.samples:.0f}", _num(s.wall_time_s), str(len(s.seeds))])
         if s.note:
@@ -355,7 +355,9 @@ def leaderboard_markdown(
         f"From `{source}` ({len(latest_records(records))} entries), {stamp}. {code_line(records)}", "",
         "Return: sum of rewards (= -cost) per evaluation episode, mean over seeds of each seed's mean "
         "[95% bootstrap interval]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
-        "< 1 better). Samples: training env steps per seed. Wall: train + evaluation time per seed (s).", "",
+        "< 1 better). Median cost: the median cost (= -return) of all evaluation episodes of all seeds; far "
+        "below the mean, a few failed episodes dominate the mean. Samples: training env steps per seed. "
+        "Wall: train + evaluation time per seed (s).", "",
     ]
     return "\n".join(lines + leaderboard_sections(records, plots=plots, learning_plots=learning_plots,
                                                   pending=pending))
