@@ -361,3 +361,17 @@ def test_mpvic_model_learning_resumes_from_its_checkpoint(tmp_path, refit_growth
     assert stats["fits"] <= full_stats["fits"]  # the fits before the interruption are not repeated
     for a, b in zip(full.model.state_dict().values(), resumed.model.state_dict().values()):
         assert torch.equal(a, b)
+
+
+def test_mpvic_explore_act_plans_on_the_disagreement_and_leaves_acting_as_it_was():
+    env = ImpedanceToy(dofs=("z",), force_profile="train", horizon=20)
+    agent = MPVICAgent(**{**SMALL, "max_epochs": 3, "population": 30, "elites": 6, "iterations": 2})
+    agent.train(env, budget=40, seed=0)
+    obs, _ = env.reset(seed=1)
+    agent.reset()
+    before = agent.act(obs)
+    explored = agent.explore_act(obs)
+    assert explored.shape == (1,) and np.all(np.abs(explored) <= 1.0)
+    assert agent._disagreement_weight == 0.0  # acting plans on the task cost again
+    agent.reset()
+    np.testing.assert_array_equal(agent.act(obs), before)

@@ -311,6 +311,17 @@ class MPVICAgent(ModelBasedAgent):
         """Stiffness action of Algorithm 7: first step of the CEM-MPC plan on the task cost."""
         return self._plan(self._check_obs(obs))
 
+    def explore_act(self, obs: np.ndarray) -> np.ndarray:
+        """An action of model learning (Algorithm 6) at eps = 1: the first step of the CEM-MPC plan
+        maximising the ensemble disagreement alone. It scores every member on every member's
+        trajectory, about ``ensemble_size`` times the model work of :meth:`act` (what
+        ``vilc-bench --estimate`` times for the training steps)."""
+        weight, self._disagreement_weight = self._disagreement_weight, 1.0
+        try:
+            return self._plan(self._check_obs(obs), self.config.explore_particles)
+        finally:
+            self._disagreement_weight = weight
+
     def _arrays(self) -> Dict[str, np.ndarray]:
         arrays = super()._arrays()
         arrays["fixed_stiffness"] = self.fixed_stiffness

@@ -11,7 +11,8 @@ Calibration, each piece timed here and now:
 An entry's process time is then: env construction + resets + budget x (env step + the agent's
 training time per sample) + evaluation episodes x episode length x (env step + act). The
 training time per sample is the calibration's, and never less than one ``act`` for a planner
-(it plans at every step after its first episode). A planner's model fits are counted apart:
+(it plans at every step after its first episode), nor than one ``explore_act`` for an agent
+that explores otherwise (MPVIC's model learning plans on the ensemble disagreement). A planner's model fits are counted apart:
 the calibration's seconds per fitted transition times the transitions of every fit of the
 entry's refit schedule (:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's
 chunks start from the transitions of the chunks before). The calibration's fit starts cold
@@ -175,6 +176,13 @@ def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profi
             if terminated or truncated:
                 obs, info = env.reset(seed=profile.eval_seed_offset)
         act_s /= ACT_STEPS
+        explore_s = 0.0  # a training step that plans otherwise (MPVIC's disagreement exploration)
+        if callable(getattr(agent, "explore_act", None)):
+            for _ in range(ACT_STEPS):
+                t = time.perf_counter()
+                agent.explore_act(obs)
+                explore_s += time.perf_counter() - t
+            explore_s /= ACT_STEPS
     if _in_episodes(agent_name, profile):
         samples = int(stats.get("samples", samples * cost.episode_steps)) or samples * cost.episode_steps
     episodes = math.ceil(samples / max(cost.episode_steps, 1))
@@ -188,7 +196,7 @@ def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profi
         train_wall -= fit_s
     per_sample = (train_wall - samples * cost.step_s - episodes * cost.reset_s) / samples
     if profile.agent_of(agent_name) in PLANNERS:
-        per_sample = max(per_sample, act_s)
+        per_sample = max(per_sample, act_s, explore_s)
     return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall, **fitting)
 
 
