@@ -12,12 +12,14 @@ An entry's process time is then: env construction + resets + budget x (env step 
 training time per sample) + evaluation episodes x episode length x (env step + act). The
 training time per sample is the calibration's, and never less than one ``act`` for a planner
 (it plans at every step after its first episode), nor than one ``explore_act`` for an agent
-that explores otherwise (MPVIC's model learning plans on the ensemble disagreement). A planner's model fits are counted apart:
-the calibration's seconds per fitted transition times the transitions of every fit of the
-entry's refit schedule (:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's
-chunks start from the transitions of the chunks before). The calibration's fit starts cold
-and runs more epochs than a warm-started one, so that term leans high. PILCO's and DEVILC's GP fits grow
-with their data too and are not counted apart: their figures are lower bounds.
+that explores otherwise (MPVIC's model learning plans on the ensemble disagreement).
+
+A planner's model fits are counted apart: the calibration's seconds per fitted transition
+times the transitions of every fit of the entry's refit schedule
+(:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's chunks start from the
+transitions of the chunks before). The calibration's fit starts cold and runs more epochs
+than a warm-started one, so that term leans high. PILCO's and DEVILC's GP fits grow with
+their data too and are not counted apart: their figures are lower bounds.
 
 Wall time at W workers comes from list scheduling the entries (source models first) on W
 CPUs, each entry holding its CPUs for its estimated time.
