@@ -16,7 +16,8 @@ TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0")
 ENV = {"horizon": 20, "hard_reset": False}
 BASELINES = ("compliant", "stiff", "force_scheduled")
 SMALL_MPC = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
-# Fields that may differ between executors: timings, where the entry ran, the write time.
+# Fields that may differ between executors: timings, where the entry ran, the write time (and,
+# inside train_stats, the agents' own timings: see comparable).
 VOLATILE = ("train_time_s", "eval_time_s", "wall_time_s", "finished_at", "host", "executor", "attempts")
 
 
@@ -45,8 +46,17 @@ def transfer_profile() -> Profile:
     )
 
 
+def _without_timings(value):
+    """A train_stats value with the agents' timings (``*_seconds``: fit_seconds, search_seconds) left out."""
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if not k.endswith("_seconds")}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
 def comparable(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k not in VOLATILE}
+    return {k: _without_timings(v) if k == "train_stats" else v for k, v in record.items() if k not in VOLATILE}
 
 
 def mismatches(a, b, path="") -> list:

@@ -439,13 +439,14 @@ class RayExecutor(Executor):
         num_cpus: CPUs of the local cluster; with an address, at most this many CPUs are
             used at once (default: the cluster's).
         probe_timeout_s: seconds every node has to answer the storage probe
-            (:meth:`check_storage`); a node busy with other work may need long to start a worker.
+            (:meth:`check_storage`). A node's first worker imports vilc_tasks (robosuite,
+            ManiSkill), which took over 2 minutes on a 2-core machine busy with two other runs.
     """
 
     name = "ray"
 
     def __init__(self, address: Optional[str] = None, *, num_cpus: Optional[int] = None,
-                 max_retries: int = DEFAULT_MAX_RETRIES, probe_timeout_s: float = 120.0) -> None:
+                 max_retries: int = DEFAULT_MAX_RETRIES, probe_timeout_s: float = 600.0) -> None:
         if num_cpus is not None and (isinstance(num_cpus, bool) or not isinstance(num_cpus, int) or num_cpus < 1):
             raise ExecutorError(f"--jobs must be a whole number >= 1, got {num_cpus!r}")
         if not (isinstance(probe_timeout_s, (int, float)) and math.isfinite(probe_timeout_s) and probe_timeout_s >= 0):
