@@ -7,7 +7,8 @@ import pytest
 from vilc_tasks.maniskill.tasks.drawer_opening import DRAWER_MASS, SLIDE_ARMATURE, DrawerOpeningEnv
 
 #: robosuite's final opening (m) of the scripted pull (constant K_x action), seeds 0 and 1
-ROBOSUITE_OPENING = {1.0: (0.1506, 0.1457), 0.0: (0.1394, 0.1457)}
+#: (``gym.make("vilc/DrawerOpening-v0")``, ``episode_metrics()["opening_m"]``)
+ROBOSUITE_OPENING = {1.0: (0.1484, 0.1448), 0.0: (0.1458, 0.1433)}
 
 
 def rollout(env: DrawerOpeningEnv, action: float, seed: int = 0, steps: int = 50):

@@ -7,8 +7,9 @@ import pytest
 from vilc_tasks.maniskill.tasks.sweep_force_tracking import SweepForceTrackingEnv
 
 F_D = 3.0
-#: robosuite's sweep-phase force MSE with the default gains (2 seeds): VIC-force 0.0033, HFMC 0.0020 N^2
-ROBOSUITE_MSE2 = {"vic_force": 0.0033, "hfmc": 0.0020}
+#: robosuite's sweep-phase force MSE (N^2) with the hand-set gains, mean of seeds 0 and 1
+#: (docs/measurements.md); shown beside a failing assertion
+ROBOSUITE_MSE2 = {"vic_force": 0.0040, "hfmc": 0.0019}
 
 
 def rollout(controller: str, seed: int = 0, steps: int = 50, **kwargs):
