@@ -472,6 +472,37 @@ def test_estimate_on_the_cli(capsys) -> None:
     assert "| stiff |" in printed and "wall time at 4 worker(s)" in printed
 
 
+def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_siblings(tmp_path) -> None:
+    """Recorded entries count at their measured wall time; a pending seed of a recorded (agent,
+    task) at its siblings' mean; an agent with no record at the calibration."""
+    from vilc_tasks.bench.estimate import estimate, format_progress, progress
+
+    run_benchmark(toy_profile(agents=("stiff",), seeds=(0, 1)), tmp_path, progress=False, log=lambda m: None)
+    records = read_records(tmp_path / RESULTS_FILE)
+    for r in records:  # as if each had taken an hour, so the calibration cannot match by chance
+        r["wall_time_s"] = 3600.0 * (1 + r["seed"])
+    est = estimate(toy_profile(agents=("stiff", "compliant"), seeds=(0, 1, 2)), progress=False, log=lambda m: None)
+    prog = progress(est, records, tmp_path / "models")
+    assert prog.done_s == {("stiff", TOY_ID, 0): 3600.0, ("stiff", TOY_ID, 1): 7200.0}
+    assert prog.from_records == (("stiff", TOY_ID, 2),)
+    assert prog.left.entry_s[("stiff", TOY_ID, 2)] == 5400.0
+    assert prog.left.entry_s[("compliant", TOY_ID, 1)] == est.entry_s[("compliant", TOY_ID, 1)] < 60
+    assert prog.scaled == ()
+    assert set(prog.left.entry_s) == set(est.entry_s) - set(prog.done_s)
+    printed = format_progress(prog, 2)
+    assert "recorded: 2 of 6 applicable entries, 3 process-hours measured" in printed
+    assert "left: 4 entries" in printed and "(1 at their recorded siblings'" in printed
+    assert "wall time left at 2 worker(s): 90 min" in printed
+    # stiff recorded on the toy only: on a second task its calibration is scaled by the toy's
+    # measured / calibrated time
+    other = "vilc/ImpedanceToy-Slow-v0"
+    est.entry_s[("stiff", other, 0)] = 2.0
+    prog = progress(est, records, tmp_path / "models")
+    ratio = 10800.0 / (est.entry_s[("stiff", TOY_ID, 0)] + est.entry_s[("stiff", TOY_ID, 1)])
+    assert prog.scaled == (("stiff", other, 0),)
+    assert prog.left.entry_s[("stiff", other, 0)] == pytest.approx(2.0 * ratio)
+
+
 def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None:
     log: List[str] = []
     summary = run_benchmark(toy_profile(agents=("stiff", "adaptive")), tmp_path, progress=False, log=log.append)

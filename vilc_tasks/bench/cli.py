@@ -24,7 +24,7 @@ from typing import List, Optional, Sequence
 
 from vilc_tasks.agents.base import agent_names
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
-from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, get_profile
+from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, Profile, get_profile
 from vilc_tasks.bench.report import update_readme, write_group_report, write_report
 from vilc_tasks.bench.runner import registered_tasks, run_benchmark
 
@@ -159,12 +159,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 eval_episodes=args.episodes, train_budget=args.budget, backends=_split(args.backend),
                 planner_cpus=args.planner_cpus,
             )
-            if args.estimate:
-                from vilc_tasks.bench.estimate import estimate, format_estimate
-
-                print(format_estimate(estimate(profile, progress=not args.no_progress), args.jobs or 1))
-                continue
             out_dir = top / name if top is not None else args.out or Path("results") / profile.name
+            if args.estimate:
+                _print_estimate(profile, out_dir, args.jobs or 1, progress=not args.no_progress)
+                continue
             if not args.report_only:
                 summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
                                         progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
@@ -225,6 +223,19 @@ def _rerun(args: argparse.Namespace) -> int:
     for metric, value in sorted(d["metrics"].items()):
         print(f"  {metric}: {value:.3g}")
     return 0
+
+
+def _print_estimate(profile: Profile, out_dir: Path, workers: int, progress: bool) -> None:
+    """The estimate of ``profile``; with a results file in ``out_dir``, also what is left of it."""
+    from vilc_tasks.bench.estimate import estimate, format_estimate, format_progress, progress as run_progress
+    from vilc_tasks.bench.runner import MODEL_DIR, RESULTS_FILE, read_records
+
+    est = estimate(profile, progress=progress)
+    print(format_estimate(est, workers))
+    records = read_records(out_dir / RESULTS_FILE)
+    if records:
+        print(f"\n{out_dir / RESULTS_FILE}:")
+        print(format_progress(run_progress(est, records, out_dir / MODEL_DIR), workers))
 
 
 def _print_report(report) -> None:

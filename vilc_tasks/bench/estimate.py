@@ -23,14 +23,20 @@ their data too and are not counted apart: their figures are lower bounds.
 
 Wall time at W workers comes from list scheduling the entries (source models first) on W
 CPUs, each entry holding its CPUs for its estimated time.
+
+Against a results file (:func:`progress`), the recorded entries count at their measured wall
+time, and a pending entry whose agent has recorded entries on the same task is priced at
+their mean wall time instead of the calibration: what is left of a run, measured where it can be.
 """
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -40,9 +46,10 @@ from vilc_tasks.agents.model_based import fit_schedule
 from vilc_tasks.bench.executors import thread_limits
 from vilc_tasks.bench.profiles import PLANNERS, Profile
 from vilc_tasks.bench.runner import (
-    backend_has_task, build_env, entry_task, make_task_env, plan_entries, split_entry_task,
-    validate_profile,
+    DONE_STATUSES, backend_has_task, build_env, entry_key, entry_task, make_task_env, model_path, plan_entries,
+    split_entry_task, validate_profile,
 )
+from vilc_tasks.bench.summary import latest_records
 
 ACT_STEPS = 3  # act() calls timed per learning agent
 
@@ -113,6 +120,74 @@ class Estimate:
             learner = self.profile.finetune[agent].source if agent in self.profile.finetune else agent
             end = max(end, place(cost, self.profile.cpus(agent), model_done.get((learner, seed), 0.0)))
         return end
+
+
+@dataclass
+class Progress:
+    """A profile's results file against its estimate (process seconds per entry).
+
+    Attributes:
+        done_s: recorded entries, at their measured wall time (``wall_time_s``).
+        left: the estimate of what is left: the pending entries, each at its recorded
+            siblings' mean wall time where its (agent, task) has recorded entries, else at the
+            calibration, and the source models not yet learnt.
+        from_records: pending entries priced from their recorded siblings.
+        scaled: pending entries of an agent recorded on other tasks only: the calibration times
+            that agent's measured / calibrated time on its recorded entries.
+    """
+
+    done_s: Dict[Tuple[str, str, int], float]
+    left: Estimate
+    from_records: Tuple[Tuple[str, str, int], ...]
+    scaled: Tuple[Tuple[str, str, int], ...] = ()
+
+
+def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Path) -> Progress:
+    """What is done and what is left of ``est``'s profile, given the ``records`` of its results
+    file and its transfer agents' learnt files under ``model_dir``."""
+    latest = {entry_key(r): r for r in latest_records(records) if r["status"] in DONE_STATUSES}
+    done_s = {key: float(r.get("wall_time_s") or 0.0) for key, r in latest.items() if key in est.entry_s}
+    timed = {key: float(r["wall_time_s"]) for key, r in latest.items()
+             if r["status"] == "ok" and r.get("wall_time_s") is not None}
+    measured: Dict[Tuple[str, str], List[float]] = {}
+    for (agent, task, _), seconds in timed.items():
+        measured.setdefault((agent, task), []).append(seconds)
+    # an agent's measured / calibrated time on its recorded entries scales its other tasks' estimates
+    totals: Dict[str, np.ndarray] = {}
+    for key, seconds in timed.items():
+        if est.entry_s.get(key, 0.0) > 0:
+            totals[key[0]] = totals.get(key[0], np.zeros(2)) + (seconds, est.entry_s[key])
+    left_s, from_records, scaled = {}, [], []
+    for key, seconds in est.entry_s.items():
+        if key in done_s:
+            continue
+        if key[:2] in measured:
+            left_s[key] = float(np.mean(measured[key[:2]]))
+            from_records.append(key)
+        elif key[0] in totals:
+            left_s[key] = seconds * float(totals[key[0]][0] / totals[key[0]][1])
+            scaled.append(key)
+        else:
+            left_s[key] = seconds
+    sources = {(agent, task, seed): s for (agent, task, seed), s in est.source_s.items()
+               if not model_path(agent, seed, model_dir, split_entry_task(task)[1]).exists()}
+    left = dataclasses.replace(est, entry_s=left_s, source_s=sources)
+    return Progress(done_s, left, tuple(from_records), tuple(scaled))
+
+
+def format_progress(prog: Progress, workers: int) -> str:
+    """The ``--estimate`` lines on a run under way: recorded and left, in process-hours."""
+    left = prog.left
+    n_left, n_sources = len(left.entry_s), len(left.source_s)
+    hours = (sum(left.entry_s.values()) + sum(left.source_s.values())) / 3600
+    lines = [f"recorded: {len(prog.done_s)} of {len(prog.done_s) + n_left} applicable entries, "
+             f"{sum(prog.done_s.values()) / 3600:.3g} process-hours measured",
+             f"left: {n_left} entries" + (f" and {n_sources} source model(s)" if n_sources else "")
+             + f", {hours:.3g} process-hours ({len(prog.from_records)} at their recorded siblings' mean wall time, "
+               f"{len(prog.scaled)} at the calibration scaled by their agent's measured / calibrated time, "
+               f"the rest calibrated)",
+             f"wall time left at {workers} worker(s): {_duration(left.wall_s(workers))}"]
+    return "\n".join(lines)
 
 
 def _calibrate_task(task: str, profile: Profile) -> Tuple[TaskCost, Any]:
