@@ -63,14 +63,14 @@ class Claim:
     experiment: str = ""
 
 
-def _ch9(task: str, controller: str, mse: str) -> Tuple[Claim, ...]:
+def _ch9(task: str, controller: str, mse: str, settle: str) -> Tuple[Claim, ...]:
     claims = []
     for agent, gains in (("pilco", "held per episode"), ("pilco-feedback", "state feedback")):
         claims += [
             Claim("ch. 9", f"PILCO-learnt gains ({gains}) track the force of {controller} better than the hand-set ones",
                   task, "force_mse", agent, "adaptive", mse, "ch9"),
             Claim("ch. 9", f"PILCO-learnt gains ({gains}) reach steady state sooner on {controller}",
-                  task, "time_to_steady_state_s", agent, "adaptive", "1.5 -> 0.35 s", "ch9"),
+                  task, "time_to_steady_state_s", agent, "adaptive", settle, "ch9"),
         ]
     return tuple(claims)
 
@@ -80,8 +80,8 @@ CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpen
 
 #: the claims checked, in the order the README lists them
 CLAIMS: Tuple[Claim, ...] = (
-    *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2"),
-    *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2"),
+    *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2", "1.5 -> 0.35 s"),
+    *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2", "learnt 0.32 s (hand-set not given)"),
     *(Claim("ch. 10", "DEVILC's learnt stiffness costs less than fixed stiffness (the better of K_min and K_max)", task, COST, "devilc",
             REFERENCE, experiment="ch10") for task in CH10_TASKS),
     Claim("ch. 11", "MPVIC costs less than fixed stiffness (the better of K_min and K_max) on the task it learnt on",

@@ -58,9 +58,11 @@ THESIS_FIGURES: Tuple[ThesisFigure, ...] = (
     ThesisFigure("force_mse", VIC_FORCE_TASK, "pilco", 0.18, "N^2", "ch. 9, VIC-force, PILCO gains"),
     ThesisFigure("force_mse", HFMC_TASK, "adaptive", 0.28, "N^2", "ch. 9, HFMC, hand-set gains"),
     ThesisFigure("force_mse", HFMC_TASK, "pilco", 0.14, "N^2", "ch. 9, HFMC, PILCO gains"),
-    # ch. 9 quotes one time to steady state for hand-set and one for learnt gains, not per controller.
-    *(ThesisFigure("time_to_steady_state_s", task, agent, value, "s", "ch. 9, both controllers")
-      for task in (VIC_FORCE_TASK, HFMC_TASK) for agent, value in (("adaptive", 1.5), ("pilco", 0.35))),
+    # ch. 9.3: VIC-force reaches steady state in 1.5 s with the hand-set gains, 0.35 s with PILCO's;
+    # HFMC in 0.32 s with PILCO's (no figure for its hand-set gains)
+    ThesisFigure("time_to_steady_state_s", VIC_FORCE_TASK, "adaptive", 1.5, "s", "ch. 9, VIC-force, hand-set gains"),
+    ThesisFigure("time_to_steady_state_s", VIC_FORCE_TASK, "pilco", 0.35, "s", "ch. 9, VIC-force, PILCO gains"),
+    ThesisFigure("time_to_steady_state_s", HFMC_TASK, "pilco", 0.32, "s", "ch. 9, HFMC, PILCO gains"),
     *_table_11_2("sac", (50.0, 38.6, 27.95)),
     *_table_11_2("pets", (10.0, 3.2, 3.9)),
     *_table_11_2("mpvic", (10.0, 0.0, 0.0)),
