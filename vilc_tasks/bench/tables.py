@@ -130,7 +130,8 @@ def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[s
     return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
              "episode and per phase, time to steady state (s, within 0.3 N to the end), overshoot (N), "
              "steady-state variance (N^2), motion RMS error (m); 'thesis': the figure ch. 9 prints for the "
-             "same controller and gains (hand-set = adaptive).", ""]
+             "same controller and gains (hand-set = adaptive; its PILCO policy chooses the gains from the state "
+             "at every step, as pilco-feedback does, and stands beside pilco's held gains too).", ""]
             + _table(header, body) + [""])
 
 

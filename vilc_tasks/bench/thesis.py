@@ -52,17 +52,23 @@ def _table_11_2(agent: str, values: Tuple[float, float, float]) -> Tuple[ThesisF
                  for task, label, value in zip(tasks, labels, values))
 
 
+def _ch9_pilco(task: str, controller: str, mse: float, settle: float) -> Tuple[ThesisFigure, ...]:
+    # The thesis's PILCO policy is an RBF network of the contact state (gains chosen at every
+    # step: our pilco-feedback); its figures stand beside the gains held per episode as well.
+    return tuple(ThesisFigure(quantity, task, agent, value, unit, f"ch. 9, {controller}, PILCO gains (state feedback)")
+                 for agent in ("pilco", "pilco-feedback")
+                 for quantity, value, unit in (("force_mse", mse, "N^2"), ("time_to_steady_state_s", settle, "s")))
+
+
 #: every figure of the thesis the leaderboard reproduces
 THESIS_FIGURES: Tuple[ThesisFigure, ...] = (
     ThesisFigure("force_mse", VIC_FORCE_TASK, "adaptive", 0.26, "N^2", "ch. 9, VIC-force, hand-set gains"),
-    ThesisFigure("force_mse", VIC_FORCE_TASK, "pilco", 0.18, "N^2", "ch. 9, VIC-force, PILCO gains"),
     ThesisFigure("force_mse", HFMC_TASK, "adaptive", 0.28, "N^2", "ch. 9, HFMC, hand-set gains"),
-    ThesisFigure("force_mse", HFMC_TASK, "pilco", 0.14, "N^2", "ch. 9, HFMC, PILCO gains"),
     # ch. 9.3: VIC-force reaches steady state in 1.5 s with the hand-set gains, 0.35 s with PILCO's;
     # HFMC in 0.32 s with PILCO's (no figure for its hand-set gains)
     ThesisFigure("time_to_steady_state_s", VIC_FORCE_TASK, "adaptive", 1.5, "s", "ch. 9, VIC-force, hand-set gains"),
-    ThesisFigure("time_to_steady_state_s", VIC_FORCE_TASK, "pilco", 0.35, "s", "ch. 9, VIC-force, PILCO gains"),
-    ThesisFigure("time_to_steady_state_s", HFMC_TASK, "pilco", 0.32, "s", "ch. 9, HFMC, PILCO gains"),
+    *_ch9_pilco(VIC_FORCE_TASK, "VIC-force", 0.18, 0.35),
+    *_ch9_pilco(HFMC_TASK, "HFMC", 0.14, 0.32),
     *_table_11_2("sac", (50.0, 38.6, 27.95)),
     *_table_11_2("pets", (10.0, 3.2, 3.9)),
     *_table_11_2("mpvic", (10.0, 0.0, 0.0)),
