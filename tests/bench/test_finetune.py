@@ -1,5 +1,6 @@
 """Ch. 11's protocol on the real sim: SAC and PETS learnt on task a through CommonStiffness,
-transferred to another task with no retraining, then fine-tuned there in evaluated chunks."""
+transferred to another task with no retraining, then fine-tuned there in evaluated chunks;
+MPVIC learnt on task a's training mode; the leaderboard's transfer table from those records."""
 import os
 from pathlib import Path
 
@@ -7,21 +8,24 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[2] / ".numba_cache"))
 
 from vilc_tasks.bench.profiles import FineTune, Profile  # noqa: E402
+from vilc_tasks.bench.report import write_report  # noqa: E402
 from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark  # noqa: E402
 
 SOURCE, TARGET = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0"
 ENV = {"horizon": 20, "hard_reset": False}
+PLANNER = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
 
 
 def finetune_profile() -> Profile:
     return Profile(
         name="finetune", description="ch. 11 in miniature", tasks=(SOURCE, TARGET),
-        agents=("sac", "pets", "sac-finetune", "pets-finetune"), seeds=(0,), eval_episodes=2, train_budget=0,
-        agent_budgets={"sac": 60, "pets": 40}, env_kwargs={SOURCE: dict(ENV), TARGET: dict(ENV)},
+        agents=("mpvic", "sac", "pets", "sac-finetune", "pets-finetune"), seeds=(0,), eval_episodes=2,
+        train_budget=0, agent_budgets={"mpvic": 40, "sac": 60, "pets": 40},
+        env_kwargs={SOURCE: dict(ENV), TARGET: dict(ENV)},
         agent_kwargs={"sac": {"learning_starts": 40, "eval_freq": 0, "net_arch": (16, 16), "batch_size": 16},
-                      "pets": {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5,
-                               "max_epochs": 2}},
-        transfer_source=SOURCE, transfer_agents=("sac", "pets"), common_agents=("sac", "pets"),
+                      "pets": dict(PLANNER), "mpvic": dict(PLANNER, explore_particles=5)},
+        transfer_source=SOURCE, transfer_agents=("mpvic", "sac", "pets"), common_agents=("sac", "pets"),
+        transfer_env_kwargs=dict(ENV, force_profile="train"),
         source_env_kwargs={"sac": dict(ENV), "pets": dict(ENV)},
         finetune={"sac-finetune": FineTune("sac", 40, 20, curve_episodes=1),
                   "pets-finetune": FineTune("pets", 40, 20, curve_episodes=1)},
@@ -34,7 +38,7 @@ def test_transfer_then_finetune_on_another_task(tmp_path) -> None:
     assert not summary.failed, summary.failed
     records = {(r["agent"], r["task"]): r for r in read_records(tmp_path / RESULTS_FILE)}
     # fine-tunings run on the other task only; each source model was learnt once and kept
-    assert set(records) == {(a, t) for a in ("sac", "pets") for t in (SOURCE, TARGET)} | {
+    assert set(records) == {(a, t) for a in ("mpvic", "sac", "pets") for t in (SOURCE, TARGET)} | {
         ("sac-finetune", TARGET), ("pets-finetune", TARGET)}
     for agent in ("sac", "pets"):
         assert model_path(agent, 0, tmp_path / "models").exists()
@@ -51,3 +55,20 @@ def test_transfer_then_finetune_on_another_task(tmp_path) -> None:
         assert len(tuned["train_stats"]["chunks"]) == 2
     # nothing of the fine-tunings' chunk files is left once their entries are recorded
     assert not any((tmp_path / "checkpoints").glob("*finetune*"))
+    # the transfer table, from these records: every transferred and fine-tuned row, the extra
+    # samples to MPVIC's evaluated return read on each fine-tuning's curve
+    page = write_report(tmp_path, plots=False, profile=finetune_profile()).markdown
+    table = page[page.index("## Transfer and fine-tuning"):].split("\n\n")[2].splitlines()
+    rows = {tuple(c.strip() for c in line.strip("|").split("|")[:3]): line for line in table[2:]}
+    assert set(rows) == {("CartesianCompliance", a, "learnt here") for a in ("mpvic", "sac", "pets")} | {
+        ("FallingObject", a, "from CartesianCompliance") for a in ("mpvic", "sac", "pets")} | {
+        ("FallingObject", f"{a}-finetune", f"fine-tuned from {a}") for a in ("sac", "pets")}
+    mpvic_returns = {e["reset_seed"]: e["return"] for e in records[("mpvic", TARGET)]["episodes"]}
+    for agent in ("sac", "pets"):
+        cell = rows[("FallingObject", f"{agent}-finetune", f"fine-tuned from {agent}")].split("|")[6].strip()
+        stats = records[(f"{agent}-finetune", TARGET)]["train_stats"]
+        assert stats["curve_reset_seeds"] == [records[("mpvic", TARGET)]["episodes"][0]["reset_seed"]]
+        # read against MPVIC's return on the curve's own evaluation episode
+        target = mpvic_returns[stats["curve_reset_seeds"][0]]
+        reached = [p["samples"] for p in stats["curve"] if p["return_mean"] >= target]
+        assert cell == (f"{reached[0] / 1e5:.3g}" if reached else "> budget (0.0004)"), (agent, cell, reached)

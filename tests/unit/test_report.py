@@ -189,3 +189,29 @@ def test_median_episode_cost_shows_a_mean_dominated_by_a_few_failed_episodes() -
     assert "| Agent | Return | Cost / ref | Median cost |" in table
     assert "| devilc | -202 [-202, -202] | 50.45 [50.45, 50.45] | 2.00 |" in table
     assert math.isnan(summarise([rec("stiff", TASK_B, 0, -4.0)])[TASK_B][0].median_episode_cost)  # no episodes
+
+
+def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episodes() -> None:
+    """A curve evaluated on each seed's first evaluation episode is compared with MPVIC's return
+    on those episodes, not with its mean over all of them: here the first episodes are the hard
+    ones (MPVIC -70 there, -50 on average), and the fine-tuning reaches -65 at 10 000 samples."""
+    def episodes(seed: int) -> List[Dict[str, Any]]:
+        return [{"reset_seed": 1000 * seed + i, "return": r} for i, r in enumerate((-70.0, -40.0, -40.0))]
+
+    records = [rec("mpvic", TASK_B, s, -50.0, transferred=True, trained_on=TASK_A, episodes=episodes(s))
+               for s in (0, 1)]
+    records += [rec("sac-finetune", TASK_B, s, -65.0, curve=[(0, -90), (10_000, -65), (20_000, -60)],
+                    fine_tuned_from="sac", samples=20_000) for s in (0, 1)]
+    for r in records[2:]:
+        r["train_stats"]["curve_reset_seeds"] = [1000 * r["seed"]]
+    rows = {s.agent: s for s in summarise(records)[TASK_B]}
+    assert rows["mpvic"].return_on([0, 1000]) == -70.0 and math.isnan(rows["mpvic"].return_on([5]))
+    assert rows["sac-finetune"].curve_reset_seeds == (0, 1000)
+    md = leaderboard_markdown(records)
+    line = next(x for x in md.split("## Transfer and fine-tuning")[1].splitlines() if "| sac-finetune |" in x)
+    assert "| 0.1 [0.1, 0.1] |" in line, line  # 10 000 samples; against the mean -50: "> budget (0.2)"
+    for r in records[2:]:
+        del r["train_stats"]["curve_reset_seeds"]  # records without the seeds: the mean, as before
+    line = next(x for x in leaderboard_markdown(records).split("## Transfer and fine-tuning")[1].splitlines()
+                if "| sac-finetune |" in x)
+    assert "> budget (0.2)" in line, line

@@ -404,7 +404,7 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
         The fine-tuned agent and its training stats: ``samples`` (fine-tuning env steps),
         ``curve`` (one point per evaluation: ``samples`` and ``return_mean`` over the curve
         episodes; the first, at 0 samples, is the transferred agent's) and ``chunks`` (each
-        chunk's own stats).
+        chunk's own stats) and ``curve_reset_seeds`` (the evaluation seeds of every point).
     """
     tune = profile.finetune[label]
     cls = agent_class(profile.agent_of(label))
@@ -461,7 +461,8 @@ def fine_tune(agent: Agent, env: gym.Env, label: str, seed: int, profile: Profil
                 (folder / previous).unlink(missing_ok=True)
         if folder != Path(scratch):
             _remove(folder)
-    return agent, {"samples": state["samples"], "curve": state["curve"], "chunks": state["chunks"]}
+    return agent, {"samples": state["samples"], "curve": state["curve"], "chunks": state["chunks"],
+                   "curve_reset_seeds": [int(s) for s in seeds]}
 
 
 def rerun_entry(profile: Profile, out_dir: Path, agent: str, task: str, seed: int) -> Dict[str, Any]:

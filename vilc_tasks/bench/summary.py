@@ -268,6 +268,9 @@ class AgentSummary:
         source_samples: mean samples per seed it used there (transfer agents).
         curves: per seed, the (samples, return) points of its training curve, if it records
             one (fine-tuning evaluations; SAC's evaluations; PETS's training episodes).
+        curve_reset_seeds: the evaluation seeds (env reset seeds) of a fine-tuning's curve
+            points, over all its seeds (() if it records none).
+        episode_returns: reset seed -> return of every evaluation episode of every seed.
     """
 
     agent: str
@@ -291,10 +294,18 @@ class AgentSummary:
     fine_tuned_from: str = ""
     source_samples: float = 0.0
     curves: Tuple[Curve, ...] = ()
+    curve_reset_seeds: Tuple[int, ...] = ()
+    episode_returns: Mapping[int, float] = field(default_factory=dict)
 
     @property
     def return_mean(self) -> float:
         return self.ret.mean
+
+    def return_on(self, reset_seeds: Sequence[int]) -> float:
+        """Mean return of this agent's evaluation episodes reset with ``reset_seeds`` (those it
+        has; NaN if none): the figure to compare a curve evaluated on those episodes with."""
+        returns = [self.episode_returns[r] for r in reset_seeds if r in self.episode_returns]
+        return float(np.mean(returns)) if returns else math.nan
 
 
 def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
@@ -334,6 +345,9 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentS
         fine_tuned_from=str(ok[0].get("fine_tuned_from") or ""),
         source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
         curves=tuple(c for c in (training_curve(r) for r in ok) if c),
+        curve_reset_seeds=tuple(int(x) for r in ok for x in (r.get("train_stats") or {}).get("curve_reset_seeds", ())),
+        episode_returns={int(e["reset_seed"]): float(e["return"]) for r in ok for e in (r.get("episodes") or ())
+                         if "reset_seed" in e and "return" in e},
     )
 
 

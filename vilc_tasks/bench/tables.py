@@ -164,10 +164,14 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         shown = [s for s in ok if s.transferred or s.fine_tuned_from]
         if not shown:
             continue
-        target = next((s.return_mean for s in ok if s.agent == MATCH_TARGET), math.nan)
+        matched = next((s for s in ok if s.agent == MATCH_TARGET), None)
         for s in sorted(shown, key=lambda s: (bool(s.fine_tuned_from), s.agent)):
             how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
                    else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
+            # a fine-tuning's curve is evaluated on the first few evaluation episodes of each
+            # seed: it is read against the target's return on those same episodes
+            target = (math.nan if matched is None else
+                      matched.return_on(s.curve_reset_seeds) if s.curve_reset_seeds else matched.return_mean)
             extra = _extra_samples(s, target) if math.isfinite(target) else "-"
             body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra,
                          _thesis_cell("extra_samples", task, s.agent)])
@@ -179,7 +183,9 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "a transferred agent and trains further on the task, evaluating as it goes. Extra samples: the env "
              f"steps (x{TABLE_11_2_UNIT:.0e}, the unit of thesis Table 11.2) until the agent's evaluated return "
              f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve that does, "
-             "mean over seeds [95% CI]; '> budget' when no seed's does; for a transferred agent, the samples it "
+             f"mean over seeds [95% CI], each curve (evaluated on the first few evaluation episodes of its seed) "
+             f"read against {MATCH_TARGET}'s mean return on the same episodes; '> budget' when no seed's does; "
+             "for a transferred agent, the samples it "
              "learnt with on the source, or 0 elsewhere, when it matches with no more.", ""]
             + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
                       "Thesis (x1e5)"], body) + [""])
