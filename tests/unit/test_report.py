@@ -215,3 +215,34 @@ def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episo
     line = next(x for x in leaderboard_markdown(records).split("## Transfer and fine-tuning")[1].splitlines()
                 if "| sac-finetune |" in x)
     assert "> budget (0.2)" in line, line
+
+
+def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> None:
+    """Time to steady state is inf in an episode whose force is still off at the end: the seed's
+    figure counts that episode at its end (50 steps x 0.1 s) and ``settled`` says how many
+    settled; a seed with no such episode keeps its recorded mean; the claims read the same."""
+    from vilc_tasks.bench.claims import Claim, check
+    from vilc_tasks.bench.summary import seed_metric
+
+    task = "vilc/SweepForceTracking-HFMC-v0"
+
+    def force_rec(agent: str, seed: int, times: Sequence[float]) -> Dict[str, Any]:
+        eps = [{"reset_seed": i, "return": -1.0, "length": 50, "metrics": {"time_to_steady_state_s": t}}
+               for i, t in enumerate(times)]
+        return rec(agent, task, seed, -1.0, episodes=eps, trace={"dt": 0.1},
+                   metrics={"force_mse": 0.2, "time_to_steady_state_s": float(np.mean(times))})
+
+    records = [force_rec("pilco", 0, [1.0, math.inf, 2.0, 1.0]), force_rec("pilco", 1, [1.0, 1.0, 1.0, 1.0]),
+               force_rec("pilco", 2, [3.0, 3.0, math.inf, math.inf])]
+    records += [force_rec("adaptive", s, [0.4, 0.4, 0.4, 0.4]) for s in range(3)]
+    assert seed_metric(records[0], "time_to_steady_state_s") == pytest.approx((1 + 5 + 2 + 1) / 4)
+    assert seed_metric(records[1], "time_to_steady_state_s") == 1.0
+    assert seed_metric(records[0], "settled") == 0.75 and seed_metric(records[2], "settled") == 0.5
+    rows = {s.agent: s for s in summarise(records)[task]}
+    t = rows["pilco"].metrics["time_to_steady_state_s"]
+    assert t.n == 3 and t.mean == pytest.approx(((9 / 4) + 1 + 4) / 3)  # no seed dropped as infinite
+    assert rows["pilco"].metrics["settled"].mean == pytest.approx(0.75)
+    force = leaderboard_markdown(records).split("## Force tracking")[1].split("\n## ")[0]
+    assert "settled" in force.splitlines()[4] and "never settles counts at its end" in force
+    v = check(Claim("ch. 9", "sooner", task, "time_to_steady_state_s", "pilco", "adaptive"), records)
+    assert v.seeds == (3, 3) and v.verdict == "does not hold"

@@ -24,7 +24,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from vilc_tasks.bench.summary import _bootstrap, latest_records, reference_agent, summarise, task_label
+from vilc_tasks.bench.summary import _bootstrap, latest_records, reference_agent, seed_metric, summarise, task_label
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
 
 #: the baseline name that stands for the task's reference: the better of the fixed-stiffness
@@ -113,7 +113,7 @@ def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quant
     for r in records:
         if r.get("status") != "ok" or r["task"] != task or r["agent"] != agent:
             continue
-        value = -float(r["return_mean"]) if quantity == COST else r.get("metrics", {}).get(quantity)
+        value = -float(r["return_mean"]) if quantity == COST else seed_metric(r, quantity)
         if value is not None and math.isfinite(value):
             values.append(float(value))
     return np.asarray(values, dtype=float)

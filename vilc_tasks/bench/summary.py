@@ -318,6 +318,44 @@ def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
     return ok.get(FALLBACK_REFERENCE)
 
 
+#: metrics that are infinite in an episode that never reaches what they time (SweepForceTracking's
+#: time to steady state: the force still outside the band at the last sample). A seed's figure
+#: then counts such an episode at the episode's end (its length x the control period, a lower
+#: bound) instead of becoming infinite, and :data:`SETTLED` says how many episodes got there.
+CENSORED_AT_EPISODE_END: Tuple[str, ...] = ("time_to_steady_state_s",)
+#: the derived metric: share of a seed's evaluation episodes with a finite time to steady state
+SETTLED = "settled"
+
+
+def seed_metric(record: Mapping[str, Any], name: str) -> Optional[float]:
+    """An entry's figure of metric ``name`` (None if it has none): its recorded mean over the
+    evaluation episodes, or, for a :data:`CENSORED_AT_EPISODE_END` metric that some episode
+    never reached, the mean with those episodes counted at their end."""
+    metrics = record.get("metrics") or {}
+    if name == SETTLED:
+        values = _episode_values(record, CENSORED_AT_EPISODE_END[0])
+        return None if values is None else float(np.mean([math.isfinite(v) for v, _ in values]))
+    if name not in metrics:
+        return None
+    value = float(metrics[name])
+    if math.isfinite(value) or name not in CENSORED_AT_EPISODE_END:
+        return value
+    values = _episode_values(record, name)
+    dt = (record.get("trace") or {}).get("dt")
+    if values is None or not dt:
+        return value
+    return float(np.mean([v if math.isfinite(v) else length * float(dt) for v, length in values]))
+
+
+def _episode_values(record: Mapping[str, Any], name: str) -> Optional[List[Tuple[float, int]]]:
+    """(value of ``name``, length in steps) of every evaluation episode; None if any lacks it."""
+    episodes = record.get("episodes") or ()
+    values = [((e.get("metrics") or {}).get(name), e.get("length")) for e in episodes]
+    if not values or any(v is None or n is None for v, n in values):
+        return None
+    return [(float(v), int(n)) for v, n in values]
+
+
 def _median_episode_cost(records: Sequence[Mapping[str, Any]]) -> float:
     costs = [-float(e["return"]) for r in records for e in (r.get("episodes") or ()) if "return" in e]
     return float(np.median(costs)) if costs else math.nan
@@ -333,12 +371,14 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentS
         return AgentSummary(agent, task, status, note=note)
     returns = tuple(float(r["return_mean"]) for r in ok)
     names = sorted({m for r in ok for m in r.get("metrics", {})})
+    if any(m in names for m in CENSORED_AT_EPISODE_END):
+        names.append(SETTLED)
     return AgentSummary(
         agent, task, "ok", tuple(r["seed"] for r in ok), returns, bootstrap_ci(returns),
         float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0,
         mean_cost=float(np.mean([r.get("mean_cost_mean", math.nan) for r in ok])),
         median_episode_cost=_median_episode_cost(ok),
-        metrics={m: bootstrap_ci([r["metrics"][m] for r in ok if m in r["metrics"]]) for m in names},
+        metrics={m: bootstrap_ci([v for v in (seed_metric(r, m) for r in ok) if v is not None]) for m in names},
         samples=float(np.mean([r.get("samples", 0) for r in ok])),
         wall_time_s=float(np.mean([r.get("wall_time_s", math.nan) for r in ok])), note="; ".join(notes),
         trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),

@@ -20,7 +20,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_task
 from vilc_tasks.bench.summary import (
-    FALLBACK_REFERENCE, REFERENCE_AGENTS, AgentSummary, Estimate, bootstrap_ci, curve_samples_to_match,
+    FALLBACK_REFERENCE, REFERENCE_AGENTS, SETTLED, AgentSummary, Estimate, bootstrap_ci, curve_samples_to_match,
     episode_costs, latest_records, overall_scores, short_task_labels, summarise, task_label,
 )
 from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
@@ -28,7 +28,7 @@ from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
 #: Metrics listed first in a task's table when it reports them.
 PREFERRED_METRICS = ("success", "max_deviation_m", "mean_deviation_m", "final_error_m")
 #: columns of the force-tracking table (thesis ch. 9), for tasks reporting ``force_mse``
-FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "time_to_steady_state_s",
+FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "time_to_steady_state_s", SETTLED,
                           "overshoot_n", "steady_state_variance", "motion_rmse_m")
 #: metrics of the force-tracking table printed beside the thesis's figure
 _THESIS_METRICS = ("force_mse", "time_to_steady_state_s")
@@ -128,7 +128,9 @@ def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[s
     if not body:
         return []
     return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
-             "episode and per phase, time to steady state (s, within 0.3 N to the end), overshoot (N), "
+             "episode and per phase, time to steady state (s, within 0.3 N to the end; an episode that never settles "
+             "counts at its end, 5 s on SweepForceTracking, so the figure is then a lower bound), settled (share of the episodes that "
+             "settle), overshoot (N), "
              "steady-state variance (N^2), motion RMS error (m); 'thesis': the figure ch. 9 prints for the "
              "same controller and gains (hand-set = adaptive; its PILCO policy chooses the gains from the state "
              "at every step, as pilco-feedback does, and stands beside pilco's held gains too).", ""]
