@@ -128,9 +128,9 @@ def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[s
     if not body:
         return []
     return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
-             "episode and per phase, time to steady state (s, within 0.3 N to the end; an episode that never settles "
-             "counts at its end, 5 s on SweepForceTracking, so the figure is then a lower bound), settled (share of the episodes that "
-             "settle), overshoot (N), "
+             "episode and per phase, time to steady state (s, within 0.3 N to the end; an episode that never "
+             "settles counts at its end, 5 s on SweepForceTracking, so the figure is then a lower bound), settled "
+             "(share of the episodes that settle), overshoot (N), "
              "steady-state variance (N^2), motion RMS error (m); 'thesis': the figure ch. 9 prints for the "
              "same controller and gains (hand-set = adaptive; its PILCO policy chooses the gains from the state "
              "at every step, as pilco-feedback does, and stands beside pilco's held gains too).", ""]
