@@ -234,10 +234,13 @@ def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> No
 
     records = [force_rec("pilco", 0, [1.0, math.inf, 2.0, 1.0]), force_rec("pilco", 1, [1.0, 1.0, 1.0, 1.0]),
                force_rec("pilco", 2, [3.0, 3.0, math.inf, math.inf])]
+    del records[2]["trace"]  # only the first seed keeps a trace: the period comes from another record
     records += [force_rec("adaptive", s, [0.4, 0.4, 0.4, 0.4]) for s in range(3)]
     assert seed_metric(records[0], "time_to_steady_state_s") == pytest.approx((1 + 5 + 2 + 1) / 4)
     assert seed_metric(records[1], "time_to_steady_state_s") == 1.0
     assert seed_metric(records[0], "settled") == 0.75 and seed_metric(records[2], "settled") == 0.5
+    assert seed_metric(records[2], "time_to_steady_state_s") == math.inf  # no period known
+    assert seed_metric(records[2], "time_to_steady_state_s", dt=0.1) == 4.0
     rows = {s.agent: s for s in summarise(records)[task]}
     t = rows["pilco"].metrics["time_to_steady_state_s"]
     assert t.n == 3 and t.mean == pytest.approx(((9 / 4) + 1 + 4) / 3)  # no seed dropped as infinite

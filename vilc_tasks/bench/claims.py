@@ -24,7 +24,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from vilc_tasks.bench.summary import _bootstrap, latest_records, reference_agent, seed_metric, summarise, task_label
+from vilc_tasks.bench.summary import (
+    _bootstrap, control_periods, latest_records, reference_agent, seed_metric, summarise, task_label,
+)
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
 
 #: the baseline name that stands for the task's reference: the better of the fixed-stiffness
@@ -109,11 +111,11 @@ class Verdict:
 
 
 def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str) -> np.ndarray:
-    values = []
+    values, dt = [], control_periods(records).get(task)
     for r in records:
         if r.get("status") != "ok" or r["task"] != task or r["agent"] != agent:
             continue
-        value = -float(r["return_mean"]) if quantity == COST else seed_metric(r, quantity)
+        value = -float(r["return_mean"]) if quantity == COST else seed_metric(r, quantity, dt)
         if value is not None and math.isfinite(value):
             values.append(float(value))
     return np.asarray(values, dtype=float)

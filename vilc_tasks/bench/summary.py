@@ -327,10 +327,21 @@ CENSORED_AT_EPISODE_END: Tuple[str, ...] = ("time_to_steady_state_s",)
 SETTLED = "settled"
 
 
-def seed_metric(record: Mapping[str, Any], name: str) -> Optional[float]:
+def control_periods(records: Iterable[Mapping[str, Any]]) -> Dict[str, float]:
+    """Task -> control period (s), from the records that keep a trace (the first seed's)."""
+    out: Dict[str, float] = {}
+    for r in records:
+        dt = (r.get("trace") or {}).get("dt")
+        if dt:
+            out.setdefault(str(r["task"]), float(dt))
+    return out
+
+
+def seed_metric(record: Mapping[str, Any], name: str, dt: Optional[float] = None) -> Optional[float]:
     """An entry's figure of metric ``name`` (None if it has none): its recorded mean over the
     evaluation episodes, or, for a :data:`CENSORED_AT_EPISODE_END` metric that some episode
-    never reached, the mean with those episodes counted at their end."""
+    never reached, the mean with those episodes counted at their end (``dt``: the task's control
+    period in s, by default the record's trace's; :func:`control_periods`)."""
     metrics = record.get("metrics") or {}
     if name == SETTLED:
         values = _episode_values(record, CENSORED_AT_EPISODE_END[0])
@@ -341,7 +352,7 @@ def seed_metric(record: Mapping[str, Any], name: str) -> Optional[float]:
     if math.isfinite(value) or name not in CENSORED_AT_EPISODE_END:
         return value
     values = _episode_values(record, name)
-    dt = (record.get("trace") or {}).get("dt")
+    dt = dt or (record.get("trace") or {}).get("dt")
     if values is None or not dt:
         return value
     return float(np.mean([v if math.isfinite(v) else length * float(dt) for v, length in values]))
@@ -361,7 +372,7 @@ def _median_episode_cost(records: Sequence[Mapping[str, Any]]) -> float:
     return float(np.median(costs)) if costs else math.nan
 
 
-def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentSummary:
+def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optional[float] = None) -> AgentSummary:
     ok = sorted((r for r in recs if r["status"] == "ok"), key=lambda r: r["seed"])
     notes = [f"seed {r['seed']} failed: {r.get('error', '?')}" for r in recs if r["status"] == "error"]
     if not ok:
@@ -378,7 +389,7 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]]) -> AgentS
         float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0,
         mean_cost=float(np.mean([r.get("mean_cost_mean", math.nan) for r in ok])),
         median_episode_cost=_median_episode_cost(ok),
-        metrics={m: bootstrap_ci([v for v in (seed_metric(r, m) for r in ok) if v is not None]) for m in names},
+        metrics={m: bootstrap_ci([v for v in (seed_metric(r, m, dt) for r in ok) if v is not None]) for m in names},
         samples=float(np.mean([r.get("samples", 0) for r in ok])),
         wall_time_s=float(np.mean([r.get("wall_time_s", math.nan) for r in ok])), note="; ".join(notes),
         trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),
@@ -395,11 +406,13 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSumma
     """Task id -> agent summaries, lowest cost relative to the task's reference first (then
     highest return)."""
     by_pair: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
-    for rec in latest_records(records):
+    latest = latest_records(records)
+    for rec in latest:
         by_pair.setdefault((rec["task"], rec["agent"]), []).append(rec)
+    periods = control_periods(latest)
     tables: Dict[str, List[AgentSummary]] = {}
     for (task, agent), recs in sorted(by_pair.items()):
-        tables.setdefault(task, []).append(_summary(task, agent, recs))
+        tables.setdefault(task, []).append(_summary(task, agent, recs, periods.get(task)))
     for rows in tables.values():
         ref = reference_agent(rows)
         ref_cost = -ref.return_mean if ref is not None else math.nan
