@@ -56,6 +56,21 @@ def test_force_tracking_tasks_fall_back_to_the_hand_set_law() -> None:
     assert "| adaptive | 0.28 | 0.26 |" in force and "| pilco | 0.2 | 0.18 |" in force
 
 
+def test_hfmc_has_a_learnt_settling_figure_and_no_hand_set_one() -> None:
+    # ch. 9.3: HFMC with PILCO's gains settles in 0.32 s; the thesis gives no hand-set time
+    task = "vilc/SweepForceTracking-HFMC-v0"
+    metrics = {"force_mse": 0.3, "time_to_steady_state_s": 0.5}
+    records = [rec(agent, task, 0, -6.0, metrics=metrics) for agent in ("adaptive", "pilco", "pilco-feedback")]
+    force = leaderboard_markdown(records).split("## Force tracking")[1].split("\n## ")[0]
+    rows = {line.split(" | ")[1]: line.split(" | ") for line in force.splitlines() if line.startswith("| SweepForce")}
+    header = next(line for line in force.splitlines() if line.startswith("| Task")).split(" | ")
+    settle = header.index("time_to_steady_state_s (thesis)")
+    mse = header.index("force_mse (thesis)")
+    assert rows["adaptive"][settle] == "" and rows["adaptive"][mse] == "0.28"
+    for agent in ("pilco", "pilco-feedback"):
+        assert rows[agent][settle] == "0.32" and rows[agent][mse] == "0.14"
+
+
 def test_bootstrap_interval_contains_the_mean_narrows_with_seeds_and_is_reproducible() -> None:
     rng = np.random.default_rng(3)
     few, many = rng.normal(-10.0, 2.0, 5), rng.normal(-10.0, 2.0, 80)

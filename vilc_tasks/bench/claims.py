@@ -69,7 +69,8 @@ def _ch9(task: str, controller: str, mse: str, settle: str) -> Tuple[Claim, ...]
     claims = []
     for agent, gains in (("pilco", "held per episode"), ("pilco-feedback", "state feedback")):
         claims += [
-            Claim("ch. 9", f"PILCO-learnt gains ({gains}) track the force of {controller} better than the hand-set ones",
+            Claim("ch. 9",
+                  f"PILCO-learnt gains ({gains}) track the force of {controller} better than the hand-set ones",
                   task, "force_mse", agent, "adaptive", mse, "ch9"),
             Claim("ch. 9", f"PILCO-learnt gains ({gains}) reach steady state sooner on {controller}",
                   task, "time_to_steady_state_s", agent, "adaptive", settle, "ch9"),
@@ -79,19 +80,21 @@ def _ch9(task: str, controller: str, mse: str, settle: str) -> Tuple[Claim, ...]
 
 CH10_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0", "vilc/WaterPouring-v0")
 CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpening-v0")
+_BEATS_FIXED = "costs less than fixed stiffness (the better of K_min and K_max)"
 
 #: the claims checked, in the order the README lists them
 CLAIMS: Tuple[Claim, ...] = (
     *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2", "1.5 -> 0.35 s"),
     *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2", "learnt 0.32 s (hand-set not given)"),
-    *(Claim("ch. 10", "DEVILC's learnt stiffness costs less than fixed stiffness (the better of K_min and K_max)", task, COST, "devilc",
-            REFERENCE, experiment="ch10") for task in CH10_TASKS),
-    Claim("ch. 11", "MPVIC costs less than fixed stiffness (the better of K_min and K_max) on the task it learnt on",
+    *(Claim("ch. 10", f"DEVILC's learnt stiffness {_BEATS_FIXED}", task, COST, "devilc", REFERENCE,
+            experiment="ch10") for task in CH10_TASKS),
+    Claim("ch. 11", f"MPVIC {_BEATS_FIXED} on the task it learnt on",
           "vilc/CartesianCompliance-v0", COST, "mpvic", REFERENCE, experiment="ch11"),
-    *(Claim("ch. 11", "MPVIC, transferred with no retraining, costs less than fixed stiffness (the better of K_min and K_max)", task, COST,
-            "mpvic", REFERENCE, experiment="ch11") for task in CH11_TRANSFER_TASKS),
+    *(Claim("ch. 11", f"MPVIC, transferred with no retraining, {_BEATS_FIXED}", task, COST, "mpvic", REFERENCE,
+            experiment="ch11") for task in CH11_TRANSFER_TASKS),
     *(Claim("ch. 11 (Table 11.2)", f"transferred MPVIC costs less than {learner.upper()} transferred from task a",
-            task, COST, "mpvic", learner, experiment="ch11") for learner in ("sac", "pets") for task in CH11_TRANSFER_TASKS),
+            task, COST, "mpvic", learner, experiment="ch11")
+      for learner in ("sac", "pets") for task in CH11_TRANSFER_TASKS),
 )
 
 
@@ -110,8 +113,9 @@ class Verdict:
     seeds: Tuple[int, int] = (0, 0)
 
 
-def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str) -> np.ndarray:
-    values, dt = [], control_periods(records).get(task)
+def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str,
+              dt: Optional[float]) -> np.ndarray:
+    values = []
     for r in records:
         if r.get("status") != "ok" or r["task"] != task or r["agent"] != agent:
             continue
@@ -121,16 +125,22 @@ def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quant
     return np.asarray(values, dtype=float)
 
 
-def check(claim: Claim, records: Iterable[Mapping[str, Any]]) -> Verdict:
-    """The verdict of ``claim`` on ``records``: those of its task, from a profile of its experiment."""
+def check(claim: Claim, records: Iterable[Mapping[str, Any]],
+          periods: Optional[Mapping[str, float]] = None) -> Verdict:
+    """The verdict of ``claim`` on ``records``: those of its task, from a profile of its experiment.
+
+    ``periods`` are the tasks' control periods (s) as :func:`~vilc_tasks.bench.summary.control_periods`
+    reads them off the records; given, they are not read again (one read serves every claim)."""
+    records = list(records)
+    dt = (control_periods(records) if periods is None else periods).get(claim.task)
     recs = [r for r in latest_records(records)
             if not claim.experiment or str(r.get("profile", "")).endswith(f"-{claim.experiment}")]
     baseline = claim.baseline
     if baseline == REFERENCE:
         ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
         baseline = ref.agent if ref is not None else ""
-    a = _per_seed(recs, claim.task, claim.agent, claim.quantity)
-    b = _per_seed(recs, claim.task, baseline, claim.quantity) if baseline else np.zeros(0)
+    a = _per_seed(recs, claim.task, claim.agent, claim.quantity, dt)
+    b = _per_seed(recs, claim.task, baseline, claim.quantity, dt) if baseline else np.zeros(0)
     if a.size < MIN_SEEDS or b.size < MIN_SEEDS:
         return Verdict(claim, "pending", baseline=baseline, seeds=(int(a.size), int(b.size)))
     ratio = float(a.mean() / b.mean()) if b.mean() != 0 else math.nan
@@ -139,7 +149,8 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]]) -> Verdict:
     else:
         lo, hi = _bootstrap([a, b], lambda x, y, axis=-1: np.mean(x, axis=axis) / np.mean(y, axis=axis))
     verdict = "holds" if hi < 1 else "does not hold" if lo > 1 else "not resolved"
-    return Verdict(claim, verdict, float(a.mean()), float(b.mean()), baseline, ratio, lo, hi, (int(a.size), int(b.size)))
+    return Verdict(claim, verdict, float(a.mean()), float(b.mean()), baseline, ratio, lo, hi,
+                   (int(a.size), int(b.size)))
 
 
 def _num(x: float) -> str:
@@ -151,10 +162,11 @@ def _num(x: float) -> str:
 def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS) -> List[str]:
     """The Markdown section "Which thesis claims hold": one row per claim, with its verdict."""
     recs = list(records)
+    periods = control_periods(recs)
     rows: List[List[str]] = []
     counts: Dict[str, int] = {v: 0 for v in VERDICTS}
     for claim in claims:
-        v = check(claim, recs)
+        v = check(claim, recs, periods)
         counts[v.verdict] += 1
         what = "cost" if claim.quantity == COST else claim.quantity
         if v.verdict == "pending":
