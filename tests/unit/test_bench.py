@@ -493,6 +493,7 @@ def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_
     assert "recorded: 2 of 6 applicable entries, 3 process-hours measured" in printed
     assert "left: 4 entries" in printed and "(1 at their recorded siblings'" in printed
     assert "wall time left at 2 worker(s): 90 min" in printed
+    assert prog.load is not None and prog.load < 1 and "warning" not in printed
     # stiff recorded on the toy only: on a second task its calibration is scaled by the toy's
     # measured / calibrated time
     other = "vilc/ImpedanceToy-Slow-v0"
@@ -501,6 +502,12 @@ def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_
     ratio = 10800.0 / (est.entry_s[("stiff", TOY_ID, 0)] + est.entry_s[("stiff", TOY_ID, 1)])
     assert prog.scaled == (("stiff", other, 0),)
     assert prog.left.entry_s[("stiff", other, 0)] == pytest.approx(2.0 * ratio)
+    # a calibration 10x slower than the recorded fixed-gain entries: the machine was loaded then
+    for r in records:
+        r["wall_time_s"] = est.entry_s[("stiff", TOY_ID, r["seed"])] / 10
+    prog = progress(est, records, tmp_path / "models")
+    assert prog.load == pytest.approx(10.0)
+    assert "warning: the calibration ran 10.0x slower" in format_progress(prog, 2)
 
 
 def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None:

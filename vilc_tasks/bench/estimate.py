@@ -52,6 +52,8 @@ from vilc_tasks.bench.runner import (
 from vilc_tasks.bench.summary import latest_records
 
 ACT_STEPS = 3  # act() calls timed per learning agent
+#: calibrated / measured time of the recorded fixed-gain entries above which --estimate warns
+LOADED_CALIBRATION = 1.5
 
 
 @dataclass
@@ -134,12 +136,17 @@ class Progress:
         from_records: pending entries priced from their recorded siblings.
         scaled: pending entries of an agent recorded on other tasks only: the calibration times
             that agent's measured / calibrated time on its recorded entries.
+        load: the calibration's time over the measured one, median over the recorded entries
+            of agents that do not learn (env steps only): well above 1, the machine was busier
+            during the calibration than during the run, and calibrated figures lean high by
+            about that factor (None without such entries).
     """
 
     done_s: Dict[Tuple[str, str, int], float]
     left: Estimate
     from_records: Tuple[Tuple[str, str, int], ...]
     scaled: Tuple[Tuple[str, str, int], ...] = ()
+    load: Optional[float] = None
 
 
 def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Path) -> Progress:
@@ -172,7 +179,10 @@ def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Pat
     sources = {(agent, task, seed): s for (agent, task, seed), s in est.source_s.items()
                if not model_path(agent, seed, model_dir, split_entry_task(task)[1]).exists()}
     left = dataclasses.replace(est, entry_s=left_s, source_s=sources)
-    return Progress(done_s, left, tuple(from_records), tuple(scaled))
+    loads = [est.entry_s[key] / seconds for key, seconds in timed.items()
+             if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not _learns(key[0])]
+    load = float(np.median(loads)) if loads else None
+    return Progress(done_s, left, tuple(from_records), tuple(scaled), load)
 
 
 def format_progress(prog: Progress, workers: int) -> str:
@@ -187,6 +197,10 @@ def format_progress(prog: Progress, workers: int) -> str:
                f"{len(prog.scaled)} at the calibration scaled by their agent's measured / calibrated time, "
                f"the rest calibrated)",
              f"wall time left at {workers} worker(s): {_duration(left.wall_s(workers))}"]
+    if prog.load is not None and prog.load > LOADED_CALIBRATION:
+        lines.append(f"warning: the calibration ran {prog.load:.1f}x slower than the recorded entries of agents "
+                     "that do not learn: the machine was busier during it than during the run, so the "
+                     "calibrated figures lean high by about that much")
     return "\n".join(lines)
 
 
