@@ -507,7 +507,13 @@ def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_
         r["wall_time_s"] = est.entry_s[("stiff", TOY_ID, r["seed"])] / 10
     prog = progress(est, records, tmp_path / "models")
     assert prog.load == pytest.approx(10.0)
-    assert "warning: the calibration ran 10.0x slower" in format_progress(prog, 2)
+    printed = format_progress(prog, 2)
+    assert "warning: the calibration ran 10.0x slower" in printed
+    # the calibrated entries at a tenth; those priced off the run's own times (siblings, scaled) as they are
+    left = prog.left.entry_s
+    expected = left[("stiff", TOY_ID, 2)] + left[("stiff", other, 0)] + sum(
+        left[("compliant", TOY_ID, seed)] for seed in (0, 1, 2)) / 10
+    assert f"at the run's speed: about {expected / 3600:.3g} process-hours left" in printed
 
 
 def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None:

@@ -198,9 +198,13 @@ def format_progress(prog: Progress, workers: int) -> str:
                f"the rest calibrated)",
              f"wall time left at {workers} worker(s): {_duration(left.wall_s(workers))}"]
     if prog.load is not None and prog.load > LOADED_CALIBRATION:
+        measured = set(prog.from_records) | set(prog.scaled)  # priced off the run's own times already
+        at_run_speed = sum(s if key in measured else s / prog.load for key, s in left.entry_s.items())
+        at_run_speed += sum(left.source_s.values()) / prog.load
         lines.append(f"warning: the calibration ran {prog.load:.1f}x slower than the recorded entries of agents "
                      "that do not learn: the machine was busier during it than during the run, so the "
-                     "calibrated figures lean high by about that much")
+                     f"calibrated figures lean high by about that much (at the run's speed: about "
+                     f"{at_run_speed / 3600:.3g} process-hours left)")
     return "\n".join(lines)
 
 
