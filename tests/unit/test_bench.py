@@ -514,6 +514,16 @@ def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_
     expected = left[("stiff", TOY_ID, 2)] + left[("stiff", other, 0)] + sum(
         left[("compliant", TOY_ID, seed)] for seed in (0, 1, 2)) / 10
     assert f"at the run's speed: about {expected / 3600:.3g} process-hours left" in printed
+    # a variant's label (as ch. 9's pilco-feedback) counts as the agent it runs
+    import dataclasses
+
+    from vilc_tasks.bench.profiles import Variant
+
+    est.profile = dataclasses.replace(est.profile, agents=est.profile.agents + ("stiff-v",),
+                                      variants={"stiff-v": Variant("stiff")})
+    est.entry_s.update({("stiff-v", TOY_ID, s): est.entry_s[("stiff", TOY_ID, s)] for s in (0, 1, 2)})
+    renamed = [{**r, "agent": "stiff-v"} for r in records]
+    assert progress(est, renamed, tmp_path / "models").load == pytest.approx(10.0)
 
 
 def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None:

@@ -180,7 +180,7 @@ def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Pat
                if not model_path(agent, seed, model_dir, split_entry_task(task)[1]).exists()}
     left = dataclasses.replace(est, entry_s=left_s, source_s=sources)
     loads = [est.entry_s[key] / seconds for key, seconds in timed.items()
-             if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not _learns(key[0])]
+             if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not _learns(est.profile.agent_of(key[0]))]
     load = float(np.median(loads)) if loads else None
     return Progress(done_s, left, tuple(from_records), tuple(scaled), load)
 
