@@ -432,9 +432,9 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
     }
 
 
-#: budgets that fit these machines: every entry within 2 process-hours; the whole group about 50
-#: on a 2-core machine (ch. 9 and 10 measured, ch. 11 calibrated: README). PILCO and DEVILC as the
-#: thesis; MPVIC 10k and PETS 20k samples with the fast planner, SAC 100k on task a; fine-tuning up
+#: budgets that fit these machines: every entry within 2 process-hours; the whole group about 40
+#: on a 2-core machine (ch. 9 and 10 measured, ch. 11 calibrated and corrected to the run's speed:
+#: README). PILCO and DEVILC as the thesis; MPVIC 10k and PETS 20k samples with the fast planner, SAC 100k on task a; fine-tuning up
 #: to 20k (PETS) and 50k (SAC) per task. MPVIC's exploration scores every member on every member's
 #: trajectory (the disagreement, eq. 11.1): 5x the work of a control step, 0.5 s per sample here,
 #: so 20k samples would take about 3 h. MPVIC and PETS refit their model once its data has grown
