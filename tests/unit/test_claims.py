@@ -37,6 +37,9 @@ def test_pending_with_fewer_than_two_seeds_and_other_experiments_ignored():
     # the same task recorded by another experiment (ch. 11's FallingObject) does not count
     other = _records("devilc", [5, 5.1, 4.9], profile="reference-ch11")
     assert check(CLAIM, fixed + other).verdict == "pending"
+    # nor does it shadow this experiment's records of the same (agent, task, seed), recorded later
+    devilc = _records("devilc", [5, 5.1, 4.9])
+    assert check(CLAIM, fixed + devilc + _records("stiff", [1, 1, 1], profile="reference-ch11")).verdict == "holds"
     metric_claim = Claim("ch. 9", "lower mse", TASK, "force_mse", "pilco", "adaptive", experiment="ch10")
     v = check(metric_claim, _records("pilco", [0.1, 0.12, 0.11], metric="force_mse")
               + _records("adaptive", [0.2, 0.21, 0.22], metric="force_mse"))

@@ -133,8 +133,10 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
     reads them off the records; given, they are not read again (one read serves every claim)."""
     records = list(records)
     dt = (control_periods(records) if periods is None else periods).get(claim.task)
-    recs = [r for r in latest_records(records)
-            if not claim.experiment or str(r.get("profile", "")).endswith(f"-{claim.experiment}")]
+    # the experiment's records first: the group's profiles share (agent, task, seed) keys, and
+    # another profile's later record of one must not replace this profile's
+    recs = latest_records(r for r in records
+                          if not claim.experiment or str(r.get("profile", "")).endswith(f"-{claim.experiment}"))
     baseline = claim.baseline
     if baseline == REFERENCE:
         ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
