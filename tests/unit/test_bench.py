@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 import json
 import runpy
@@ -16,7 +17,7 @@ import numpy as np
 from vilc_tasks.agents.base import Agent, UnknownNameError, register_agent
 from vilc_tasks.bench import PROFILES, Profile, get_profile, read_records, run_benchmark, summarise, write_report
 from vilc_tasks.bench.cli import main
-from vilc_tasks.bench.profiles import BASELINE_AGENTS, BASELINE_TASKS
+from vilc_tasks.bench.profiles import BASELINE_AGENTS, BASELINE_TASKS, Variant
 from vilc_tasks.bench.runner import RESULTS_FILE, resolve_task_id
 
 # The toy env lives with the agent-protocol tests; load it by path so this works in any pytest import mode.
@@ -515,10 +516,6 @@ def test_estimate_of_a_run_under_way_prices_pending_entries_from_their_recorded_
         left[("compliant", TOY_ID, seed)] for seed in (0, 1, 2)) / 10
     assert f"at the run's speed: about {expected / 3600:.3g} process-hours left" in printed
     # a variant's label (as ch. 9's pilco-feedback) counts as the agent it runs
-    import dataclasses
-
-    from vilc_tasks.bench.profiles import Variant
-
     est.profile = dataclasses.replace(est.profile, agents=est.profile.agents + ("stiff-v",),
                                       variants={"stiff-v": Variant("stiff")})
     est.entry_s.update({("stiff-v", TOY_ID, s): est.entry_s[("stiff", TOY_ID, s)] for s in (0, 1, 2)})
