@@ -30,8 +30,8 @@ from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
     samples_to_match, summarise, task_label, training_curve,
 )
 from vilc_tasks.bench.tables import (  # noqa: F401  (re-exported)
-    FORCE_TRACKING_METRICS, force_tracking_table, leaderboard_markdown, leaderboard_sections, overall_table,
-    transfer_table,
+    COST_RATIO_INTERVAL, FORCE_TRACKING_METRICS, force_tracking_table, leaderboard_markdown, leaderboard_sections,
+    overall_table, transfer_table,
 )
 
 CSV_FILE = "results.csv"
@@ -151,7 +151,7 @@ def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], ti
     lines = [f"# {title}", "", f"Built {stamp} from {len(names)} profile folders: "
              + ", ".join(f"[{n}](#{n.lower()})" for n in names) + ".", "",
              "Per profile: return, mean over seeds [95% bootstrap interval]; cost / ref: mean episode cost "
-             "over the task's reference's (1 = as good as the reference, < 1 better).", ""]
+             f"over the task's reference's (1 = as good as the reference, < 1 better); {COST_RATIO_INTERVAL}.", ""]
     for member in members:
         name, profile = _member_profile(member)
         folder = top_dir / name

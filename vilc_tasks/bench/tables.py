@@ -34,6 +34,9 @@ FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "
 _THESIS_METRICS = ("force_mse", "time_to_steady_state_s")
 #: the agent whose evaluated return a fine-tuning has to reach (thesis Table 11.2)
 MATCH_TARGET = "mpvic"
+# how the legends read the interval of "Cost / ref" (the claims resample the reference's seeds too)
+COST_RATIO_INTERVAL = ("its interval resamples the agent's seeds against the reference's mean, so it can differ "
+                       "from the interval of a claim, which resamples both sides")
 
 
 def _num(x: Optional[float]) -> str:
@@ -364,8 +367,9 @@ def leaderboard_markdown(
         f"From `{source}` ({len(latest_records(records))} entries), {stamp}. {code_line(records)}", "",
         "Return: sum of rewards (= -cost) per evaluation episode, mean over seeds of each seed's mean "
         "[95% bootstrap interval]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
-        "< 1 better). Median cost: the median cost (= -return) of all evaluation episodes of all seeds; far "
-        "below the mean, a few failed episodes dominate the mean. Samples: training env steps per seed. "
+        f"< 1 better); {COST_RATIO_INTERVAL}. Median cost: the median cost (= -return) of "
+        "all evaluation episodes of all seeds; far below the mean, a few failed episodes dominate the mean. "
+        "Samples: training env steps per seed. "
         "Wall: train + evaluation time per seed (s).", "",
     ]
     return "\n".join(lines + leaderboard_sections(records, plots=plots, learning_plots=learning_plots,
