@@ -194,6 +194,8 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "learnt with on the source, or 0 elsewhere, when it matches with no more.", ""]
             + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
                       "Thesis (x1e5)"], body) + [""])
+
+
 def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     """Every agent's return and metrics on robosuite and on the other backends, side by side,
     for each task that ran on more than one; empty if none did."""
