@@ -207,11 +207,14 @@ def test_median_episode_cost_shows_a_mean_dominated_by_a_few_failed_episodes() -
 
 
 def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episodes() -> None:
-    """A curve evaluated on each seed's first evaluation episode is compared with MPVIC's return
-    on those episodes, not with its mean over all of them: here the first episodes are the hard
-    ones (MPVIC -70 there, -50 on average), and the fine-tuning reaches -65 at 10 000 samples."""
+    """Each seed's curve, evaluated on that seed's first evaluation episode, is compared with
+    MPVIC's return on that episode, not with its mean over all episodes nor over every seed's
+    curve episodes: seed 0's first episode is hard (MPVIC -70 there), seed 1's is easy (-40), MPVIC
+    averages -50, and both fine-tunings reach -65 at 10 000 samples and -60 at 20 000."""
+    firsts = {0: -70.0, 1: -40.0}
+
     def episodes(seed: int) -> List[Dict[str, Any]]:
-        return [{"reset_seed": 1000 * seed + i, "return": r} for i, r in enumerate((-70.0, -40.0, -40.0))]
+        return [{"reset_seed": 1000 * seed + i, "return": r} for i, r in enumerate((firsts[seed], -45.0, -65.0))]
 
     records = [rec("mpvic", TASK_B, s, -50.0, transferred=True, trained_on=TASK_A, episodes=episodes(s))
                for s in (0, 1)]
@@ -220,16 +223,23 @@ def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episo
     for r in records[2:]:
         r["train_stats"]["curve_reset_seeds"] = [1000 * r["seed"]]
     rows = {s.agent: s for s in summarise(records)[TASK_B]}
-    assert rows["mpvic"].return_on([0, 1000]) == -70.0 and math.isnan(rows["mpvic"].return_on([5]))
-    assert rows["sac-finetune"].curve_reset_seeds == (0, 1000)
-    md = leaderboard_markdown(records)
-    line = next(x for x in md.split("## Transfer and fine-tuning")[1].splitlines() if "| sac-finetune |" in x)
-    assert "| 0.1 [0.1, 0.1] |" in line, line  # 10 000 samples; against the mean -50: "> budget (0.2)"
+    assert rows["mpvic"].return_on([0, 1000]) == -55.0 and math.isnan(rows["mpvic"].return_on([5]))
+    assert rows["sac-finetune"].curve_reset_seeds == ((0,), (1000,))
+
+    def cell(recs: List[Dict[str, Any]]) -> str:
+        md = leaderboard_markdown(recs)
+        line = next(x for x in md.split("## Transfer and fine-tuning")[1].splitlines() if "| sac-finetune |" in x)
+        return line.split("|")[6].strip()
+
+    # seed 0 reaches -70 at 10 000 samples, seed 1 never reaches -40: the mean counts seed 1 at
+    # its budget (against the pooled -55 or the mean -50 neither seed would reach it)
+    assert cell(records) == "> 0.15 (1/2 seeds)"
+    firsts[1] = -62.0  # now seed 1 reaches it at 20 000: every seed does, mean 15 000
+    records[1]["episodes"] = episodes(1)
+    assert cell(records).startswith("0.15 ["), cell(records)
     for r in records[2:]:
-        del r["train_stats"]["curve_reset_seeds"]  # records without the seeds: the mean, as before
-    line = next(x for x in leaderboard_markdown(records).split("## Transfer and fine-tuning")[1].splitlines()
-                if "| sac-finetune |" in x)
-    assert "> budget (0.2)" in line, line
+        del r["train_stats"]["curve_reset_seeds"]  # records without the seeds: the mean (-50), as before
+    assert cell(records) == "> budget (0.2)"
 
 
 def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> None:

@@ -18,7 +18,7 @@ import inspect
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from scipy.stats import bootstrap
@@ -229,12 +229,19 @@ class SamplesToMatch:
         return float(np.mean([self.budget if s is None else s for s in self.per_seed]))
 
 
-def curve_samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]], target: float) -> Optional[SamplesToMatch]:
-    """:class:`SamplesToMatch` of the curves (one per seed) at ``target``; None without curves."""
-    curves = [c for c in curves if c]
-    if not curves or not math.isfinite(target):
+def curve_samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]],
+                           target: Union[float, Sequence[float]]) -> Optional[SamplesToMatch]:
+    """:class:`SamplesToMatch` of the curves (one per seed) at ``target``: one return for every
+    curve, or one per curve (each read against its own); None without curves or with a target
+    that is not finite."""
+    targets = [float(target)] * len(curves) if np.ndim(target) == 0 else [float(t) for t in target]
+    if len(targets) != len(curves):
+        raise ValueError(f"{len(targets)} targets for {len(curves)} curves")
+    pairs = [(c, t) for c, t in zip(curves, targets) if c]
+    if not pairs or not all(math.isfinite(t) for _, t in pairs):
         return None
-    per_seed = tuple(samples_to_reach(c, target) for c in curves)
+    curves = [c for c, _ in pairs]
+    per_seed = tuple(samples_to_reach(c, t) for c, t in pairs)
     budget = max(c[-1][0] for c in curves)
     return SamplesToMatch(per_seed, budget, bootstrap_ci([s for s in per_seed if s is not None]))
 
@@ -268,8 +275,8 @@ class AgentSummary:
         source_samples: mean samples per seed it used there (transfer agents).
         curves: per seed, the (samples, return) points of its training curve, if it records
             one (fine-tuning evaluations; SAC's evaluations; PETS's training episodes).
-        curve_reset_seeds: the evaluation seeds (env reset seeds) of a fine-tuning's curve
-            points, over all its seeds (() if it records none).
+        curve_reset_seeds: per curve (one per seed, as ``curves``), the evaluation seeds (env
+            reset seeds) of its points (() for a seed that records none).
         episode_returns: reset seed -> return of every evaluation episode of every seed.
     """
 
@@ -294,7 +301,7 @@ class AgentSummary:
     fine_tuned_from: str = ""
     source_samples: float = 0.0
     curves: Tuple[Curve, ...] = ()
-    curve_reset_seeds: Tuple[int, ...] = ()
+    curve_reset_seeds: Tuple[Tuple[int, ...], ...] = ()
     episode_returns: Mapping[int, float] = field(default_factory=dict)
 
     @property
@@ -381,6 +388,7 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
         note = skipped[0].get("reason", "") if skipped else "; ".join(notes)
         return AgentSummary(agent, task, status, note=note)
     returns = tuple(float(r["return_mean"]) for r in ok)
+    curved = [r for r in ok if training_curve(r)]
     names = sorted({m for r in ok for m in r.get("metrics", {})})
     if any(m in names for m in CENSORED_AT_EPISODE_END):
         names.append(SETTLED)
@@ -395,8 +403,9 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
         trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),
         fine_tuned_from=str(ok[0].get("fine_tuned_from") or ""),
         source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
-        curves=tuple(c for c in (training_curve(r) for r in ok) if c),
-        curve_reset_seeds=tuple(int(x) for r in ok for x in (r.get("train_stats") or {}).get("curve_reset_seeds", ())),
+        curves=tuple(training_curve(r) for r in curved),
+        curve_reset_seeds=tuple(tuple(int(x) for x in (r.get("train_stats") or {}).get("curve_reset_seeds", ()))
+                                for r in curved),
         episode_returns={int(e["reset_seed"]): float(e["return"]) for r in ok for e in (r.get("episodes") or ())
                          if "reset_seed" in e and "return" in e},
     )

@@ -140,11 +140,16 @@ def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[s
             + _table(header, body) + [""])
 
 
-def _extra_samples(s: AgentSummary, target: float) -> str:
-    """Extra env steps (in units of the thesis's Table 11.2) ``s`` needs to reach ``target``."""
+def _extra_samples(s: AgentSummary, matched: AgentSummary) -> str:
+    """Extra env steps (in units of the thesis's Table 11.2) ``s`` needs to reach ``matched``'s
+    evaluated return: each seed's curve against ``matched``'s return on the episodes that curve
+    was evaluated on (its mean return for a curve that records none)."""
     unit = TABLE_11_2_UNIT
+    target = matched.return_mean
     if s.fine_tuned_from or (s.curves and not s.transferred):
-        match = curve_samples_to_match(s.curves, target)
+        seeds = s.curve_reset_seeds or ((),) * len(s.curves)
+        targets = [matched.return_on(r) for r in seeds]
+        match = curve_samples_to_match(s.curves, [t if math.isfinite(t) else target for t in targets])
         if match is None:
             return "no curve"
         if match.reached == len(match.per_seed):
@@ -173,11 +178,7 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         for s in sorted(shown, key=lambda s: (bool(s.fine_tuned_from), s.agent)):
             how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
                    else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
-            # a fine-tuning's curve is evaluated on the first few evaluation episodes of each
-            # seed: it is read against the target's return on those same episodes
-            target = (math.nan if matched is None else
-                      matched.return_on(s.curve_reset_seeds) if s.curve_reset_seeds else matched.return_mean)
-            extra = _extra_samples(s, target) if math.isfinite(target) else "-"
+            extra = _extra_samples(s, matched) if matched is not None and math.isfinite(matched.return_mean) else "-"
             body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra,
                          _thesis_cell("extra_samples", task, s.agent)])
     if not body:
@@ -188,8 +189,9 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "a transferred agent and trains further on the task, evaluating as it goes. Extra samples: the env "
              f"steps (x{TABLE_11_2_UNIT:.0e}, the unit of thesis Table 11.2) until the agent's evaluated return "
              f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve that does, "
-             f"mean over seeds [95% CI], each curve (evaluated on the first few evaluation episodes of its seed) "
-             f"read against {MATCH_TARGET}'s mean return on the same episodes; '> budget' when no seed's does; "
+             f"mean over seeds [95% CI], each seed's curve (evaluated on the first few evaluation episodes of that "
+             f"seed) read against {MATCH_TARGET}'s return on those same episodes; '> budget' when no seed's does, "
+             "'> N (k/n seeds)' when k of n do (N counts the others at their budget); "
              "for a transferred agent, the samples it "
              "learnt with on the source, or 0 elsewhere, when it matches with no more.", ""]
             + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
