@@ -388,7 +388,7 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
         note = skipped[0].get("reason", "") if skipped else "; ".join(notes)
         return AgentSummary(agent, task, status, note=note)
     returns = tuple(float(r["return_mean"]) for r in ok)
-    curved = [r for r in ok if training_curve(r)]
+    curved = [(r, c) for r, c in ((r, training_curve(r)) for r in ok) if c]
     names = sorted({m for r in ok for m in r.get("metrics", {})})
     if any(m in names for m in CENSORED_AT_EPISODE_END):
         names.append(SETTLED)
@@ -403,9 +403,9 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
         trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),
         fine_tuned_from=str(ok[0].get("fine_tuned_from") or ""),
         source_samples=float(np.mean([r.get("source_samples", 0) for r in ok])),
-        curves=tuple(training_curve(r) for r in curved),
+        curves=tuple(c for _, c in curved),
         curve_reset_seeds=tuple(tuple(int(x) for x in (r.get("train_stats") or {}).get("curve_reset_seeds", ()))
-                                for r in curved),
+                                for r, _ in curved),
         episode_returns={int(e["reset_seed"]): float(e["return"]) for r in ok for e in (r.get("episodes") or ())
                          if "reset_seed" in e and "return" in e},
     )
