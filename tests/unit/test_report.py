@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 import pytest
@@ -14,7 +14,7 @@ from vilc_tasks.bench.report import write_group_report, write_report
 from vilc_tasks.bench.summary import (
     bootstrap_ci, curve_samples_to_match, geometric_mean_ci, overall_scores, summarise, training_curve,
 )
-from vilc_tasks.bench.tables import leaderboard_markdown
+from vilc_tasks.bench.tables import leaderboard_markdown, match_targets
 
 TASK_A, TASK_B, TASK_C = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0"
 
@@ -154,7 +154,7 @@ def test_report_keeps_working_on_a_half_written_results_file(tmp_path) -> None:
     assert "| stiff |" in report.markdown and "No results yet" not in report.markdown
 
 
-def test_learning_curves_plot_bands_for_fine_tuning_and_episode_costs(tmp_path) -> None:
+def test_learning_curves_plot_bands_for_fine_tuning_and_episode_costs(tmp_path, monkeypatch) -> None:
     from vilc_tasks.bench.plots import band, plot_learning_curves, sample_curves
 
     records = [rec("sac-finetune", TASK_B, s, 0.0, curve=[(0, -90 + s), (10, -60 + 2 * s), (20, -40 - s)])
@@ -167,6 +167,15 @@ def test_learning_curves_plot_bands_for_fine_tuning_and_episode_costs(tmp_path) 
     assert np.array_equal(band(runs[:2])[0], runs[:2].min(0))  # under 3 seeds: the range
     path = plot_learning_curves(records, tmp_path)[TASK_B]
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    from matplotlib.figure import Figure
+    saved: List[Figure] = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: saved.append(fig))
+    plot_learning_curves(records, tmp_path, {TASK_B: {"mpvic (evaluated)": -55.0}})
+    samples_ax = saved[0].axes[0]
+    flat = [line for line in samples_ax.get_lines() if line.get_label() == "mpvic (evaluated)"]
+    assert len(flat) == 1 and list(flat[0].get_ydata()) == [-55.0, -55.0]
+    assert "mpvic (evaluated)" in [t.get_text() for t in samples_ax.get_legend().get_texts()]
 
 
 def test_learning_episodes_table_sets_each_training_episode_against_the_evaluated_baselines() -> None:
@@ -225,6 +234,8 @@ def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episo
     rows = {s.agent: s for s in summarise(records)[TASK_B]}
     assert rows["mpvic"].return_on([0, 1000]) == -55.0 and math.isnan(rows["mpvic"].return_on([5]))
     assert rows["sac-finetune"].curve_reset_seeds == ((0,), (1000,))
+    # the learning-curve plot's target line: MPVIC on the curves' episodes, (-70 - 40) / 2
+    assert match_targets(summarise(records)) == {TASK_B: {"mpvic (evaluated, the curves' episodes)": -55.0}}
 
     def cell(recs: List[Dict[str, Any]]) -> str:
         md = leaderboard_markdown(recs)

@@ -7,8 +7,10 @@ the caller's pyplot backend alone).
 - ``plots/learning_<task>.png`` (:func:`plot_learning_curves`): per agent, the mean over
   seeds of its training curve with a band: the 95% bootstrap interval of the mean with three
   seeds or more, the range over seeds with fewer. Return against samples (fine-tuning and
-  SAC evaluations, PETS training episodes) and, beside it, episode cost normalised by each
-  seed's largest against the training episode (DEVILC, PILCO; thesis fig. 10.7).
+  SAC evaluations, PETS training episodes), with dashed reference returns where the report
+  gives them (the return a fine-tuning is read against), and, beside it, episode cost
+  normalised by each seed's largest against the training episode (DEVILC, PILCO; thesis
+  fig. 10.7).
 """
 from __future__ import annotations
 
@@ -154,8 +156,12 @@ def _draw(ax: Any, x: np.ndarray, runs: np.ndarray, label: str, colour: Any, mar
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
 
 
-def plot_learning_curves(records: Iterable[Mapping[str, Any]], plot_dir: Path) -> Dict[str, Path]:
-    """One PNG per task with training curves (mean over seeds and a :func:`band`); task id -> file."""
+def plot_learning_curves(records: Iterable[Mapping[str, Any]], plot_dir: Path,
+                         references: Optional[Mapping[str, Mapping[str, float]]] = None) -> Dict[str, Path]:
+    """One PNG per task with training curves (mean over seeds and a :func:`band`); task id -> file.
+
+    ``references``: task -> {label: return}, drawn as dashed horizontal lines beside the
+    return-against-samples curves (for example the return a fine-tuning is read against)."""
     records = list(records)
     by_samples, by_episode = sample_curves(records), learning_curves(records)
     tasks = sorted(set(by_samples) | set(by_episode))
@@ -179,6 +185,8 @@ def plot_learning_curves(records: Iterable[Mapping[str, Any]], plot_dir: Path) -
             ax = axes[col]
             for agent, (x, runs) in sorted(by_samples[task].items()):
                 _draw(ax, x, runs, agent, colours[agent], "o" if x.size <= 30 else None)
+            for i, (label, value) in enumerate(sorted((references or {}).get(task, {}).items())):
+                ax.axhline(value, color="0.3", linestyle=("--", ":", "-.")[i % 3], linewidth=1.2, label=label)
             ax.set_xlabel("training samples (env steps)")
             ax.set_ylabel("return")
             col += 1

@@ -31,7 +31,7 @@ from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
 )
 from vilc_tasks.bench.tables import (  # noqa: F401  (re-exported)
     COST_RATIO_INTERVAL, FORCE_TRACKING_METRICS, force_tracking_table, leaderboard_markdown, leaderboard_sections,
-    overall_table, transfer_table,
+    match_targets, overall_table, transfer_table,
 )
 
 CSV_FILE = "results.csv"
@@ -107,7 +107,8 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
         raise FileNotFoundError(f"no results at {results}: run the benchmark first")
     records = read_records(results)
     plot_paths = plot_traces(records, out_dir / PLOT_DIR) if plots else {}
-    curve_paths = plot_learning_curves(records, out_dir / PLOT_DIR) if plots else {}
+    curve_paths = (plot_learning_curves(records, out_dir / PLOT_DIR, match_targets(summarise(records)))
+                   if plots else {})
     markdown = leaderboard_markdown(
         records,
         title=title or f"vilc-bench leaderboard: {out_dir.name}",

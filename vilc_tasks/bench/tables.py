@@ -164,6 +164,24 @@ def _extra_samples(s: AgentSummary, matched: AgentSummary) -> str:
     return ""
 
 
+def match_targets(tables: Mapping[str, Sequence[AgentSummary]]) -> Dict[str, Dict[str, float]]:
+    """Task -> {label: return} of :data:`MATCH_TARGET` on the tasks that have fine-tuning
+    curves: its mean return on the evaluation episodes those curves were evaluated on (the
+    return they are read against, averaged over the curves), for the learning-curve plots."""
+    out: Dict[str, Dict[str, float]] = {}
+    for task, rows in tables.items():
+        ok = [s for s in rows if s.status == "ok"]
+        matched = next((s for s in ok if s.agent == MATCH_TARGET), None)
+        tuned = [s for s in ok if s.fine_tuned_from and s.curves]
+        if matched is None or not tuned or not math.isfinite(matched.return_mean):
+            continue
+        targets = [matched.return_on(seeds) for s in tuned for seeds in s.curve_reset_seeds]
+        finite = [t for t in targets if math.isfinite(t)]
+        out[task] = {f"{MATCH_TARGET} (evaluated, the curves' episodes)":
+                     float(sum(finite) / len(finite)) if finite else matched.return_mean}
+    return out
+
+
 def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     """Per task: each transferred agent's return (its transfer score) and each fine-tuning's
     extra samples to reach :data:`MATCH_TARGET`'s evaluated return, next to the thesis's
