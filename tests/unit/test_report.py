@@ -248,9 +248,13 @@ def test_fine_tuning_curves_are_read_against_mpvic_on_their_own_evaluation_episo
     firsts[1] = -62.0  # now seed 1 reaches it at 20 000: every seed does, mean 15 000
     records[1]["episodes"] = episodes(1)
     assert cell(records).startswith("0.15 ["), cell(records)
-    for r in records[2:]:
-        del r["train_stats"]["curve_reset_seeds"]  # records without the seeds: the mean (-50), as before
+    # a curve that records no episodes is read against MPVIC's mean (-50), in the table and the
+    # plot alike: the line averages seed 0's -70 with seed 1's -50
+    del records[3]["train_stats"]["curve_reset_seeds"]
+    assert match_targets(summarise(records)) == {TASK_B: {"mpvic (evaluated, the curves' episodes)": -60.0}}
+    del records[2]["train_stats"]["curve_reset_seeds"]  # records without the seeds: the mean (-50), as before
     assert cell(records) == "> budget (0.2)"
+    assert match_targets(summarise(records)) == {TASK_B: {"mpvic (evaluated, the curves' episodes)": -50.0}}
 
 
 def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> None:

@@ -140,6 +140,15 @@ def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[s
             + _table(header, body) + [""])
 
 
+def _curve_targets(s: AgentSummary, matched: AgentSummary) -> List[float]:
+    """The return each of ``s``'s curves is read against: ``matched``'s mean return on the
+    evaluation episodes that curve was evaluated on, or its mean return over all its episodes
+    for a curve that records none (or none that ``matched`` has)."""
+    seeds = s.curve_reset_seeds or ((),) * len(s.curves)
+    targets = [matched.return_on(r) for r in seeds]
+    return [t if math.isfinite(t) else matched.return_mean for t in targets]
+
+
 def _extra_samples(s: AgentSummary, matched: AgentSummary) -> str:
     """Extra env steps (in units of the thesis's Table 11.2) ``s`` needs to reach ``matched``'s
     evaluated return: each seed's curve against ``matched``'s return on the episodes that curve
@@ -147,9 +156,7 @@ def _extra_samples(s: AgentSummary, matched: AgentSummary) -> str:
     unit = TABLE_11_2_UNIT
     target = matched.return_mean
     if s.fine_tuned_from or (s.curves and not s.transferred):
-        seeds = s.curve_reset_seeds or ((),) * len(s.curves)
-        targets = [matched.return_on(r) for r in seeds]
-        match = curve_samples_to_match(s.curves, [t if math.isfinite(t) else target for t in targets])
+        match = curve_samples_to_match(s.curves, _curve_targets(s, matched))
         if match is None:
             return "no curve"
         if match.reached == len(match.per_seed):
@@ -175,10 +182,8 @@ def match_targets(tables: Mapping[str, Sequence[AgentSummary]]) -> Dict[str, Dic
         tuned = [s for s in ok if s.fine_tuned_from and s.curves]
         if matched is None or not tuned or not math.isfinite(matched.return_mean):
             continue
-        targets = [matched.return_on(seeds) for s in tuned for seeds in s.curve_reset_seeds]
-        finite = [t for t in targets if math.isfinite(t)]
-        out[task] = {f"{MATCH_TARGET} (evaluated, the curves' episodes)":
-                     float(sum(finite) / len(finite)) if finite else matched.return_mean}
+        targets = [t for s in tuned for t in _curve_targets(s, matched)]
+        out[task] = {f"{MATCH_TARGET} (evaluated, the curves' episodes)": float(sum(targets) / len(targets))}
     return out
 
 
