@@ -15,7 +15,8 @@ from vilc_tasks.agents import registry
 from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, agent_names, make_agent
 
 PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
-BUILTIN = ("adaptive", "compliant", "devilc", "fixed", "force_scheduled", "mpvic", "pets", "pilco", "sac", "stiff")
+BUILTIN = ("adaptive", "compliant", "devilc", "fixed", "force_scheduled", "mpvic", "oracle", "pets", "pilco", "sac", "stiff",
+           "tuned")
 
 
 def _declared() -> dict:

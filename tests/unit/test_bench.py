@@ -577,7 +577,7 @@ def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_pat
     page = (top / "README.md").read_text()
     for name in GROUPS["reference"]:
         assert f"## {name}" in page and f"Pending: no results yet in `{name}/results.jsonl`" in page
-    assert "**reference-ch11**: 0 of 90 entries recorded." in readme.read_text()
+    assert "**reference-ch11**: 0 of 114 entries recorded." in readme.read_text()
     assert main(["--profile", "quick", "--readme", str(readme), "--report-only"]) == 2
     assert "--readme needs a group profile" in capsys.readouterr().err
     assert main(["--profile", "reference", "--out", str(top), "--rerun", "stiff", "Push", "0"]) == 2

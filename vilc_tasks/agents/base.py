@@ -68,6 +68,9 @@ class Agent(ABC):
     name: ClassVar[str] = ""
     version: ClassVar[int] = 1
     Config: ClassVar[type] = NoConfig
+    #: a privileged agent reads the env before each evaluation episode (:meth:`plan_episode`):
+    #: a bound for the scores, not a policy a robot could run; reports label it so
+    privileged: ClassVar[bool] = False
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         self.config = _build_config(type(self), config, options)
@@ -118,6 +121,15 @@ class Agent(ABC):
 
     def reset(self) -> None:
         """Start of an episode: forget per-episode memory (none for stateless agents)."""
+
+    def plan_episode(self, env: gym.Env, reset_seed: int) -> None:
+        """Privileged agents only: prepare for the episode ``env.reset(seed=reset_seed)`` will
+        play, before it starts (the evaluation loop calls it, then resets ``env`` with that seed).
+
+        Raises:
+            TypeError: for an agent that is not :attr:`privileged`.
+        """
+        raise TypeError(f"agent {self.name!r} is not privileged: it acts on its observations only")
 
     # -- state that save / load round-trips; override in agents with learnt state ---
     def _arrays(self) -> Dict[str, np.ndarray]:

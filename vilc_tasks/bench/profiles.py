@@ -6,8 +6,8 @@ runs several profiles, each into its own folder: ``reference`` and ``thesis`` ho
 thesis's three experiments (ch. 9, 10, 11) at budgets these machines carry and at the
 thesis's own.
 
-"quick" is the smoke run of ``make demo``: every registered task x the four baselines,
-SAC, PILCO and MPVIC at budgets of a few hundred steps (each applicable where it
+"quick" is the smoke run of ``make demo``: every registered task x the four baselines and
+``tuned`` (a small search), SAC, PILCO and MPVIC at budgets of a few hundred steps (each applicable where it
 applies), DEVILC on FallingObject and Push, 2 seeds x 3 evaluation episodes.
 """
 from __future__ import annotations
@@ -32,6 +32,8 @@ QUICK_AGENT_KWARGS: Dict[str, Dict[str, Any]] = {
     "mpvic": {"preset": "fast"},
     "pets": {"iterations": 5, "population": 100, "elites": 20, "particles": 5},
     "devilc": {"cma_max_iter": 30, "search_evals": 1500},
+    # the reference constant from a small search: 7 candidates x 1 training episode
+    "tuned": {"grid": 5, "refine": 2, "refine_axis": 0, "search_episodes": 1},
 }
 #: DEVILC runs on its thesis tasks (ch. 10: falling object, push)
 DEVILC_TASKS = {"devilc": ("vilc/FallingObject-v0", "vilc/Push-v0")}
@@ -136,6 +138,10 @@ class Profile:
             ``transfer_env_kwargs`` (e.g. SAC learns on the task itself, MPVIC on its training mode).
         finetune: label -> :class:`FineTune`: labels in ``agents`` that fine-tune a transfer
             agent's learnt file on each task other than the transfer source.
+        agent_eval_episodes: label -> evaluation episodes of its entries, the first of
+            ``eval_episodes`` (e.g. the oracle, which optimises each episode in hindsight at
+            the cost of many replays; at most ``eval_episodes``); the reports pair every agent
+            with it on those.
     """
 
     name: str
@@ -161,6 +167,7 @@ class Profile:
     common_agents: Tuple[str, ...] = ()
     source_env_kwargs: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     finetune: Mapping[str, FineTune] = field(default_factory=dict)
+    agent_eval_episodes: Mapping[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         problems = []
@@ -192,6 +199,11 @@ class Profile:
                     if isinstance(c, bool) or not isinstance(c, int) or c < 1}
         if bad_cpus:
             problems.append(f"agent_cpus must be whole numbers >= 1, got {bad_cpus}")
+        bad_episodes = {a: n for a, n in self.agent_eval_episodes.items()
+                        if isinstance(n, bool) or not isinstance(n, int) or n < 1}
+        if bad_episodes:
+            problems.append(f"agent_eval_episodes must be whole numbers >= 1 (at most eval_episodes of them run), "
+                            f"got {bad_episodes}")
         if self.max_episode_steps < 1:
             problems.append(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
         object.__setattr__(self, "common_agents", tuple(self.common_agents))
@@ -314,9 +326,11 @@ class Profile:
         """CPUs each entry of ``agent`` asks for (its torch / BLAS threads)."""
         return int(self.agent_cpus.get(agent, self.agent_cpus.get(self.agent_of(agent), 1)))
 
-    def eval_seeds(self, seed: int) -> Tuple[int, ...]:
-        """Env reset seeds of the evaluation episodes of training seed ``seed``."""
-        return tuple(self.eval_seed_offset + 1000 * seed + i for i in range(self.eval_episodes))
+    def eval_seeds(self, seed: int, label: Optional[str] = None) -> Tuple[int, ...]:
+        """Env reset seeds of the evaluation episodes of training seed ``seed`` (of ``label``'s
+        entries: the first ``agent_eval_episodes[label]`` where it has a number)."""
+        episodes = min(self.eval_episodes, self.agent_eval_episodes.get(label, self.eval_episodes))
+        return tuple(self.eval_seed_offset + 1000 * seed + i for i in range(episodes))
 
     @property
     def n_entries(self) -> int:
@@ -327,10 +341,10 @@ class Profile:
 PROFILES: Dict[str, Profile] = {
     "quick": Profile(
         name="quick",
-        description="smoke leaderboard: every task x (4 baselines + SAC, PILCO, MPVIC at a few hundred steps; DEVILC "
+        description="smoke leaderboard: every task x (4 baselines, tuned + SAC, PILCO, MPVIC at a few hundred steps; DEVILC "
                     "on FallingObject and Push) x 2 seeds x 3 episodes",
         tasks=BASELINE_TASKS,
-        agents=BASELINE_AGENTS + QUICK_LEARNERS,
+        agents=BASELINE_AGENTS + ("tuned",) + QUICK_LEARNERS,
         seeds=(0, 1),
         eval_episodes=3,
         train_budget=2_000,
@@ -387,6 +401,12 @@ CH11_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObjec
                                "vilc/DrawerOpening-v0")
 CH11_ENV: Dict[str, Dict[str, Any]] = {"vilc/FallingObject-v0": {"variant": "sequence"}}
 FIXED_BASELINES: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled")
+#: the two ends of every score of ch. 10 and 11: the constant tuned on training episodes (the
+#: reference) and the privileged oracle, which optimises each of its evaluation episodes in
+#: hindsight with ``ORACLE_REPLAYS`` replays, on the first ``ORACLE_EPISODES`` of every seed
+BOUNDS: Tuple[str, ...] = ("tuned", "oracle")
+ORACLE_EPISODES = 3
+ORACLE_REPLAYS = 120
 #: ch. 9: hand-set gains (the controller's own adaptive law) against PILCO's, held per episode
 #: ("pilco") or chosen from the state at every step ("pilco-feedback"); 1 random + 14 learnt
 #: episodes (the thesis's 14 learning iterations)
@@ -420,14 +440,18 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
         f"{prefix}-ch10": Profile(
             name=f"{prefix}-ch10", description=f"ch. 10 DEVILC (10 learnt episodes) vs fixed stiffness on its four "
                                                f"tasks, {len(seeds9)} seeds x 20 trials ({note})",
-            tasks=CH10_TASKS, agents=FIXED_BASELINES + ("devilc",), seeds=seeds9, eval_episodes=20, train_budget=0,
-            agent_budgets={"devilc": budgets["devilc"]}, agent_kwargs={"devilc": {"budget_unit": "episodes"}}),
+            tasks=CH10_TASKS, agents=FIXED_BASELINES + BOUNDS + ("devilc",), seeds=seeds9, eval_episodes=20,
+            train_budget=0, agent_budgets={"devilc": budgets["devilc"]},
+            agent_kwargs={"devilc": {"budget_unit": "episodes"}, "oracle": {"max_evals": ORACLE_REPLAYS}},
+            agent_eval_episodes={"oracle": ORACLE_EPISODES}),
         f"{prefix}-ch11": Profile(
             name=f"{prefix}-ch11", description=f"ch. 11 MPVIC vs SAC and PETS on tasks a-d: performance, transfer "
                                                f"and fine-tuning, {len(seeds11)} seeds x 20 trials ({note})",
-            tasks=CH11_TASKS, agents=FIXED_BASELINES + ("mpvic", "sac", "pets") + tuple(finetune), seeds=seeds11,
-            eval_episodes=20, train_budget=0, env_kwargs=CH11_ENV,
-            agent_budgets={a: budgets[a] for a in ("mpvic", "sac", "pets")}, agent_kwargs=kwargs11,
+            tasks=CH11_TASKS, agents=FIXED_BASELINES + BOUNDS + ("mpvic", "sac", "pets") + tuple(finetune),
+            seeds=seeds11, eval_episodes=20, train_budget=0, env_kwargs=CH11_ENV,
+            agent_budgets={a: budgets[a] for a in ("mpvic", "sac", "pets")},
+            agent_kwargs={**kwargs11, "oracle": {"max_evals": ORACLE_REPLAYS}},
+            agent_eval_episodes={"oracle": ORACLE_EPISODES},
             finetune=finetune, checkpoints=True, **CH11_TRANSFER),
     }
 

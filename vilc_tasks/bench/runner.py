@@ -261,6 +261,10 @@ def run_episode(
         ``env.unwrapped.episode_metrics()``) and, if ``record_trace``, the per-step
         trace (time in s, action, reward and the info entries of TRACE_INFO_KEYS).
     """
+    plan = None
+    if agent.privileged:  # e.g. the oracle: it optimises this episode before it starts
+        agent.plan_episode(env, reset_seed)
+        plan = jsonable(getattr(agent, "last_plan", {}))
     obs, info = env.reset(seed=reset_seed)
     agent.reset()
     dt = float(getattr(env.unwrapped, "control_dt", 1.0))
@@ -294,6 +298,8 @@ def run_episode(
         "capped": not (terminated or truncated),
         "metrics": metrics,
     }
+    if plan is not None:
+        episode["plan"] = plan
     return episode, trace
 
 
@@ -344,7 +350,7 @@ def run_entry(
     samples = int(train_stats["samples"])
     trained = time.perf_counter()
     episodes, trace = [], None
-    for i, reset_seed in enumerate(profile.eval_seeds(seed)):
+    for i, reset_seed in enumerate(profile.eval_seeds(seed, agent_name)):
         episode, ep_trace = run_episode(
             agent, env, reset_seed, max_steps=profile.max_episode_steps, record_trace=record_trace and i == 0
         )

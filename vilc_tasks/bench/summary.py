@@ -25,7 +25,14 @@ from scipy.stats import bootstrap
 
 from vilc_tasks.bench.runner import DEFAULT_BACKEND, DONE_STATUSES, entry_key, split_entry_task
 
-#: fixed-stiffness baselines; the best of those that ran on a task is its reference
+#: the reference of every score where it ran: the constant stiffness tuned on training episodes
+TUNED_REFERENCE = "tuned"
+#: the privileged upper bound: a schedule optimised per evaluation episode in hindsight
+ORACLE = "oracle"
+#: a task whose headroom (1 - C_oracle / C_tuned) is below this cannot tell learners apart
+MIN_HEADROOM = 0.05
+#: fixed-stiffness baselines; where ``tuned`` did not run, the best of those that ran on a task
+#: is its reference
 REFERENCE_AGENTS: Tuple[str, ...] = ("compliant", "stiff", "fixed")
 #: the reference where no fixed-stiffness baseline ran (the hand-set gains of ch. 9's tasks)
 FALLBACK_REFERENCE = "adaptive"
@@ -303,6 +310,10 @@ class AgentSummary:
     curves: Tuple[Curve, ...] = ()
     curve_reset_seeds: Tuple[Tuple[int, ...], ...] = ()
     episode_returns: Mapping[int, float] = field(default_factory=dict)
+    seed_episodes: Mapping[int, Tuple[int, ...]] = field(default_factory=dict)
+    stiffness: Tuple[float, ...] = ()
+    headroom_scores: Tuple[float, ...] = ()
+    headroom_score: Estimate = NO_ESTIMATE
 
     @property
     def return_mean(self) -> float:
@@ -316,9 +327,12 @@ class AgentSummary:
 
 
 def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
-    """The task's reference: the best (highest mean return) of :data:`REFERENCE_AGENTS` that
-    ran, else :data:`FALLBACK_REFERENCE` if it ran, else None."""
+    """The task's reference: :data:`TUNED_REFERENCE` if it ran, else the best (highest mean
+    return) of :data:`REFERENCE_AGENTS` that ran, else :data:`FALLBACK_REFERENCE` if it ran,
+    else None."""
     ok = {s.agent: s for s in rows if s.status == "ok" and math.isfinite(s.return_mean)}
+    if TUNED_REFERENCE in ok:
+        return ok[TUNED_REFERENCE]
     fixed = [ok[a] for a in REFERENCE_AGENTS if a in ok]
     if fixed:
         return max(fixed, key=lambda s: s.return_mean)
@@ -408,7 +422,78 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
                                 for r, _ in curved),
         episode_returns={int(e["reset_seed"]): float(e["return"]) for r in ok for e in (r.get("episodes") or ())
                          if "reset_seed" in e and "return" in e},
+        seed_episodes={int(r["seed"]): tuple(int(e["reset_seed"]) for e in (r.get("episodes") or ())
+                                             if "reset_seed" in e) for r in ok},
+        stiffness=_mean_stiffness(ok),
     )
+
+
+def _mean_stiffness(records: Sequence[Mapping[str, Any]]) -> Tuple[float, ...]:
+    """Mean over seeds of the constant stiffness (N/m) a tuning search chose (() if none did)."""
+    chosen = [(r.get("train_stats") or {}).get("stiffness") for r in records]
+    if not chosen or any(c is None for c in chosen) or len({len(c) for c in chosen}) != 1:
+        return ()
+    return tuple(float(v) for v in np.mean(np.asarray(chosen, dtype=float), axis=0))
+
+
+class Headroom(NamedTuple):
+    """What a task lets a variable stiffness win over the tuned constant (:func:`task_headroom`).
+
+    Attributes:
+        tuned_cost, oracle_cost: mean episode cost of ``tuned`` and of the privileged ``oracle``
+            on the oracle's evaluation episodes.
+        headroom: 1 - C_oracle / C_tuned per seed, mean with its interval (a lower bound on
+            the task's true headroom: a better optimiser can only lower C_oracle).
+        episodes: the evaluation episodes (reset seeds) both ran, per seed.
+    """
+
+    tuned_cost: float
+    oracle_cost: float
+    headroom: Estimate
+    episodes: Mapping[int, Tuple[int, ...]]
+
+    @property
+    def flat(self) -> bool:
+        """Under :data:`MIN_HEADROOM`: the task cannot tell learners apart."""
+        return not self.headroom.mean >= MIN_HEADROOM
+
+
+def _costs_on(s: AgentSummary, reset_seeds: Sequence[int]) -> float:
+    return -s.return_on(reset_seeds)
+
+
+def task_headroom(rows: Sequence[AgentSummary]) -> Optional[Headroom]:
+    """The task's :class:`Headroom` from its ``tuned`` and ``oracle`` rows, paired by seed on the
+    episodes both ran; None without both."""
+    ok = {s.agent: s for s in rows if s.status == "ok"}
+    tuned, oracle = ok.get(TUNED_REFERENCE), ok.get(ORACLE)
+    if tuned is None or oracle is None:
+        return None
+    episodes = {seed: tuple(r for r in oracle.seed_episodes.get(seed, ()) if r in tuned.episode_returns)
+                for seed in oracle.seeds}
+    episodes = {seed: eps for seed, eps in episodes.items() if eps}
+    if not episodes:
+        return None
+    per_seed = [1.0 - _costs_on(oracle, eps) / _costs_on(tuned, eps) for eps in episodes.values()]
+    every = [r for eps in episodes.values() for r in eps]
+    return Headroom(_costs_on(tuned, every), _costs_on(oracle, every), bootstrap_ci(per_seed), episodes)
+
+
+def headroom_scores(s: AgentSummary, rows: Sequence[AgentSummary], room: Headroom) -> Tuple[float, ...]:
+    """Per seed of ``s`` that the oracle ran, (C_tuned - C_agent) / (C_tuned - C_oracle) on that
+    seed's oracle episodes (paired: the same reset seeds for the three); 0 = the tuned constant,
+    1 = the oracle, < 0 worse than the constant. A seed where the oracle wins nothing is left out."""
+    ok = {r.agent: r for r in rows if r.status == "ok"}
+    tuned, oracle = ok[TUNED_REFERENCE], ok[ORACLE]
+    out = []
+    for seed, eps in room.episodes.items():
+        eps = tuple(r for r in eps if r in s.episode_returns)
+        if not eps or seed not in s.seeds:
+            continue
+        c_tuned, c_oracle = _costs_on(tuned, eps), _costs_on(oracle, eps)
+        if c_tuned - c_oracle > 0:
+            out.append((c_tuned - _costs_on(s, eps)) / (c_tuned - c_oracle))
+    return tuple(out)
 
 
 def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSummary]]:
@@ -425,13 +510,20 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSumma
     for rows in tables.values():
         ref = reference_agent(rows)
         ref_cost = -ref.return_mean if ref is not None else math.nan
+        room = task_headroom(rows)
         for s in rows:
             if s.status != "ok" or ref is None:
                 continue
             s.reference = ref.agent
-            if ref_cost > 0:
-                s.cost_ratios = tuple(-r / ref_cost for r in s.returns)
+            # an agent evaluated on part of the episodes (the oracle) is set against the reference's on those
+            own = set(s.episode_returns)
+            cost = -ref.return_on(sorted(own)) if own and own < set(ref.episode_returns) else ref_cost
+            if cost > 0:
+                s.cost_ratios = tuple(-r / cost for r in s.returns)
                 s.cost_ratio = bootstrap_ci(s.cost_ratios)
+            if room is not None:
+                s.headroom_scores = headroom_scores(s, rows, room)
+                s.headroom_score = bootstrap_ci(s.headroom_scores)
         rows.sort(key=lambda r: (r.status != "ok", _nan_last(r.cost_ratio.mean), _nan_last(-r.return_mean), r.agent))
     return tables
 

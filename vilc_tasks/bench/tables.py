@@ -20,8 +20,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_task
 from vilc_tasks.bench.summary import (
-    FALLBACK_REFERENCE, REFERENCE_AGENTS, SETTLED, AgentSummary, Estimate, bootstrap_ci, curve_samples_to_match,
-    episode_costs, latest_records, overall_scores, short_task_labels, summarise, task_label,
+    FALLBACK_REFERENCE, MIN_HEADROOM, ORACLE, REFERENCE_AGENTS, SETTLED, TUNED_REFERENCE, AgentSummary, Estimate,
+    bootstrap_ci, curve_samples_to_match, episode_costs, latest_records, overall_scores, short_task_labels, summarise,
+    task_headroom, task_label,
 )
 from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
 
@@ -100,11 +101,50 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     legend = ", ".join(f"{labels[t]} = {task_label(t)}" for t in tasks)
     return (["## Overall: cost relative to the reference", "",
              "Per task: the agent's mean episode cost over the reference's (1 = as good as the reference, "
-             f"< 1 better). The reference is the best of the fixed-stiffness baselines {', '.join(REFERENCE_AGENTS)} "
+             f"< 1 better). The reference is {TUNED_REFERENCE} (a constant stiffness tuned on training episodes) "
+             f"where it ran, else the best of the fixed-stiffness baselines {', '.join(REFERENCE_AGENTS)} "
              f"that ran on the task, else the hand-set {FALLBACK_REFERENCE} (first row). Geo. mean: geometric mean "
              "over the tasks the agent was scored on (Tasks), with a 95% stratified bootstrap interval (seeds "
              "resampled within each task). Tasks: " + legend + ".", ""]
             + _table(["Agent"] + [labels[t] for t in tasks] + ["Geo. mean [95% CI]", "Tasks"], body) + [""])
+
+
+def headroom_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
+    """Per task with ``tuned`` and ``oracle`` records: the tuned constant, both costs, the headroom
+    1 - C_oracle / C_tuned, and every agent's headroom score there; nothing without such a task."""
+    rooms = {task: task_headroom(rows) for task, rows in tables.items()}
+    rooms = {task: room for task, room in rooms.items() if room is not None}
+    if not rooms:
+        return []
+    body = []
+    for task, room in rooms.items():
+        tuned = next(s for s in tables[task] if s.agent == TUNED_REFERENCE)
+        k = ", ".join(f"{v:.0f}" for v in tuned.stiffness) if tuned.stiffness else ""
+        n = sum(len(e) for e in room.episodes.values())
+        body.append([task_label(task), k, _num(room.tuned_cost), _num(room.oracle_cost), _ratio_est(room.headroom),
+                     f"{n} ({len(room.episodes)} seeds)", "under 5%: cannot tell learners apart" if room.flat else ""])
+    agents = sorted({s.agent for task in rooms for s in tables[task]
+                     if s.status == "ok" and s.headroom_scores and s.agent not in (TUNED_REFERENCE, ORACLE)})
+    scores = []
+    for agent in agents:
+        cells = []
+        for task in rooms:
+            s = next((r for r in tables[task] if r.agent == agent), None)
+            cells.append(_ratio_est(s.headroom_score) if s is not None and s.headroom_scores else "")
+        scores.append([agent] + cells)
+    return (["## Headroom: how much a variable stiffness can win, and how much of it each agent gets", "",
+             "tuned: the constant stiffness per adapted axis (N/m, mean over seeds) of lowest cost on training "
+             "episodes apart from the evaluation episodes; the reference of every score. oracle (privileged: it "
+             "knows each evaluation episode in advance): a stiffness schedule optimised per episode in hindsight "
+             "on the simulator, starting from the tuned constant. Costs: mean episode cost on the oracle's "
+             "episodes. Headroom: 1 - C_oracle / C_tuned, mean over seeds [95% interval]; a lower bound of what "
+             f"the task lets a variable stiffness win. Under {MIN_HEADROOM:.0%} a task cannot tell learners apart.",
+             ""]
+            + _table(["Task", "tuned K (N/m)", "C tuned", "C oracle", "Headroom [95% CI]", "Episodes", ""], body)
+            + ["", "Headroom score (C_tuned - C_agent) / (C_tuned - C_oracle), paired by seed on the oracle's "
+                   "episodes, mean over seeds [95% interval]: 0 = the tuned constant, 1 = the oracle, < 0 worse "
+                   "than the constant.", ""]
+            + _table(["Agent"] + [task_label(t) for t in rooms], scores) + [""])
 
 
 def _thesis_cell(quantity: str, task: str, agent: str, scale: float = 1.0) -> str:
@@ -262,7 +302,9 @@ def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
 def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
     """One task's table (best cost ratio first) and the notes of skipped or failed agents."""
     metric_names = _metric_order({m for r in rows for m in r.metrics})
-    header = ["Agent", "Return", "Cost / ref", "Median cost"] + metric_names + ["Samples", "Wall (s)", "Seeds"]
+    scored = any(s.headroom_scores for s in rows)
+    header = (["Agent", "Return", "Cost / ref"] + (["Headroom score"] if scored else []) + ["Median cost"]
+              + metric_names + ["Samples", "Wall (s)", "Seeds"])
     body, notes = [], []
     for s in rows:
         if s.status != "ok":
@@ -270,7 +312,10 @@ def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
             body.append([s.agent, label] + [""] * (len(header) - 2))
             notes.append(f"- {s.agent}: {label}: {s.note}")
             continue
-        body.append([s.agent, _est(s.ret), _ratio_est(s.cost_ratio), _num(s.median_episode_cost)]
+        name = f"{s.agent} (privileged)" if s.agent == ORACLE else s.agent
+        body.append([name, _est(s.ret), _ratio_est(s.cost_ratio)]
+                    + ([_ratio_est(s.headroom_score) if s.headroom_scores else ""] if scored else [])
+                    + [_num(s.median_episode_cost)]
                     + [_est(s.metrics[m]) if m in s.metrics else "" for m in metric_names]
                     + [f"{s.samples:.0f}", _num(s.wall_time_s), str(len(s.seeds))])
         if s.note:
@@ -350,7 +395,7 @@ def leaderboard_sections(
     if not tables:
         lines = ["No results yet.", ""]
     else:
-        lines = overall_table(tables) + force_tracking_table(tables) + transfer_table(tables) + parity_table(tables)
+        lines = overall_table(tables) + headroom_table(tables) + force_tracking_table(tables) + transfer_table(tables) + parity_table(tables)
         for task, rows in tables.items():
             lines += task_table(task, rows)
             if plots and task in plots:
