@@ -8,6 +8,7 @@ the external force profile.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
@@ -247,7 +248,7 @@ class TaskHooks:
         return False
 
 
-FORCE_PROFILES = ("train", "sinusoid", "constant", "none")
+FORCE_PROFILES = ("train", "sinusoid", "pulses", "constant", "none")
 
 
 class ExternalForceProfile:
@@ -258,8 +259,12 @@ class ExternalForceProfile:
             force_range) N per axis and a goal offset ~ U(-goal_range, goal_range) m per axis,
             both drawn anew at every control step by default, or held ``resample_period`` s),
             "sinusoid" (``amplitude`` N sine at ``frequency`` Hz per axis, phases 0, 2pi/3,
-            4pi/3, plus uniform noise +-``noise`` N drawn every agent step), "constant"
+            4pi/3, plus uniform noise +-``noise`` N drawn every agent step), "pulses" (one push
+            per cycle of 1 / ``frequency`` s: a half sine of peak ``amplitude`` N lasting
+            ``duty`` of the cycle, along a random direction, starting at a random time of the
+            cycle; no force in between, so each push arrives at rest, unannounced), "constant"
             (``force``) or "none".
+        duty: "pulses" only: the share of each cycle a push lasts, in (0, 1].
         resample_period: "train" only: None (default) draws a new force and goal at the start
             of every control step, as the thesis excites the arm "at every time-step"; a number
             of seconds > 0 holds each draw that long instead (``1.0``: the 1 s hold of earlier
@@ -272,7 +277,7 @@ class ExternalForceProfile:
 
     def __init__(self, profile: str = "sinusoid", force: Any = (0.0, 0.0, 0.0), amplitude: float = 10.0,
                  frequency: float = 0.25, noise: float = 5.0, resample_period: Optional[float] = None,
-                 force_range: float = 20.0, goal_range: float = 0.1) -> None:
+                 force_range: float = 20.0, goal_range: float = 0.1, duty: float = 1.0 / 3.0) -> None:
         if profile not in FORCE_PROFILES:
             raise ValueError(f"force_profile must be one of {FORCE_PROFILES}, got {profile!r}")
         force = np.asarray(force, dtype=float)
@@ -292,6 +297,11 @@ class ExternalForceProfile:
         self.amplitude, self.frequency, self.noise = float(amplitude), float(frequency), float(noise)
         self.resample_period: Optional[float] = resample_period
         self.force_range, self.goal_range = float(force_range), float(goal_range)
+        if not (isinstance(duty, (int, float)) and 0 < duty <= 1):
+            raise ValueError(f"duty must be the share of a cycle a push lasts, in (0, 1], got {duty!r}")
+        if profile == "pulses" and not self.frequency > 0:
+            raise ValueError(f"the 'pulses' profile needs a frequency > 0 Hz (one push per cycle), got {frequency!r}")
+        self.duty = float(duty)
         self.reset()
 
     @property
@@ -303,6 +313,7 @@ class ExternalForceProfile:
         self._next_resample = 0.0
         self._noise = np.zeros(3)
         self._train_force = np.zeros(3)
+        self._pulse_start, self._pulse_direction = math.inf, np.zeros(3)
 
     def begin_step(self, core: TaskCoreBase) -> None:
         """Start of a control step: the sinusoid profile's noise, or the per-step "train" draw
@@ -318,6 +329,12 @@ class ExternalForceProfile:
         if self.profile == "train" and self.resample_period is not None and t >= self._next_resample:
             self._draw(core)
             self._next_resample += self.resample_period
+        elif self.profile == "pulses" and t >= self._next_resample:
+            period = 1.0 / self.frequency
+            self._pulse_start = self._next_resample + core.rng.uniform(0.0, (1.0 - self.duty) * period)
+            direction = core.rng.normal(size=3)
+            self._pulse_direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
+            self._next_resample += period
         return self.force(t)
 
     def _draw(self, core: TaskCoreBase) -> None:
@@ -333,6 +350,12 @@ class ExternalForceProfile:
             return self.constant_force
         if self.profile == "train":
             return self._train_force
+        if self.profile == "pulses":
+            width = self.duty / self.frequency
+            phase = (t - self._pulse_start) / width
+            if not 0.0 <= phase < 1.0:
+                return np.zeros(3)
+            return self.amplitude * math.sin(math.pi * phase) * self._pulse_direction
         phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
         return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
 

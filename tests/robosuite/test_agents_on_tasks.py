@@ -108,3 +108,25 @@ def test_devilc_runs_on_its_tasks_with_a_budget_in_episodes(task):
     assert stats["samples"] == 12 * episodes  # whole episodes, not a step count
     assert stats["episode_kinds"] == ["random"] + ["policy"] * (episodes - 1)
     env.close()
+
+
+def test_tuned_and_oracle_on_a_real_push_the_oracle_replaying_its_plan_exactly():
+    """robosuite reproduces an episode from its reset seed, so the oracle's planned episode is
+    the one the leaderboard records, and it costs no more than the tuned constant it starts from."""
+    from vilc_tasks.agents import make_agent
+    from vilc_tasks.bench.runner import run_episode
+
+    env = gym.make("vilc/CartesianCompliance-v0", horizon=15, force_profile="pulses", frequency=1.0)
+    tuned = make_agent("tuned", grid=3, refine=1, refine_axis=0, search_episodes=1)
+    stats = tuned.train(env, 0, seed=0)
+    assert len(stats["search"]) == 4 and stats["samples"] == 4 * 15
+    k_min, k_max = env.unwrapped.action_low, env.unwrapped.action_high
+    assert np.all(tuned.stiffness >= k_min) and np.all(tuned.stiffness <= k_max)
+    oracle = make_agent("oracle", max_evals=4, tuned=dict(grid=3, refine=1, refine_axis=0, search_episodes=1))
+    oracle.train(env, 0, seed=0)
+    assert np.allclose(oracle.binding.action_to_stiffness(oracle._tuned_action), tuned.stiffness)
+    episode, _ = run_episode(oracle, env, 1_000_000, max_steps=100)
+    plan = episode["plan"]
+    assert plan["evaluations"] == 3  # the tuned constant twice, the quasi-static schedule once
+    assert episode["return"] == pytest.approx(plan["planned_return"], abs=1e-9)
+    assert episode["return"] >= plan["tuned_return"]

@@ -196,3 +196,40 @@ def test_a_task_with_under_5_percent_headroom_is_flagged() -> None:
     room = task_headroom(summarise(records)["vilc/Push-v0"])
     assert room.flat
     assert "cannot tell learners apart" in leaderboard_markdown(records).split("## Headroom")[1].split("Headroom score")[0]
+
+
+class _Core:
+    """What ExternalForceProfile draws from: the task core's generator."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+
+def pulse_forces(seed: int, seconds: float = 12.0, dt: float = 0.002, **options: Any) -> np.ndarray:
+    from vilc_tasks.core import ExternalForceProfile
+
+    profile, core = ExternalForceProfile("pulses", **options), _Core(seed)
+    return np.array([profile.substep(t, core) for t in np.arange(0.0, seconds, dt)])
+
+
+def test_pulses_push_once_per_cycle_from_rest_for_a_third_of_the_time() -> None:
+    f = pulse_forces(0)  # defaults: 10 N peak, 0.25 Hz cycles, duty 1/3
+    magnitude = np.linalg.norm(f, axis=1)
+    on = magnitude > 1e-9
+    assert magnitude.max() == pytest.approx(10.0, rel=1e-3)
+    assert on.mean() == pytest.approx(1 / 3, abs=0.01)
+    starts = np.flatnonzero(on[1:] & ~on[:-1]) + 1
+    assert len(starts) == 3 and np.all(np.diff(starts * 0.002) > 4.0 / 3)  # one push per 4 s cycle
+    assert np.all(magnitude[starts] < 0.1)  # each push rises from rest
+    # the quasi-static headroom of such a push: 1 - E|f| / sqrt(E f^2), about 48%
+    assert 1 - magnitude.mean() / np.sqrt((magnitude**2).mean()) == pytest.approx(1 - 2 / (3 * np.pi) * np.sqrt(6),
+                                                                                  abs=0.01)
+    assert np.array_equal(f, pulse_forces(0)) and not np.array_equal(f, pulse_forces(1))
+
+
+@pytest.mark.parametrize("options", [{"duty": 0.0}, {"duty": 1.5}, {"frequency": 0.0}])
+def test_pulses_reject_a_bad_duty_or_frequency(options: Dict[str, Any]) -> None:
+    from vilc_tasks.specs.cartesian_compliance import CartesianComplianceParams
+
+    with pytest.raises(ValueError, match="duty|frequency"):
+        CartesianComplianceParams(force_profile="pulses", **options)

@@ -122,9 +122,12 @@ class Agent(ABC):
     def reset(self) -> None:
         """Start of an episode: forget per-episode memory (none for stateless agents)."""
 
-    def plan_episode(self, env: gym.Env, reset_seed: int) -> None:
+    def plan_episode(self, env: gym.Env, reset_seed: int) -> Dict[str, Any]:
         """Privileged agents only: prepare for the episode ``env.reset(seed=reset_seed)`` will
         play, before it starts (the evaluation loop calls it, then resets ``env`` with that seed).
+
+        Returns:
+            What the preparation found, for the episode's record (JSON-friendly values).
 
         Raises:
             TypeError: for an agent that is not :attr:`privileged`.

@@ -82,8 +82,6 @@ class OracleAgent(Agent):
         self._schedule: Optional[np.ndarray] = None
         self._step = 0
         self._fresh = False  # a schedule planned for the coming episode
-        #: what the last :meth:`plan_episode` found (returns, evaluations, the schedule's parameters)
-        self.last_plan: Dict[str, Any] = {}
 
     @classmethod
     def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
@@ -107,8 +105,13 @@ class OracleAgent(Agent):
             raise RuntimeError("agent 'oracle' has no starting constant: call train(env, budget, seed) first")
         return self._tuned_action
 
-    def plan_episode(self, env: gym.Env, reset_seed: int) -> None:
+    def plan_episode(self, env: gym.Env, reset_seed: int) -> Dict[str, Any]:
         """Optimise the schedule of the episode ``env.reset(seed=reset_seed)`` will play.
+
+        Returns:
+            ``tuned_return`` and ``planned_return`` (the episode's return under the tuned
+            constant and under the schedule found), ``evaluations`` (replays), ``knots`` and
+            ``mean_stiffness`` (N/m per axis over the schedule).
 
         Raises:
             ValueError: if ``env`` does not reproduce the episode from its reset seed (two
@@ -149,9 +152,9 @@ class OracleAgent(Agent):
             self._cma(cost, best["z"], dims, room, reset_seed)
         self._schedule = schedule(best["z"]).astype(np.float32)
         self._fresh = True
-        self.last_plan = {
+        return {
             "tuned_return": base_return,
-            "planned_return": -best["cost"],
+            "planned_return": float(-best["cost"]),
             "evaluations": best["evals"],
             "knots": schedule.knots,
             "mean_stiffness": binding.action_to_stiffness(self._schedule).mean(axis=0).tolist(),

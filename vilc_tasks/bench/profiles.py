@@ -408,8 +408,8 @@ BOUNDS: Tuple[str, ...] = ("tuned", "oracle")
 ORACLE_EPISODES = 3
 ORACLE_REPLAYS = 120
 #: ch. 9: hand-set gains (the controller's own adaptive law) against PILCO's, held per episode
-#: ("pilco") or chosen from the state at every step ("pilco-feedback"); 1 random + 14 learnt
-#: episodes (the thesis's 14 learning iterations)
+#: ("pilco") or chosen from the state at every step ("pilco-feedback"); 15 episodes, of which
+#: PILCO's defaults make 2 random and 13 learnt (the thesis: 14 learning iterations)
 CH9_VARIANTS = {"pilco-feedback": Variant("pilco", {"param_mode": "step"}, {"param_mode": "step"})}
 #: ch. 9's phase 1 establishes contact (the tip starts on the surface, ``approach_gap=0``): from
 #: the tasks' default 5 mm gap HFMC's force loop needs 0.38 s of free-space travel (VIC-force

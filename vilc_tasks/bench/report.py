@@ -30,8 +30,8 @@ from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
     samples_to_match, summarise, task_label, training_curve,
 )
 from vilc_tasks.bench.tables import (  # noqa: F401  (re-exported)
-    COST_RATIO_INTERVAL, FORCE_TRACKING_METRICS, force_tracking_table, leaderboard_markdown, leaderboard_sections,
-    match_targets, overall_table, transfer_table,
+    COST_RATIO_INTERVAL, FORCE_TRACKING_METRICS, force_tracking_table, headroom_table, leaderboard_markdown,
+    leaderboard_sections, match_targets, overall_table, transfer_table,
 )
 
 CSV_FILE = "results.csv"
@@ -189,7 +189,7 @@ README_START, README_END = "<!-- results:start -->", "<!-- results:end -->"
 def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Profile]], *, link: str) -> Path:
     """Rewrite the block between ``README_START`` and ``README_END`` in ``readme`` from the
     group's results under ``top_dir``: per member, how many of its entries are recorded, its
-    overall score table and (where it has them) its force-tracking and transfer tables, with
+    overall score table and (where it has them) its headroom, force-tracking and transfer tables, with
     a link (``link``: the group README's path as the readme sees it) to everything else.
 
     Raises:
@@ -213,7 +213,7 @@ def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Prof
         if not records:
             continue
         tables = summarise(records)
-        body = overall_table(tables) + force_tracking_table(tables) + transfer_table(tables)
+        body = overall_table(tables) + headroom_table(tables) + force_tracking_table(tables) + transfer_table(tables)
         lines += [f"###{line[1:]}" if line.startswith("## ") else line for line in body]  # below the README's own
     lines += [f"###{line[1:]}" if line.startswith("## ") else line
               for line in claims_table(_group_records(top_dir, members))]

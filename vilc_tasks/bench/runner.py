@@ -263,8 +263,7 @@ def run_episode(
     """
     plan = None
     if agent.privileged:  # e.g. the oracle: it optimises this episode before it starts
-        agent.plan_episode(env, reset_seed)
-        plan = jsonable(getattr(agent, "last_plan", {}))
+        plan = jsonable(agent.plan_episode(env, reset_seed))
     obs, info = env.reset(seed=reset_seed)
     agent.reset()
     dt = float(getattr(env.unwrapped, "control_dt", 1.0))

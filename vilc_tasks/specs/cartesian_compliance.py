@@ -27,13 +27,14 @@ class CartesianComplianceParams(TaskParams):
     SPEC = CARTESIAN_COMPLIANCE
 
     force_profile: str = "sinusoid"
-    """"train", "sinusoid", "constant" or "none"."""
+    """"train", "sinusoid", "pulses" (one unannounced push per cycle, arriving at rest: a task
+    variant with headroom for a variable stiffness), "constant" or "none"."""
     force: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     """the "constant" profile's force (N, world)."""
     amplitude: float = 10.0
     """the sinusoid's amplitude (N)."""
     frequency: float = 0.25
-    """the sinusoid's frequency (Hz)."""
+    """the sinusoid's frequency, or the pulses' cycles per second (Hz)."""
     noise: float = 5.0
     """half-width of the sinusoid's uniform noise (N), drawn every agent step."""
     resample_period: Optional[float] = None
@@ -42,6 +43,8 @@ class CartesianComplianceParams(TaskParams):
     """"train": forces ~ U(-force_range, force_range) N per axis."""
     goal_range: float = 0.1
     """"train": goal offsets ~ U(-goal_range, goal_range) m per axis."""
+    duty: float = 1.0 / 3.0
+    """"pulses": the share of each cycle a push lasts (its peak is ``amplitude`` N)."""
 
     def __post_init__(self) -> None:
         self.make_profile()  # raises ValueError naming a bad field
@@ -49,7 +52,7 @@ class CartesianComplianceParams(TaskParams):
     def make_profile(self) -> ExternalForceProfile:
         """A fresh push profile of these parameters."""
         return ExternalForceProfile(self.force_profile, self.force, self.amplitude, self.frequency, self.noise,
-                           self.resample_period, self.force_range, self.goal_range)
+                           self.resample_period, self.force_range, self.goal_range, self.duty)
 
 
 class CartesianComplianceMixin:

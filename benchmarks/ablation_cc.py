@@ -1,0 +1,213 @@
+"""Why MPVIC loses to a tuned constant on CartesianCompliance: the planner, the model, the chatter.
+
+Runs variants of MPVIC's controller on ch. 11 task a (CartesianCompliance, evaluation pushes) on
+the reference leaderboard's own evaluation episodes (``--episodes`` first reset seeds of each
+training seed, the oracle's) and sets each against the recorded ``tuned`` constant and
+``oracle`` on the same episodes, paired by seed:
+
+- ``penn-fast``: MPVIC as recorded (the seed's learnt PENN from ``models/``, fast planner);
+- ``penn-thesis``: the same model, the thesis's planner (population 200, 10 iterations, 20 particles);
+- ``exact-fast`` / ``exact-thesis``: MPC with a perfect model - the analytic impedance closed
+  loop with the controller's true mass (1 kg) and critical damping - so that what is left is
+  the planner's (and the sensing delay's: the push is held at its sensed, one-step-old value);
+- ``<row>+held``: each MPC row's own per-axis mean stiffness held constant on the same
+  episodes: what the step-to-step chatter of that row costs;
+- ``tuned`` / ``oracle``: the leaderboard's bounds, run here for a task variant
+  (``--env-kwargs``), which has no records.
+
+Every episode goes to ``--out`` (JSON lines; a rerun resumes), and the table printed at the end
+(cost over the tuned constant's [interval over seeds], headroom score, step-to-step stiffness
+change |dK| in N/m) is made from that file alone.
+
+    python benchmarks/ablation_cc.py [--rows exact-fast penn-fast] [--seeds 0 1 2] [--episodes 3]
+    python benchmarks/ablation_cc.py --table-only --doc docs/headroom.md   # the table of docs/headroom.md
+    python benchmarks/ablation_cc.py --env-kwargs '{"force_profile": "pulses"}' --rows tuned oracle penn-fast \
+        --episodes 1 --out docs/ablation_cc_pulses.jsonl
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Sequence
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import vilc_tasks  # noqa: F401  (registers the tasks)
+from vilc_tasks.agents import make_agent
+from vilc_tasks.agents.base import Agent
+from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
+from vilc_tasks.bench.profiles import get_profile
+from vilc_tasks.bench.runner import RESULTS_FILE, read_records, run_episode
+from vilc_tasks.bench.summary import bootstrap_ci, latest_records
+
+TASK = "vilc/CartesianCompliance-v0"
+PROFILE = "reference-ch11"
+FOLDER = Path("leaderboard/reference") / PROFILE
+MPC_ROWS: Dict[str, Dict[str, Any]] = {
+    "penn-fast": {"model": "penn", "preset": "fast"},
+    "penn-thesis": {"model": "penn", "preset": "thesis"},
+    "exact-fast": {"model": "exact", "preset": "fast"},
+    "exact-thesis": {"model": "exact", "preset": "thesis"},
+}
+
+
+#: rows that run the leaderboard's own bounds here (on a task variant, which has no records)
+BOUND_ROWS: Dict[str, Dict[str, Any]] = {"tuned": {}, "oracle": {"max_evals": 120}}
+
+
+def bound_agent(row: str, env: gym.Env, seed: int) -> Agent:
+    agent = make_agent(row, **BOUND_ROWS[row])
+    agent.train(env, 0, seed)
+    return agent
+
+
+def mpc_agent(row: str, env: gym.Env, seed: int) -> Agent:
+    if row in BOUND_ROWS:
+        return bound_agent(row, env, seed)
+    spec = MPC_ROWS[row]
+    options = {**PRESETS[spec["preset"]], "refit_growth": 0.1}
+    if spec["model"] == "exact":
+        agent = MPVICAgent(sample_noise=False, **options)
+        agent.use_analytic_model(env, mass=1.0)
+        return agent
+    agent = MPVICAgent.from_model(str(FOLDER / "models" / f"mpvic-seed{seed}.npz"), **options)
+    agent.train(env, 0, seed)
+    return agent
+
+
+def held_agent(stiffness: Sequence[float], env: gym.Env) -> Agent:
+    agent = make_agent("fixed", stiffness=[float(k) for k in stiffness])
+    agent.train(env, 0, 0)
+    return agent
+
+
+def done_keys(path: Path) -> Dict[tuple, Dict[str, Any]]:
+    if not path.exists():
+        return {}
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return {(r["row"], r["seed"], r["reset_seed"]): r for r in rows}
+
+
+def run_row(row: str, make: Callable[[gym.Env, int], Agent], env: gym.Env, seeds: Sequence[int],
+            episodes: int, out: Path) -> None:
+    profile = get_profile(PROFILE)
+    done = done_keys(out)
+    for seed in seeds:
+        todo = [r for r in profile.eval_seeds(seed)[:episodes] if (row, seed, r) not in done]
+        if not todo:
+            continue
+        agent = make(env, seed)
+        for reset_seed in todo:
+            started = time.perf_counter()
+            episode, trace = run_episode(agent, env, reset_seed, max_steps=1000, record_trace=True)
+            k = np.asarray(trace["stiffness"], dtype=float)[:, :3]
+            entry = {"row": row, "seed": seed, "reset_seed": reset_seed, "return": episode["return"],
+                     "mean_stiffness": k.mean(0).tolist(),
+                     "step_change": float(np.abs(np.diff(k, axis=0)).mean()) if len(k) > 1 else 0.0,
+                     "seconds": time.perf_counter() - started}
+            with out.open("a") as f:
+                f.write(json.dumps(entry) + "\n")
+            print(f"{row:>18s} seed {seed} episode {reset_seed}: return {entry['return']:.2f}, "
+                  f"|dK| {entry['step_change']:.0f} N/m ({entry['seconds']:.0f} s)", flush=True)
+
+
+def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]]) -> Dict[int, Dict[int, float]]:
+    """seed -> reset seed -> return of ``agent``: this file's row of that name if it has one
+    (a task variant), else the recorded entries on the task."""
+    out: Dict[int, Dict[int, float]] = {}
+    if agent in rows:
+        for e in rows[agent]:
+            out.setdefault(int(e["seed"]), {})[int(e["reset_seed"])] = float(e["return"])
+        return out
+    for r in latest_records(read_records(FOLDER / RESULTS_FILE)):
+        if r["agent"] == agent and r["task"] == TASK and r["status"] == "ok":
+            out[int(r["seed"])] = {int(e["reset_seed"]): float(e["return"]) for e in r["episodes"]}
+    return out
+
+
+def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False) -> List[str]:
+    rows: Dict[str, List[Mapping[str, Any]]] = {}
+    for entry in done_keys(out).values():
+        rows.setdefault(entry["row"], []).append(entry)
+    tuned, oracle = recorded("tuned", rows), recorded("oracle", rows)
+    lines = ["| Variant | cost / tuned [95% CI] | headroom score | step-to-step dK (N/m) | episodes |",
+             "|---|---|---|---|---|"]
+    series: Dict[str, List[Mapping[str, Any]]] = {}
+    if not variant:
+        named = {"mpvic (recorded)": recorded("mpvic", {}), "stiff (recorded)": recorded("stiff", {})}
+        series = {name: [{"seed": s, "reset_seed": r, "return": ret} for s, eps in recs.items()
+                         for r, ret in eps.items()] for name, recs in named.items()}
+    series.update(rows)
+    for name, entries in series.items():
+        ratios, scores, n = [], [], 0
+        for seed in seeds:
+            mine = {e["reset_seed"]: e["return"] for e in entries if e["seed"] == seed}
+            eps = [r for r in sorted(mine) if r in tuned.get(seed, {})][:episodes]
+            if not eps:
+                continue
+            n += len(eps)
+            c_agent = -np.mean([mine[r] for r in eps])
+            c_tuned = -np.mean([tuned[seed][r] for r in eps])
+            ratios.append(c_agent / c_tuned)
+            if all(r in oracle.get(seed, {}) for r in eps):
+                c_oracle = -np.mean([oracle[seed][r] for r in eps])
+                if c_tuned > c_oracle:
+                    scores.append((c_tuned - c_agent) / (c_tuned - c_oracle))
+        ratio, score = bootstrap_ci(ratios), bootstrap_ci(scores)
+        change = [e["step_change"] for e in entries if "step_change" in e]
+        fmt = (lambda e: f"{e.mean:.2f} [{e.lo:.2f}, {e.hi:.2f}]" if e.has_interval
+               else ("" if not math.isfinite(e.mean) else f"{e.mean:.2f}"))
+        lines.append(f"| {name} | {fmt(ratio)} | {fmt(score)} | {np.mean(change):.0f} | {n} |" if change
+                     else f"| {name} | {fmt(ratio)} | {fmt(score)} | | {n} |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rows", nargs="+", default=list(MPC_ROWS), choices=list(BOUND_ROWS) + list(MPC_ROWS))
+    parser.add_argument("--env-kwargs", type=json.loads, default={}, metavar="JSON",
+                        help='a task variant, e.g. \'{"force_profile": "pulses"}\' (then run the rows tuned and '
+                             'oracle too: the records hold the default task only)')
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("docs/ablation_cc.jsonl"))
+    parser.add_argument("--table-only", action="store_true")
+    parser.add_argument("--doc", type=Path,
+                        help="also write the table into this file's block named after the --out file's stem")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if not args.table_only:
+        env = gym.make(TASK, **args.env_kwargs)
+        for row in args.rows:
+            run_row(row, lambda e, s, row=row: mpc_agent(row, e, s), env, args.seeds, args.episodes, args.out)
+            held: Dict[int, List[float]] = {}
+            for entry in done_keys(args.out).values():
+                if entry["row"] == row:
+                    held.setdefault(entry["seed"], []).append(entry["mean_stiffness"])
+            if row not in BOUND_ROWS:
+                run_row(f"{row}+held", lambda e, s: held_agent(np.mean(held[s], axis=0), e), env,
+                        [s for s in args.seeds if s in held], args.episodes, args.out)
+    lines = table(args.out, args.seeds, args.episodes, variant=bool(args.env_kwargs))
+    print("\n".join(lines))
+    if args.doc is not None:
+        write_block(args.doc, args.out.stem, lines)
+
+
+def write_block(doc: Path, name: str, lines: Sequence[str]) -> None:
+    """Replace the text between the markers ``<!-- name:start -->`` and ``<!-- name:end -->`` of
+    ``doc`` with ``lines`` (``name``: the episodes file's stem)."""
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+    text = doc.read_text()
+    if start not in text or end not in text:
+        raise SystemExit(f"{doc} has no {start} ... {end} block")
+    head, rest = text.split(start, 1)
+    doc.write_text(head + start + "\n" + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1])
+
+
+if __name__ == "__main__":
+    main()
