@@ -10,6 +10,8 @@ training seed, the oracle's) and sets each against the recorded ``tuned`` consta
 - ``exact-fast`` / ``exact-thesis``: MPC with a perfect model - the analytic impedance closed
   loop with the controller's true mass (1 kg) and critical damping - so that what is left is
   the planner's (and the sensing delay's: the push is held at its sensed, one-step-old value);
+- ``*-avg<a>``: the planner holds an exponential average of the sensed push (``force_smoothing=a``)
+  instead of the last reading, which repeats a noise sample that is gone by the next step;
 - ``<row>+held``: each MPC row's own per-axis mean stiffness held constant on the same
   episodes: what the step-to-step chatter of that row costs;
 - ``tuned`` / ``oracle``: the leaderboard's bounds, run here for a task variant
@@ -53,6 +55,9 @@ MPC_ROWS: Dict[str, Dict[str, Any]] = {
     "penn-thesis": {"model": "penn", "preset": "thesis"},
     "exact-fast": {"model": "exact", "preset": "fast"},
     "exact-thesis": {"model": "exact", "preset": "thesis"},
+    "exact-fast-avg0.7": {"model": "exact", "preset": "fast", "force_smoothing": 0.7},
+    "exact-fast-avg0.9": {"model": "exact", "preset": "fast", "force_smoothing": 0.9},
+    "penn-fast-avg0.7": {"model": "penn", "preset": "fast", "force_smoothing": 0.7},
 }
 
 
@@ -70,7 +75,7 @@ def mpc_agent(row: str, env: gym.Env, seed: int) -> Agent:
     if row in BOUND_ROWS:
         return bound_agent(row, env, seed)
     spec = MPC_ROWS[row]
-    options = {**PRESETS[spec["preset"]], "refit_growth": 0.1}
+    options = {**PRESETS[spec["preset"]], "refit_growth": 0.1, "force_smoothing": spec.get("force_smoothing", 0.0)}
     if spec["model"] == "exact":
         agent = MPVICAgent(sample_noise=False, **options)
         agent.use_analytic_model(env, mass=1.0)

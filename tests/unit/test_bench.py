@@ -648,3 +648,29 @@ def test_estimate_counts_the_model_fits_of_the_refit_schedule() -> None:
     assert _fit_seconds(AgentCost("task", 100, 0.0, 0.0, 0.0), 20_000, 100) == 0.0  # not a planner
     chunked = _fit_seconds(cost(0.1), 20_000, 100, chunk=5_000)
     assert chunked > _fit_seconds(cost(0.1), 5_000, 100) * 4  # later chunks start from 5k, 10k, 15k
+
+
+def test_estimate_counts_the_search_of_tuned_and_the_replays_of_the_oracle_on_its_episodes(tmp_path) -> None:
+    from vilc_tasks.agents.tuned import TunedConfig, search_episodes
+    from vilc_tasks.bench.estimate import estimate
+
+    profile = toy_profile(agents=("stiff", "tuned", "oracle"), seeds=(0,), eval_episodes=4,
+                          agent_kwargs={"oracle": {"max_evals": 10}}, agent_eval_episodes={"oracle": 2})
+    assert profile.eval_seeds(0, "oracle") == profile.eval_seeds(0)[:2]
+    est = estimate(profile, progress=False, log=lambda m: None)
+    task = est.tasks[TOY_ID]
+    assert task.action_dim == 2
+    episode = task.episode_steps * task.step_s + task.reset_s
+    searched = search_episodes(TunedConfig(), 2)
+    assert searched == (7 + 6 + 2 * 3) * 2
+    stiff, tuned, oracle = (est.entry_s[(a, TOY_ID, 0)] for a in ("stiff", "tuned", "oracle"))
+    assert tuned - stiff == pytest.approx(searched * episode, rel=1e-9)
+    # the oracle: the same search, 2 evaluation episodes instead of 4, each with 10 replays
+    assert oracle - stiff == pytest.approx((searched + 10 * 2 - 2) * episode, rel=1e-6, abs=1e-9)
+    # the run spends no more than that: the search's samples, the oracle on its 2 episodes only
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    records = {r["agent"]: r for r in read_records(tmp_path / RESULTS_FILE)}
+    assert records["tuned"]["samples"] <= searched * task.episode_steps
+    assert [e["reset_seed"] for e in records["oracle"]["episodes"]] == list(profile.eval_seeds(0)[:2])
+    assert all(e["plan"]["evaluations"] <= 10 for e in records["oracle"]["episodes"])
+    assert {s.reference for s in summarise(read_records(tmp_path / RESULTS_FILE))[TOY_ID]} == {"tuned"}

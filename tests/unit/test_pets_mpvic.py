@@ -375,3 +375,34 @@ def test_mpvic_explore_act_plans_on_the_disagreement_and_leaves_acting_as_it_was
     assert agent._disagreement_weight == 0.0  # acting plans on the task cost again
     agent.reset()
     np.testing.assert_array_equal(agent.act(obs), before)
+
+
+def test_force_smoothing_holds_the_root_mean_square_of_a_white_push_and_beats_the_raw_reading():
+    """Under a push redrawn every step (U(-10, 10) N, zero mean) the last reading is a sample that
+    is gone by the next step. Held as it is, the planner lowers K after a weak sample, and a
+    strong one follows; ``force_smoothing`` holds a force of the expected magnitude instead,
+    sqrt(mean^2 + variance) of the readings, and costs less over 3 episodes, stiffness changing
+    less from step to step."""
+    env = ImpedanceToy(force_profile="train", period=None, train_force=10.0, train_goal=0.0, horizon=40)
+    raw, smooth = MPVICAgent(preset="fast"), MPVICAgent(preset="fast", force_smoothing=0.9)
+    results = {}
+    for name, agent in (("raw", raw), ("smooth", smooth)):
+        agent.use_analytic_model(env)
+        runs = [_episode(env, agent, seed=s) for s in (0, 1, 2)]
+        results[name] = (np.mean([r[0] for r in runs]), np.mean([np.abs(np.diff(r[1])).mean() for r in runs]))
+    assert results["smooth"][0] > results["raw"][0] + 0.1 * abs(results["raw"][0])
+    assert results["smooth"][1] < 0.85 * results["raw"][1]
+    # the held force: after many readings its square is near the push's mean square (100 / 3 N^2)
+    obs, _ = env.reset(seed=7)
+    smooth.reset()
+    rng = np.random.default_rng(0)
+    f = slice(*smooth.binding.obs_layout["f_ext"])
+    for _ in range(400):
+        obs = obs.copy()
+        obs[f] = rng.uniform(-10.0, 10.0, 3)
+        held = smooth._held_force(obs)
+    assert np.allclose(held[f] ** 2, 100.0 / 3.0, rtol=0.35)
+    smooth.reset()
+    assert np.array_equal(smooth._held_force(obs)[f], obs[f])  # reset forgets the average
+    with pytest.raises(ValueError, match="force_smoothing"):
+        MPVICAgent(force_smoothing=1.0)

@@ -122,6 +122,12 @@ class Agent(ABC):
     def reset(self) -> None:
         """Start of an episode: forget per-episode memory (none for stateless agents)."""
 
+    def simulated_episodes(self, action_dim: int) -> Tuple[int, int]:
+        """Whole episodes this agent runs on the env besides its budget and its evaluation: (in
+        ``train``, e.g. a search; per evaluation episode, e.g. the oracle's replays), for an
+        agent of ``action_dim`` adapted DoFs. Costing a run (``vilc-bench --estimate``) counts them."""
+        return 0, 0
+
     def plan_episode(self, env: gym.Env, reset_seed: int) -> Dict[str, Any]:
         """Privileged agents only: prepare for the episode ``env.reset(seed=reset_seed)`` will
         play, before it starts (the evaluation loop calls it, then resets ``env`` with that seed).

@@ -47,6 +47,14 @@ class MPCConfig:
             gradient steps, so refitting after every 100-step episode of a 20 000-step run costs
             about 100 fits over the final data; at 0.1 about 10 (the fits grow geometrically).
             The last fit of a ``train`` always runs.
+        force_smoothing: a in [0, 1): when acting, the planner holds over its horizon, per axis,
+            a force of the sign of the running mean m <- a m + (1 - a) f of the sensed force f (N)
+            and of magnitude sqrt(m^2 + v), v <- a v + (1 - a) (f - m)^2 its running variance:
+            the force whose square is the expected square of the next one, which is what a
+            deviation cost Q (f / K)^2 averages; 0 (default) holds the last reading, as the thesis
+            does. Under a push with white noise (CartesianCompliance's +-5 N every step) the
+            reading repeats a noise sample that is gone by the next step, and a planner holding
+            it lowers the stiffness where the next push may be strong (``benchmarks/ablation_cc.py``).
     """
 
     horizon: int = 5
@@ -64,9 +72,12 @@ class MPCConfig:
     lr: float = 1e-3
     sample_noise: bool = True
     refit_growth: float = 0.0
+    force_smoothing: float = 0.0
 
     def __post_init__(self) -> None:
         self.hidden = tuple(int(h) for h in self.hidden)
+        if not (isinstance(self.force_smoothing, (int, float)) and 0.0 <= self.force_smoothing < 1.0):
+            raise ValueError(f"force_smoothing must be an averaging factor in [0, 1), got {self.force_smoothing!r}")
         if not (np.isfinite(self.refit_growth) and self.refit_growth >= 0):
             raise ValueError(f"refit_growth must be a finite fraction >= 0, got {self.refit_growth!r}")
         if self.particles % self.ensemble_size or self.particles <= 0:
@@ -216,6 +227,7 @@ class ModelBasedAgent(Agent):
         self._disagreement_weight = 0.0
         self._fitted_at: Optional[int] = None  # transitions of the last fit (refit_due)
         self._fit_log = {"fits": 0, "fit_seconds": 0.0}
+        self._force_estimate: Optional[Tuple[np.ndarray, np.ndarray]] = None  # running mean, variance
 
     # -- what the model sees (per subclass) ---------------------------------------------
     def _model_dims(self) -> Tuple[int, int]:
@@ -314,10 +326,32 @@ class ModelBasedAgent(Agent):
         self._cem = CEM(self.config.cem_config(), self.config.horizon, n, seed=self.seed)
 
     def reset(self) -> None:
-        """Forget the previous plan and restart the planner's random stream (deterministic acting)."""
+        """Forget the previous plan and force average, and restart the planner's random stream
+        (deterministic acting)."""
+        self._force_estimate = None
         if self._cem is not None:
             self._cem.reset()
             self._cem.generator.manual_seed(self.seed)
+
+    def _held_force(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` with its sensed ``f_ext`` replaced by the force ``force_smoothing`` holds (see
+        :class:`MPCConfig`; ``obs`` itself when it is 0 or the observation has no ``f_ext``);
+        call once per acted step."""
+        a = self.config.force_smoothing
+        part = self.binding.obs_layout.get("f_ext") if a > 0 and self.binding is not None else None
+        if part is None:
+            return obs
+        sensed = np.asarray(obs[slice(*part)], dtype=np.float64)
+        if self._force_estimate is None:
+            mean, var = sensed, np.zeros_like(sensed)
+        else:
+            mean, var = self._force_estimate
+            var = a * var + (1.0 - a) * (sensed - mean) ** 2
+            mean = a * mean + (1.0 - a) * sensed
+        self._force_estimate = (mean, var)
+        out = np.array(obs, dtype=np.float64, copy=True)
+        out[slice(*part)] = np.where(mean < 0, -1.0, 1.0) * np.sqrt(mean**2 + var)
+        return out
 
     def _plan(self, obs: np.ndarray, particles: Optional[int] = None) -> np.ndarray:
         """First action (normalised, [-1, 1]) of the CEM-MPC plan from ``obs`` (config particles by default)."""

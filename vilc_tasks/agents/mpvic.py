@@ -309,7 +309,7 @@ class MPVICAgent(ModelBasedAgent):
 
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """Stiffness action of Algorithm 7: first step of the CEM-MPC plan on the task cost."""
-        return self._plan(self._check_obs(obs))
+        return self._plan(self._held_force(self._check_obs(obs)))
 
     def explore_act(self, obs: np.ndarray) -> np.ndarray:
         """An action of model learning (Algorithm 6) at eps = 1: the first step of the CEM-MPC plan

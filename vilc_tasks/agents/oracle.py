@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Mapping, Optional
+from typing import Any, ClassVar, Dict, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
 
 from vilc_tasks.agents.base import Agent, EnvBinding, env_name
 from vilc_tasks.agents.cmaes import CMAES
-from vilc_tasks.agents.tuned import TunedConfig, replay, search_constant
+from vilc_tasks.agents.tuned import TunedConfig, replay, search_constant, search_episodes
 
 __all__ = ["OracleAgent", "OracleConfig"]
 
@@ -98,6 +98,10 @@ class OracleAgent(Agent):
         stiffness, stats = search_constant(env, binding, TunedConfig(**self.config.tuned), seed)
         self._tuned_action = binding.stiffness_to_action(stiffness).astype(np.float64)
         return stats
+
+    def simulated_episodes(self, action_dim: int) -> Tuple[int, int]:
+        """The tuned search's training episodes; ``max_evals`` replays per evaluation episode."""
+        return search_episodes(TunedConfig(**self.config.tuned), action_dim), self.config.max_evals
 
     def _require_start(self) -> np.ndarray:
         self._require_binding()

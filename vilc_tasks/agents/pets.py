@@ -268,7 +268,7 @@ class PETSAgent(ModelBasedAgent):
             if obs.shape != (self._generic[0],):
                 raise ValueError(f"agent 'pets' expects an observation of shape ({self._generic[0]},), got {obs.shape}")
         else:
-            obs = self._check_obs(obs)
+            obs = self._held_force(self._check_obs(obs))
         return self._to_env_action(self._plan(obs))
 
     def save(self, path) -> None:

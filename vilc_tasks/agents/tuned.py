@@ -31,7 +31,7 @@ import numpy as np
 from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
 
-__all__ = ["TunedConfig", "TunedStiffnessAgent", "replay", "search_constant", "search_seeds"]
+__all__ = ["TunedConfig", "TunedStiffnessAgent", "replay", "search_constant", "search_episodes", "search_seeds"]
 
 #: the search's reset seeds start here: evaluation seeds are ``eval_seed_offset + 1000 s + i``
 #: (1 000 000 to 1 999 999 with the leaderboard's default offset), training seeds of the
@@ -104,6 +104,12 @@ class TunedConfig:
                 raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
         if not isinstance(self.per_axis, bool):
             raise ValueError(f"per_axis must be True or False, got {self.per_axis!r}")
+
+
+def search_episodes(config: TunedConfig, action_dim: int) -> int:
+    """Training episodes the search runs at most on a task of ``action_dim`` adapted axes."""
+    per_axis = config.refine_axis * action_dim if action_dim > 1 and config.per_axis else 0
+    return (config.grid + config.refine + per_axis) * config.search_episodes
 
 
 def _search_range(config: TunedConfig, binding: EnvBinding) -> Tuple[np.ndarray, np.ndarray]:
@@ -228,3 +234,7 @@ class TunedStiffnessAgent(FixedStiffnessAgent):
 
     def _on_bind(self, env: gym.Env, binding: EnvBinding) -> None:  # train sets the stiffness itself
         pass
+
+    def simulated_episodes(self, action_dim: int) -> Tuple[int, int]:
+        """The search's training episodes; none per evaluation episode."""
+        return search_episodes(self.config, action_dim), 0

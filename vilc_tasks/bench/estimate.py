@@ -9,7 +9,9 @@ Calibration, each piece timed here and now:
   few steps (a planner's CEM-MPC step), each with the entry's CPUs as torch threads.
 
 An entry's process time is then: env construction + resets + budget x (env step + the agent's
-training time per sample) + evaluation episodes x episode length x (env step + act). The
+training time per sample) + evaluation episodes x episode length x (env step + act), plus the
+whole episodes the agent simulates besides (:meth:`~vilc_tasks.agents.base.Agent.simulated_episodes`:
+the tuned constant's search, the oracle's replays) at the task's step and reset times. The
 training time per sample is the calibration's, and never less than one ``act`` for a planner
 (it plans at every step after its first episode), nor than one ``explore_act`` for an agent
 that explores otherwise (MPVIC's model learning plans on the ensemble disagreement).
@@ -62,6 +64,7 @@ class TaskCost:
     reset_s: float
     step_s: float
     episode_steps: int
+    action_dim: int = 1
 
 
 @dataclass
@@ -221,7 +224,7 @@ def _calibrate_task(task: str, profile: Profile) -> Tuple[TaskCost, Any]:
         steps += 1
         done = terminated or truncated
     t3 = time.perf_counter()
-    return TaskCost(t1 - t0, t2 - t1, (t3 - t2) / max(steps, 1), steps), env
+    return TaskCost(t1 - t0, t2 - t1, (t3 - t2) / max(steps, 1), steps, int(np.prod(env.action_space.shape))), env
 
 
 def _in_episodes(agent_name: str, profile: Profile) -> bool:
@@ -387,6 +390,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                 env.close()
     entry_s: Dict[Tuple[str, str, int], float] = {}
     source_s: Dict[Tuple[str, str, int], float] = {}
+    built: Dict[str, Any] = {}  # one agent per label, asked what it simulates besides
     for agent, task, seed in entries:
         if task in missing or (agent, task) in na:
             continue
@@ -406,8 +410,14 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                     budget_steps(agent, profile, tasks[f"{source} (source)"].episode_steps), 0)
             entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
         else:
-            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), budget,
-                                                          profile.eval_episodes)
+            episodes = len(profile.eval_seeds(seed, agent))
+            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), budget, episodes)
+            # whole episodes the agent simulates besides (a search, an oracle's replays)
+            if agent not in built:
+                built[agent] = make_agent(profile.agent_of(agent), **profile.options(agent))
+            searched, replays = built[agent].simulated_episodes(tasks[task].action_dim)
+            entry_s[(agent, task, seed)] += ((searched + replays * episodes)
+                                             * (steps * tasks[task].step_s + tasks[task].reset_s))
     return Estimate(profile, tasks, agents, entry_s, source_s, na, time.perf_counter() - started, missing)
 
 
