@@ -7,9 +7,10 @@ training seed, the oracle's) and sets each against the recorded ``tuned`` consta
 
 - ``penn-fast``: MPVIC as recorded (the seed's learnt PENN from ``models/``, fast planner);
 - ``penn-thesis``: the same model, the thesis's planner (population 200, 10 iterations, 20 particles);
-- ``exact-fast`` / ``exact-thesis``: MPC with a perfect model - the analytic impedance closed
-  loop with the controller's true mass (1 kg) and critical damping - so that what is left is
-  the planner's (and the sensing delay's: the push is held at its sensed, one-step-old value);
+- ``analytic-fast`` / ``analytic-thesis``: MPC with the analytic impedance model - the closed
+  loop the controller is designed to give, a 1 kg point mass per axis with critical damping -
+  in place of the PENN: no model learning left, but not the arm's exact dynamics either (the
+  controller senses the push one physics step late, and the arm is no point mass);
 - ``*-avg<a>``: the planner holds an exponential average of the sensed push (``force_smoothing=a``)
   instead of the last reading, which repeats a noise sample that is gone by the next step;
 - ``<row>+held``: each MPC row's own per-axis mean stiffness held constant on the same
@@ -21,7 +22,7 @@ Every episode goes to ``--out`` (JSON lines; a rerun resumes), and the table pri
 (cost over the tuned constant's [interval over seeds], headroom score, step-to-step stiffness
 change |dK| in N/m) is made from that file alone.
 
-    python benchmarks/ablation_cc.py [--rows exact-fast penn-fast] [--seeds 0 1 2] [--episodes 3]
+    python benchmarks/ablation_cc.py [--rows analytic-fast penn-fast] [--seeds 0 1 2] [--episodes 3]
     python benchmarks/ablation_cc.py --table-only --doc docs/headroom.md   # the table of docs/headroom.md
     python benchmarks/ablation_cc.py --env-kwargs '{"force_profile": "pulses"}' --rows tuned oracle penn-fast \
         --episodes 1 --out docs/ablation_cc_pulses.jsonl
@@ -53,10 +54,10 @@ FOLDER = Path("leaderboard/reference") / PROFILE
 MPC_ROWS: Dict[str, Dict[str, Any]] = {
     "penn-fast": {"model": "penn", "preset": "fast"},
     "penn-thesis": {"model": "penn", "preset": "thesis"},
-    "exact-fast": {"model": "exact", "preset": "fast"},
-    "exact-thesis": {"model": "exact", "preset": "thesis"},
-    "exact-fast-avg0.7": {"model": "exact", "preset": "fast", "force_smoothing": 0.7},
-    "exact-fast-avg0.9": {"model": "exact", "preset": "fast", "force_smoothing": 0.9},
+    "analytic-fast": {"model": "analytic", "preset": "fast"},
+    "analytic-thesis": {"model": "analytic", "preset": "thesis"},
+    "analytic-fast-avg0.7": {"model": "analytic", "preset": "fast", "force_smoothing": 0.7},
+    "analytic-fast-avg0.9": {"model": "analytic", "preset": "fast", "force_smoothing": 0.9},
     "penn-fast-avg0.7": {"model": "penn", "preset": "fast", "force_smoothing": 0.7},
 }
 
@@ -76,7 +77,7 @@ def mpc_agent(row: str, env: gym.Env, seed: int) -> Agent:
         return bound_agent(row, env, seed)
     spec = MPC_ROWS[row]
     options = {**PRESETS[spec["preset"]], "refit_growth": 0.1, "force_smoothing": spec.get("force_smoothing", 0.0)}
-    if spec["model"] == "exact":
+    if spec["model"] == "analytic":
         agent = MPVICAgent(sample_noise=False, **options)
         agent.use_analytic_model(env, mass=1.0)
         return agent

@@ -48,13 +48,15 @@ def report(folder: Path) -> List[str]:
             lines.append(head + f"; on the oracle's {sum(map(len, room.episodes.values()))} episodes: tuned "
                                 f"{room.tuned_cost:.3g}, oracle {room.oracle_cost:.3g}, headroom "
                                 f"{room.headroom.mean:.1%}{flag}")
-        lines.append(f"  {'agent':18s} {'cost / tuned':>13s} {'headroom score':>15s} {'[95% CI]':>18s} seeds")
-        for s in sorted(by.values(), key=lambda s: s.cost_ratio.mean if math.isfinite(s.cost_ratio.mean) else 9e9):
+        lines.append(f"  {'agent':18s} {'cost / tuned':>13s} {'headroom score':>15s} {'[95% CI]':>18s} "
+                     f"seeds (scored)")
+        for s in sorted(by.values(), key=lambda s: s.cost_ratio.mean if math.isfinite(s.cost_ratio.mean) else math.inf):
             label = f"{s.agent} (privileged)" if s.agent == ORACLE else s.agent
             ci = (f"[{_fmt(s.headroom_score.lo)}, {_fmt(s.headroom_score.hi)}]"
                   if s.headroom_scores and s.headroom_score.has_interval else "")
             score = _fmt(s.headroom_score.mean) if s.headroom_scores else ""
-            lines.append(f"  {label:18s} {_fmt(s.cost_ratio.mean):>13s} {score:>15s} {ci:>18s} {len(s.seeds)}")
+            lines.append(f"  {label:18s} {_fmt(s.cost_ratio.mean):>13s} {score:>15s} {ci:>18s} "
+                         f"{len(s.seeds)} ({len(s.headroom_scores)})")
     return lines
 
 

@@ -12,9 +12,10 @@ a 95% percentile-bootstrap interval (each side's seeds resampled on their own, f
 - **pending**: fewer than :data:`MIN_SEEDS` seeds of either side are recorded yet (with two, a
   percentile bootstrap has three distinct resamples per side: no interval worth the name).
 
-The baseline ``REFERENCE`` is the task's reference of the leaderboard: the better of the
-fixed-stiffness baselines that ran (compliant at K_min, stiff at K_max; see
-:func:`~vilc_tasks.bench.summary.reference_agent`), not the best stiffness of a sweep.
+The baseline ``REFERENCE`` is the task's reference of the leaderboard
+(:func:`~vilc_tasks.bench.summary.reference_agent`): the constant stiffness ``tuned`` on training
+episodes where it ran, else the better of the fixed-stiffness baselines that ran (compliant at
+K_min, stiff at K_max).
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from vilc_tasks.bench.summary import (
-    _bootstrap, control_periods, latest_records, reference_agent, seed_metric, summarise, task_label,
+    TUNED_REFERENCE, _bootstrap, control_periods, latest_records, reference_agent, seed_metric, summarise,
+    task_label,
 )
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
 
@@ -80,7 +82,7 @@ def _ch9(task: str, controller: str, mse: str, settle: str) -> Tuple[Claim, ...]
 
 CH10_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0", "vilc/WaterPouring-v0")
 CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpening-v0")
-_BEATS_FIXED = "costs less than fixed stiffness (the better of K_min and K_max)"
+_BEATS_FIXED = "costs less than a fixed stiffness (the reference constant)"
 
 #: the claims checked, in the order the README lists them
 CLAIMS: Tuple[Claim, ...] = (
@@ -178,7 +180,8 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
                     f"[{_num(v.lo)}, {_num(v.hi)}] ({v.seeds[0]} / {v.seeds[1]} seeds)")
         against = claim.baseline
         if claim.baseline == REFERENCE:
-            against = f"{v.baseline} (the better fixed)" if v.baseline else "the better fixed stiffness"
+            kind = "tuned constant" if v.baseline == TUNED_REFERENCE else "the better fixed"
+            against = f"{v.baseline} ({kind})" if v.baseline else "the reference constant"
         rows.append([claim.source, claim.text, task_label(claim.task), f"{claim.agent} vs {against}", what,
                      claim.thesis or "-", ours, f"**{v.verdict}**"])
     tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)

@@ -4,9 +4,12 @@
   (:func:`bootstrap_ci`, ``scipy.stats.bootstrap`` with a fixed seed, so a report is
   reproducible); with one seed there is no interval.
 - A task's score is the **cost relative to a fixed reference** that every run has
-  (:func:`reference_agent`): the best of the fixed-stiffness baselines
-  :data:`REFERENCE_AGENTS` that ran on the task, else the hand-set :data:`FALLBACK_REFERENCE`
-  (force-tracking tasks). Rewards are -cost, so an agent's score is its mean episode cost
+  (:func:`reference_agent`): the constant stiffness :data:`TUNED_REFERENCE` tuned on training
+  episodes where it ran, else the best of the fixed-stiffness baselines :data:`REFERENCE_AGENTS`
+  that ran on the task, else the hand-set :data:`FALLBACK_REFERENCE` (force-tracking tasks).
+- With the privileged :data:`ORACLE` recorded too, a task has a **headroom** (:func:`task_headroom`,
+  1 - C_oracle / C_tuned) and every agent a **headroom score** (:func:`headroom_scores`,
+  (C_tuned - C_agent) / (C_tuned - C_oracle)), paired by seed on the oracle's episodes. Rewards are -cost, so an agent's score is its mean episode cost
   over the reference's: 1 = as good as the reference, < 1 better. Unlike min-max over the
   agents present, one outlier cannot squash everyone else together.
 - Across tasks, scores are aggregated with a geometric mean and a stratified bootstrap

@@ -97,7 +97,8 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
             s = score.per_task.get(task)
             cells.append("" if s is None else _ratio(s.cost_ratio.mean) if s.status == "ok" else _status_cell(s))
         scored = sum(1 for t in tasks if refs[t])
-        body.append([score.agent] + cells + [_ratio_est(score.aggregate), f"{score.aggregate.n}/{scored}"])
+        name = f"{score.agent} (privileged)" if score.agent == ORACLE else score.agent
+        body.append([name] + cells + [_ratio_est(score.aggregate), f"{score.aggregate.n}/{scored}"])
     legend = ", ".join(f"{labels[t]} = {task_label(t)}" for t in tasks)
     return (["## Overall: cost relative to the reference", "",
              "Per task: the agent's mean episode cost over the reference's (1 = as good as the reference, "
