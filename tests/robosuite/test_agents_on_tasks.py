@@ -124,7 +124,9 @@ def test_tuned_and_oracle_on_a_real_push_the_oracle_replaying_its_plan_exactly()
     assert np.all(tuned.stiffness >= k_min) and np.all(tuned.stiffness <= k_max)
     oracle = make_agent("oracle", max_evals=4, tuned=dict(grid=3, refine=1, refine_axis=0, search_episodes=1))
     oracle.train(env, 0, seed=0)
-    assert np.allclose(oracle.binding.action_to_stiffness(oracle._tuned_action), tuned.stiffness)
+    obs, _ = env.reset(seed=3)
+    oracle.reset()  # an episode it did not plan: it plays its tuned constant, the same search's
+    assert np.allclose(oracle.binding.action_to_stiffness(oracle.act(obs)), tuned.stiffness, rtol=1e-5)
     episode, _ = run_episode(oracle, env, 1_000_000, max_steps=100)
     plan = episode["plan"]
     assert plan["evaluations"] == 3  # the tuned constant twice, the quasi-static schedule once
