@@ -59,6 +59,23 @@ def make(name: str, control_freq: float):
     return robosuite.make(task, control_freq=control_freq, **({"controller": controller.lower()} if controller else {}))
 
 
+def run_raw(env, seconds: float) -> float:
+    """Wall seconds of ``seconds`` simulated seconds of bare ``mujoco.mj_step`` on a copy of
+    ``env``'s own model and state after a reset (no controller, no Python between steps): the
+    physics alone, the floor of what the env's step can cost."""
+    import mujoco
+
+    env.reset()
+    model = env.sim.model._model
+    data = mujoco.MjData(model)
+    mujoco.mj_copyData(data, model, env.sim.data._data)
+    n = int(round(seconds / model.opt.timestep))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(model, data)
+    return time.perf_counter() - t0
+
+
 def run(env, seconds: float) -> float:
     """Step ``env`` with zero actions for ``seconds`` simulated seconds; returns the wall
     seconds spent inside ``env.step`` (resets are not counted)."""
@@ -162,18 +179,26 @@ def robosuite_side(args) -> None:
         run(env, 10 * env.control_timestep)  # warm-up: reset, a few steps, numba JIT
 
     best = {name: float("inf") for name in names}
+    raw = {name: float("inf") for name in names}
     for rep in range(args.repeats):
         for name in names if rep % 2 == 0 else names[::-1]:
             best[name] = min(best[name], run(envs[name], args.seconds))
+            raw[name] = min(raw[name], run_raw(envs[name], args.seconds))
 
     n_steps = {name: int(round(args.seconds / env.control_timestep)) for name, env in envs.items()}
     speed = {name: n_steps[name] * envs[name].control_timestep / best[name] for name in names}
+    physics = {name: args.seconds / raw[name] for name in names}
     print(f"\ncontrol_freq {args.control_freq:g} Hz, timestep {dt:g} s, "
           f"{args.seconds:g} sim s per env, best of {args.repeats}")
-    print(f"{'env':<22}{'sim s/wall s':>14}{'env steps/s':>14}{'ratio vs Lift/OSC':>20}")
+    print(f"{'env':<24}{'sim s/wall s':>14}{'env steps/s':>14}{'ratio vs Lift/OSC':>20}"
+          f"{'raw mj_step sim s/wall s':>27}{'share of raw':>14}")
     for name in names:
-        print(f"{name:<22}{speed[name]:>14.2f}{n_steps[name] / best[name]:>14.1f}"
-              f"{speed[name] / speed[REFERENCE]:>20.2f}")
+        print(f"{name:<24}{speed[name]:>14.2f}{n_steps[name] / best[name]:>14.1f}"
+              f"{speed[name] / speed[REFERENCE]:>20.2f}{physics[name]:>27.2f}{speed[name] / physics[name]:>14.2f}")
+    if "CartesianCompliance" in names:
+        cc = speed["CartesianCompliance"]
+        print(f"CartesianCompliance / {REFERENCE}: {cc / speed[REFERENCE]:.2f} (target >= 3.0); "
+              f"share of its raw mj_step: {cc / physics['CartesianCompliance']:.2f} (target >= 0.35)")
     for name in names:
         if name.startswith("SweepForceTracking"):
             print(f"{name} / {WIPE} (sim s per wall s): {speed[name] / speed[WIPE]:.2f} (target >= 1.0)")

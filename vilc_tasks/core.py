@@ -251,6 +251,10 @@ class TaskHooks:
 FORCE_PROFILES = ("train", "sinusoid", "pulses", "constant", "none")
 
 
+#: the sinusoid profile's phases per axis (rad)
+_SINUSOID_PHASES = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
+
+
 class ExternalForceProfile:
     """External force profile of CartesianCompliance (N, world), the same on every backend.
 
@@ -356,8 +360,7 @@ class ExternalForceProfile:
             if not 0.0 <= phase < 1.0:
                 return np.zeros(3)
             return self.amplitude * math.sin(math.pi * phase) * self._pulse_direction
-        phases = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
-        return self.amplitude * np.sin(2 * np.pi * self.frequency * t + phases) + self._noise
+        return self.amplitude * np.sin(2 * np.pi * self.frequency * t + _SINUSOID_PHASES) + self._noise
 
 
 def __getattr__(name: str) -> Any:

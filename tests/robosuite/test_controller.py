@@ -159,3 +159,49 @@ def test_other_single_arm_robots_hooke_along_y(robot):
     dev = ctrl.state.pos - ctrl.goal_pos
     assert dev[1] == pytest.approx(10.0 / 600.0, rel=0.03)
     assert np.allclose(np.median(readings, axis=0), [0.0, 10.0, 0.0], atol=0.2)
+
+
+def _rollout(task, held, steps=12, **kwargs):
+    """(qpos, qvel, ctrl, reward, observation) per step of ``task`` under seeded random actions,
+    with the held substep path (``held``) or robosuite's own per-substep path."""
+    from vilc_tasks.robosuite.controllers import HeldSubstep
+
+    env = robosuite.make(task, seed=5, **kwargs)
+    try:
+        env.reset()
+        assert env._held_substep is not None  # every task's robot qualifies
+        if not held:
+            env._held_substep = None
+        rng = np.random.default_rng(2)
+        rows = []
+        for _ in range(steps):
+            obs, reward, _, _ = env.step(rng.uniform(-1.0, 1.0, env.action_dim))
+            d = env.sim.data
+            rows.append(np.concatenate([d.qpos, d.qvel, d.ctrl, [reward]] + [np.ravel(v) for v in obs.values()]))
+        assert isinstance(HeldSubstep.build(env.robots[0]), HeldSubstep)
+        return np.array(rows)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task,kwargs", [("CartesianCompliance", {}), ("Push", {}),
+                                         ("SweepForceTracking", {"controller": "hfmc"})],
+                         ids=["cc", "push-gripper", "sweep-hfmc-own-goal"])
+def test_held_substep_is_robosuites_path_bit_for_bit(task, kwargs):
+    """Between policy steps the env skips robosuite's per-substep bookkeeping; the states,
+    controls, rewards and observations are those of robosuite's own path, exactly."""
+    fast, slow = _rollout(task, True, **kwargs), _rollout(task, False, **kwargs)
+    assert fast.shape == slow.shape
+    assert np.array_equal(fast, slow), float(np.abs(fast - slow).max())
+
+
+def test_held_substep_only_for_our_arm_and_simple_grippers():
+    """robosuite's own controllers (OSC on Lift) keep robosuite's path."""
+    from vilc_tasks.robosuite.controllers import HeldSubstep
+
+    env = robosuite.make("Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
+                         use_camera_obs=False)
+    try:
+        assert HeldSubstep.build(env.robots[0]) is None
+    finally:
+        env.close()

@@ -389,6 +389,10 @@ class VICLaw(_Law):
             D_prev = vic.critical_damping(self.applied_stiffness, self.mass6[:3])
             K_cmd = self.tank.step(K_cmd, pose_err[:3], twist[:3], D_prev, st.period)
         self.applied_stiffness = K_cmd
+        if not self.force_mode:
+            return vic.impedance_law_torque(pose_err, twist, K_cmd, float(cfg.ori_stiffness), self.mass6, wrench,
+                                            bool(cfg.fext_feedback), st.J, st.Lambda, st.bias, st.H, st.Jbar, q0,
+                                            st.q, qd, float(cfg.nullspace_kp))
         f_ctrl = to_control_convention(wrench[:3])
         # force feedback only: orientation keeps a fixed-gain impedance without torque shaping
         f_robot = np.zeros(6)
@@ -396,14 +400,12 @@ class VICLaw(_Law):
             f_robot[:3] = f_ctrl
         K6 = np.full(6, float(cfg.ori_stiffness))
         K6[:3] = K_cmd
-        if self.force_mode:
-            # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
-            # the law always uses the sensed force, with or without force feedback in the impedance
-            K_z, D_z = self.adaptive_law.step(-pose_err[2], twist[2], f_ctrl[2] + cfg.desired_force, st.period)
-            self.stiffness[2] = K_cmd[2] = K6[2] = float(K_z)
+        # E = z - z_r, E_f = f_z - f_d in the robot-on-environment convention (pushing down: f_d < 0);
+        # the law always uses the sensed force, with or without force feedback in the impedance
+        K_z, D_z = self.adaptive_law.step(-pose_err[2], twist[2], f_ctrl[2] + cfg.desired_force, st.period)
+        self.stiffness[2] = K_cmd[2] = K6[2] = float(K_z)
         D6 = vic.critical_damping(K6, self.mass6)
-        if self.force_mode:
-            D6[2] = float(D_z)
+        D6[2] = float(D_z)
         return vic.impedance_torque(pose_err, twist, K6, D6, self.mass6, f_robot, st.J, st.Lambda, st.bias, st.H,
                                     st.Jbar, q0, st.q, qd, float(cfg.nullspace_kp))
 

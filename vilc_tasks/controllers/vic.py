@@ -198,3 +198,23 @@ def impedance_torque(
     reference (zero reference twist) through :func:`joint_torque`; arguments as there, (6,) task vectors."""
     alpha = _impedance_acceleration(pose_err, -twist, K, D, M, f_ext)
     return joint_torque(J, Lambda, alpha, f_ext, bias, H, Jbar, q0, q, qd, kp)
+
+
+@kernel
+def impedance_law_torque(
+    pose_err: np.ndarray, twist: np.ndarray, K: np.ndarray, ori_stiffness: float, M: np.ndarray,
+    wrench: np.ndarray, fext_feedback: bool, J: np.ndarray, Lambda: np.ndarray, bias: np.ndarray, H: np.ndarray,
+    Jbar: np.ndarray, q0: np.ndarray, q: np.ndarray, qd: np.ndarray, kp: float,
+) -> np.ndarray:
+    """Joint torques (N m) of the VIC law at one control update, in one call: translational
+    stiffness ``K`` (3,) (N/m), the fixed ``ori_stiffness`` (N m/rad) on the orientation, critical
+    damping D = 2 sqrt(K M) (``M`` (6,)), and with ``fext_feedback`` the sensed env-on-robot
+    ``wrench`` (6,) fed back on the translation (inertia shaping; the orientation gets none);
+    the rest as :func:`impedance_torque`."""
+    f_robot = np.zeros(6)
+    if fext_feedback:
+        f_robot[:3] = -wrench[:3]
+    K6 = np.full(6, ori_stiffness)
+    K6[:3] = K
+    D6 = 2.0 * np.sqrt(K6 * M)
+    return impedance_torque(pose_err, twist, K6, D6, M, f_robot, J, Lambda, bias, H, Jbar, q0, q, qd, kp)

@@ -15,7 +15,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.observables import Observable, sensor
 
 from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
-from vilc_tasks.controllers.linalg import cross3
+from vilc_tasks.robosuite.controllers import HeldSubstep, apply_point_force
 from vilc_tasks.core import (  # noqa: F401 (TABLE_TOP re-exported)
     TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation, scale_weights)
 from vilc_tasks.specs.base import TaskSpec, check_kwargs
@@ -199,6 +199,8 @@ class VilcTask(TaskHooks):
             grip.set_goal(np.zeros(grip.control_dim))
         self._init_objects({})
         self._begin_task_episode()
+        # robosuite builds the robot's controllers anew at every reset
+        self._held_substep = HeldSubstep.build(self.robots[0])
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
         if policy_step:
@@ -206,7 +208,11 @@ class VilcTask(TaskHooks):
             self.core.set_action(law[: self.SPEC.n_adapted])
             self._pre_step(law)
         self._substep_hook()
-        super()._pre_action(action, policy_step and self.ROBOT_SETS_GOAL)
+        held = None if policy_step else getattr(self, "_held_substep", None)
+        if held is None:
+            super()._pre_action(action, policy_step and self.ROBOT_SETS_GOAL)
+        else:
+            held()
         self._t += self.model_timestep
         self._post_control_hook()
 
@@ -329,10 +335,8 @@ class TaskCore(TaskCoreBase):
         """Apply ``force`` (N, world) as a pure force at the end-effector point (no torque about it)."""
         st = self.arm.state
         d = st.d
-        body = st.ft_body
-        d.xfrc_applied[body, :3] = force
-        d.xfrc_applied[body, 3:] = cross3(st.pos - d.xipos[body], force)
-        self.external_force = np.asarray(force, dtype=float).copy()
+        self.external_force = np.array(force, dtype=float)
+        apply_point_force(d.xfrc_applied, d.xipos, d.site_xpos, st.ft_body, st.site_id, self.external_force)
 
     def gripper_action(self, value: float) -> np.ndarray:
         """Constant command for the gripper part (empty for the cup)."""

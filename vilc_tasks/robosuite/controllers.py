@@ -17,9 +17,11 @@ import numpy as np
 from robosuite.controllers.composite.composite_controller import CompositeController, register_composite_controller
 from robosuite.controllers.parts.controller import Controller
 from robosuite.controllers.parts.controller_factory import controller_factory
+from robosuite.controllers.parts.gripper.simple_grip import SimpleGripController
 
 from vilc_tasks.controllers import vic
 from vilc_tasks.controllers.laws import ArmStateBase, LawFacade
+from vilc_tasks.controllers.linalg import cross3, kernel
 from vilc_tasks.controllers.registry import controller_for_law, law_types, make_law
 from vilc_tasks.controllers.sensing import external_wrench
 
@@ -71,10 +73,8 @@ class ArmState(ArmStateBase):
     def refresh_model(self) -> None:
         m, d = self.m, self.d
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
-        self.J = np.vstack([self._jacp[:, self.qvel_index], self._jacr[:, self.qvel_index]])
         mujoco.mj_fullM(m, self._H_full, d.qM)
-        self.H = self._H_full[np.ix_(self.qvel_index, self.qvel_index)]
-        self.Lambda, self.Jbar = vic.task_space_inertia(self.H, self.J)
+        self.J, self.H, self.Lambda, self.Jbar = _arm_model(self._jacp, self._jacr, self._H_full, self.qvel_index)
 
     @property
     def q(self) -> np.ndarray:
@@ -100,19 +100,55 @@ class ArmState(ArmStateBase):
     def external_wrench(self) -> np.ndarray:
         """Env-on-robot wrench at the end-effector site (N, N m; world), attachment weight removed."""
         m, d = self.m, self.d
-        R = d.site_xmat[self.ft_site].reshape(3, 3)
-        p_site = d.site_xpos[self.ft_site]
-        com = d.subtree_com[self.ft_body]
         mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, self.ft_body, self._acc6, 0)
-        # linear acceleration of the attachment (MuJoCo's accelerations carry the gravity offset: the
-        # world accelerates at -g); the rotational terms are left out: they made the estimate worse
-        a_com = self._acc6[3:] + m.opt.gravity
-        force, torque = external_wrench(
-            d.sensordata[self.force_adr : self.force_adr + 3],
-            d.sensordata[self.torque_adr : self.torque_adr + 3],
-            R, p_site, self.sub_mass, com, a_com, d.site_xpos[self.site_id], m.opt.gravity,
-        )
-        return np.concatenate([force, torque])
+        return _site_wrench(d.sensordata, self.force_adr, self.torque_adr, d.site_xmat, d.site_xpos, self.ft_site,
+                            self.site_id, d.subtree_com, self.ft_body, self._acc6, self.sub_mass, m.opt.gravity)
+
+
+@kernel
+def _arm_model(jacp: np.ndarray, jacr: np.ndarray, H_full: np.ndarray,
+               index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arm's (J (6, n), H (n, n), Lambda, Jbar) from MuJoCo's site Jacobian (3, nv) x 2 and full
+    inertia (nv, nv), over the arm's dofs ``index`` (:func:`vic.task_space_inertia`)."""
+    n = index.shape[0]
+    J = np.empty((n, 6)).T  # Fortran order, as robosuite's stacked Jacobian: the law's kernels compile alike
+    H = np.empty((n, n))
+    for j in range(n):
+        for i in range(3):
+            J[i, j] = jacp[i, index[j]]
+            J[3 + i, j] = jacr[i, index[j]]
+        for i in range(n):
+            H[i, j] = H_full[index[i], index[j]]
+    Lam, Jbar = vic.task_space_inertia(H, J)
+    return J, H, Lam, Jbar
+
+
+@kernel
+def _site_wrench(sensordata: np.ndarray, force_adr: int, torque_adr: int, site_xmat: np.ndarray,
+                 site_xpos: np.ndarray, ft_site: int, ee_site: int, subtree_com: np.ndarray, ft_body: int,
+                 acc6: np.ndarray, mass: float, gravity: np.ndarray) -> np.ndarray:
+    """:func:`~vilc_tasks.controllers.sensing.external_wrench` on MuJoCo's arrays, [force, torque] (6,):
+    the wrist sensor's readings, the site's pose, the attachment's centre of mass and its linear
+    acceleration ``acc6[3:]`` (``mj_objectAcceleration``, which carries the gravity offset: the
+    world accelerates at -g); the rotational terms are left out: they made the estimate worse."""
+    out = np.empty(6)
+    force, torque = external_wrench(
+        sensordata[force_adr: force_adr + 3], sensordata[torque_adr: torque_adr + 3],
+        site_xmat[ft_site].reshape(3, 3), site_xpos[ft_site], mass, subtree_com[ft_body], acc6[3:] + gravity,
+        site_xpos[ee_site], gravity,
+    )
+    out[:3] = force
+    out[3:] = torque
+    return out
+
+
+@kernel
+def apply_point_force(xfrc_applied: np.ndarray, xipos: np.ndarray, site_xpos: np.ndarray, body: int, site: int,
+                      force: np.ndarray) -> None:
+    """Write ``force`` (N, world) acting at site ``site`` into ``xfrc_applied`` of ``body``: the force
+    and its torque about the body's centre of mass."""
+    xfrc_applied[body, :3] = force
+    xfrc_applied[body, 3:] = cross3(site_xpos[site] - xipos[body], force)
 
 
 def _split_params(params: Dict[str, Any]) -> tuple[Dict[str, Any], Dict[str, Any]]:
@@ -191,6 +227,67 @@ class HFMCArm(_ArmPart):
     Action: ``[pose increment (6, "delta" mode only), K_lambda, D_lambda]``, the gains
     normalised log-uniformly over their bounds.
     """
+
+
+_UNSET = object()
+
+
+class HeldSubstep:
+    """The controllers' work on a physics substep between policy steps, without robosuite's
+    per-substep bookkeeping (action checks, limit arrays, origin updates), for a robot whose
+    enabled parts are our arm parts and robosuite's simple gripper parts (none interpolated).
+
+    It writes what ``robot.control(action, policy_step=False)`` would write into ``data.ctrl``,
+    bit for bit: an arm part runs its law (:meth:`_ArmPart.run_controller`: the wrench sensed
+    every substep, the torques recomputed at the law's control rate and held between) and its
+    torques are clipped to the actuators' range; a simple gripper's output depends only on its
+    goal, so it is computed again only when the goal has been set since (robosuite's
+    ``set_goal`` replaces the goal array) and ``data.ctrl`` keeps it otherwise.
+
+    :meth:`build` returns None for any other robot; the env then keeps robosuite's own path.
+    """
+
+    def __init__(self, robot: Any, arms: list, grippers: list) -> None:
+        self.ctrl = robot.sim.data.ctrl
+        ranges = robot.sim.model.actuator_ctrlrange
+        index = robot._ref_actuators_indexes_dict
+
+        def entry(name: str, part: Any) -> tuple:
+            idx = np.asarray(index[name], dtype=int)
+            return part, idx, ranges[idx, 0].copy(), ranges[idx, 1].copy()
+
+        self.arms = [entry(n, p) for n, p in arms]
+        self.grippers = [entry(n, p) + (_UNSET,) for n, p in grippers]
+        self._written: list = [None] * len(self.arms)
+
+    @classmethod
+    def build(cls, robot: Any) -> "HeldSubstep | None":
+        composite = robot.composite_controller
+        if type(composite) is not VILC:
+            return None
+        arms, grippers = [], []
+        for name, part in composite.part_controllers.items():
+            if not robot._enabled_parts.get(name, False):
+                continue
+            if isinstance(part, _ArmPart):
+                arms.append((name, part))
+            elif type(part) is SimpleGripController and part.interpolator is None:
+                grippers.append((name, part))
+            else:
+                return None
+        return cls(robot, arms, grippers)
+
+    def __call__(self) -> None:
+        ctrl = self.ctrl
+        for i, (part, idx, lo, hi) in enumerate(self.arms):
+            torques = part.run_controller()
+            if torques is not self._written[i]:
+                ctrl[idx] = np.clip(torques, lo, hi)
+                self._written[i] = torques
+        for j, (part, idx, lo, hi, goal) in enumerate(self.grippers):
+            if part.goal_qvel is not goal:
+                ctrl[idx] = np.clip(part.run_controller(), lo, hi)
+                self.grippers[j] = (part, idx, lo, hi, part.goal_qvel)
 
 
 def part_class(kind: str) -> type:
