@@ -88,6 +88,10 @@ class PENN(nn.Module):
         seed: seed of the weight initialisation.
     """
 
+    #: torch's multi-tensor Adam: the same updates as its default one-tensor-at-a-time loop on
+    #: CPU, in fewer calls (the fit's step cost is mostly per-call overhead at small batches)
+    ADAM_OPTIONS: Dict[str, Any] = {"foreach": True}
+
     def __init__(self, config: PENNConfig, seed: int = 0) -> None:
         super().__init__()
         self.config = config
@@ -119,24 +123,25 @@ class PENN(nn.Module):
         """Normalised mean and bounded log-variance (None unless ``with_logvar``), (E, N, out),
         for xn (E, N, in) or (N, in)."""
         out = self.config.out_dim
-        means, logvars = [], []
         last = len(self.weights) - 1
-        for e in range(self.ensemble_size):
-            h = xn[e] if xn.dim() == 3 else xn
-            for i, (W, b) in enumerate(zip(self.weights, self.biases)):
-                if i < last:
-                    h = F.linear(h, W[e], b[e])
-                    # in place when no gradient is recorded (planning): saves an allocation per layer
-                    h = self._act(h, inplace=not torch.is_grad_enabled())
-                elif with_logvar:
-                    h = F.linear(h, W[e], b[e])
-                else:  # the mean rows of the head only
-                    h = F.linear(h, W[e, :out], b[e, :out])
-            means.append(h[..., :out])
-            if with_logvar:
-                logvar = self.max_logvar - F.softplus(self.max_logvar - h[..., out:])
-                logvars.append(self.min_logvar + F.softplus(logvar - self.min_logvar))
-        return torch.stack(means), (torch.stack(logvars) if with_logvar else None)
+        h = xn
+        for i, (W, b) in enumerate(zip(self.weights, self.biases)):
+            if i == last and not with_logvar:  # the mean rows of the head only
+                W, b = W[:, :out], b[:, :out]
+            # all members in one batched matmul: (E, N, in) x (E, in, out) + (E, 1, out); a shared
+            # input (N, in) broadcasts over the members
+            if h.dim() == 3:
+                h = torch.baddbmm(b.unsqueeze(1), h, W.transpose(1, 2))
+            else:
+                h = torch.matmul(h, W.transpose(1, 2)) + b.unsqueeze(1)
+            if i < last:
+                # in place when no gradient is recorded (planning): saves an allocation per layer
+                h = self._act(h, inplace=not torch.is_grad_enabled())
+        mean = h[..., :out]
+        if not with_logvar:
+            return mean, None
+        logvar = self.max_logvar - F.softplus(self.max_logvar - h[..., out:])
+        return mean, self.min_logvar + F.softplus(logvar - self.min_logvar)
 
     def predict(self, x: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         """Per-member predictive mean and variance in target units, each (E, N, out).
@@ -208,7 +213,7 @@ class PENN(nn.Module):
         optim = torch.optim.Adam(
             [{"params": params, "weight_decay": cfg.weight_decay},
              {"params": [self.max_logvar, self.min_logvar], "weight_decay": 0.0}],
-            lr=cfg.lr,
+            lr=cfg.lr, **self.ADAM_OPTIONS,
         )
         best = torch.full((E,), float("inf"))
         best_state = {k: v.detach().clone() for k, v in self.state_dict().items()}
