@@ -77,3 +77,64 @@ def test_plan_shifts_the_previous_plan():
 def test_bad_config_raises(kwargs):
     with pytest.raises(ValueError, match="CEM needs"):
         CEMConfig(**kwargs)
+
+
+# --- iCEM ---------------------------------------------------------------------------------
+
+from vilc_tasks.agents.optim import ICEM, ICEMConfig, colored_noise  # noqa: E402
+
+
+@pytest.mark.parametrize("horizon", [5, 6, 30])
+def test_colored_noise_has_unit_variance_and_correlates_more_as_beta_grows(horizon):
+    gen = torch.Generator().manual_seed(0)
+    lag1 = []
+    for beta in (0.0, 1.0, 2.0):
+        x = colored_noise((20000, horizon, 2), beta, gen)
+        assert x.shape == (20000, horizon, 2)
+        assert torch.allclose(x.var(dim=(0, 2)), torch.ones(horizon), atol=0.05)
+        lag1.append(float((x[:, 1:] * x[:, :-1]).mean()))
+    assert abs(lag1[0]) < 0.03 and lag1[0] < lag1[1] < lag1[2]
+
+
+def test_icem_shrinks_its_population_keeps_elites_and_adds_the_mean_last():
+    objective, calls = _quadratic(TARGET)
+    cfg = ICEMConfig(population=100, elites=10, iterations=4, population_decay=1.25, keep_elites=0.3)
+    assert cfg.populations() == [100, 80, 64, 51]
+    icem = ICEM(cfg, horizon=4, action_dim=2, seed=0)
+    icem.plan(objective)
+    assert [c[0] for c in calls] == [100, 80 + 3, 64 + 3, 51 + 3 + 1]
+    calls.clear()
+    icem.plan(objective)  # the next MPC step starts with the 3 kept elites, shifted
+    assert calls[0][0] == 100 + 3
+    assert icem.evaluations == 2 * (100 + 83 + 67 + 55) + 3
+
+
+def test_icem_finds_the_quadratic_optimum_with_a_sixth_of_cems_evaluations():
+    """White noise here: the target sequence is rough from step to step, which coloured noise
+    (smooth sequences) samples poorly."""
+    objective, _ = _quadratic(TARGET)
+    cem = CEM(CEMConfig(population=200, elites=20, iterations=15), horizon=4, action_dim=2, seed=0)
+    cem_plan, _ = cem.optimize(objective)
+    errors = []
+    for seed in range(5):
+        icem = ICEM(ICEMConfig(population=100, elites=10, iterations=8, noise_beta=0.0), horizon=4, action_dim=2,
+                    seed=seed)
+        plan, info = icem.optimize(objective)
+        assert info["evaluations"] <= cem.evaluations / 6
+        errors.append(float((plan - TARGET).abs().max()))
+    assert float(torch.tensor(errors).median()) < 0.05, errors
+    assert float((cem_plan - TARGET).abs().max()) < 0.05
+
+
+@pytest.mark.parametrize("bad,match", [
+    (dict(noise_beta=-1.0), "noise_beta"), (dict(population_decay=0.9), "population_decay"),
+    (dict(keep_elites=1.5), "keep_elites"), (dict(population=10, elites=6), "2 elites"),
+])
+def test_icem_bad_options_raise(bad, match):
+    with pytest.raises(ValueError, match=match):
+        ICEMConfig(**bad)
+
+
+def test_icem_needs_its_own_config():
+    with pytest.raises(TypeError, match="ICEMConfig"):
+        ICEM(CEMConfig(), horizon=3, action_dim=1)

@@ -406,3 +406,34 @@ def test_force_smoothing_holds_the_root_mean_square_of_a_white_push_and_beats_th
     assert np.array_equal(smooth._held_force(obs)[f], obs[f])  # reset forgets the average
     with pytest.raises(ValueError, match="force_smoothing"):
         MPVICAgent(force_smoothing=1.0)
+
+
+def test_planner_option_chooses_icem_and_rejects_unknown_names():
+    from vilc_tasks.agents.optim import ICEM
+
+    with pytest.raises(ValueError, match="valid planners are"):
+        MPVICAgent(planner="mppi")
+    env = ImpedanceToy(force_profile="constant", force=(0.0, 0.0, 10.0), horizon=10)
+    agent = MPVICAgent(preset="fast", planner="icem")
+    agent.use_analytic_model(env)
+    assert isinstance(agent._cem, ICEM)
+    returns = [_episode(env, agent)[0] for _ in range(2)]
+    assert returns[0] == returns[1]  # reset restarts the planner's stream: deterministic acting
+
+
+def test_icem_with_the_true_model_reaches_cems_cost_with_fewer_evaluations():
+    """Under a constant push the best stiffness is known: iCEM (a third of the fast CEM's
+    evaluations) comes within 5% of the fast CEM's episode return over 3 planner seeds."""
+    env = ImpedanceToy(force_profile="constant", force=(0.0, 0.0, 10.0), horizon=20)
+    totals = {}
+    fast = dict(horizon=5, particles=5, population=100, elites=20, iterations=5)  # the "fast" preset
+    for planner, options in (("cem", fast), ("icem", dict(fast, population=60, elites=6, iterations=3))):
+        rets, evals = [], 0
+        for seed in range(3):
+            agent = MPVICAgent(planner=planner, **options)
+            agent.use_analytic_model(env, seed=seed)
+            rets.append(_episode(env, agent)[0])
+            evals += agent._cem.evaluations
+        totals[planner] = (float(np.mean(rets)), evals)
+    assert totals["icem"][1] * 3 <= totals["cem"][1]
+    assert totals["icem"][0] >= totals["cem"][0] * 1.05  # returns are negative: at most 5% more cost

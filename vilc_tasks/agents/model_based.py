@@ -20,9 +20,12 @@ import torch
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.binding import EnvBinding
 from vilc_tasks.agents.penn import FitConfig, PENN, PENNConfig
-from vilc_tasks.agents.optim import CEM, CEMConfig
+from vilc_tasks.agents.optim import CEM, ICEM, CEMConfig, ICEMConfig
 from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout_objective
 from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
+
+#: the MPC planners by name (:attr:`MPCConfig.planner`)
+PLANNERS = {"cem": CEM, "icem": ICEM}
 
 _COMMON_PARTS = ("eef_pos", "eef_vel", "f_ext", "goal_pos", "stiffness")
 
@@ -55,6 +58,10 @@ class MPCConfig:
             does. Under a push with white noise (CartesianCompliance's +-5 N every step) the
             reading repeats a noise sample that is gone by the next step, and a planner holding
             it lowers the stiffness where the next push may be strong (``benchmarks/ablation_cc.py``).
+        planner: "cem" (default, the thesis's) or "icem" (:class:`~vilc_tasks.agents.optim.ICEM`:
+            ``population`` is then its first iteration's, shrinking by ``population_decay``).
+        noise_beta, population_decay, keep_elites: iCEM's options (:class:`ICEMConfig`);
+            unused by "cem".
     """
 
     horizon: int = 5
@@ -73,8 +80,14 @@ class MPCConfig:
     sample_noise: bool = True
     refit_growth: float = 0.0
     force_smoothing: float = 0.0
+    planner: str = "cem"
+    noise_beta: float = 2.0
+    population_decay: float = 1.25
+    keep_elites: float = 0.3
 
     def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; valid planners are {sorted(PLANNERS)}")
         self.hidden = tuple(int(h) for h in self.hidden)
         if not (isinstance(self.force_smoothing, (int, float)) and 0.0 <= self.force_smoothing < 1.0):
             raise ValueError(f"force_smoothing must be an averaging factor in [0, 1), got {self.force_smoothing!r}")
@@ -89,7 +102,12 @@ class MPCConfig:
         self.cem_config()  # validates the CEM options
 
     def cem_config(self) -> CEMConfig:
-        return CEMConfig(population=self.population, elites=self.elites, iterations=self.iterations, alpha=self.alpha)
+        """The planner's options: a :class:`CEMConfig`, or an :class:`ICEMConfig` for "icem"."""
+        common = dict(population=self.population, elites=self.elites, iterations=self.iterations, alpha=self.alpha)
+        if self.planner == "icem":
+            return ICEMConfig(**common, noise_beta=self.noise_beta, population_decay=self.population_decay,
+                              keep_elites=self.keep_elites)
+        return CEMConfig(**common)
 
     def fit_config(self) -> FitConfig:
         return FitConfig(max_epochs=self.max_epochs, batch_size=self.batch_size, lr=self.lr)
@@ -323,7 +341,7 @@ class ModelBasedAgent(Agent):
     def _start_planner(self, seed: int) -> None:
         n = self._action_dim()
         self.seed = int(seed)
-        self._cem = CEM(self.config.cem_config(), self.config.horizon, n, seed=self.seed)
+        self._cem = PLANNERS[self.config.planner](self.config.cem_config(), self.config.horizon, n, seed=self.seed)
 
     def reset(self) -> None:
         """Forget the previous plan and force average, and restart the planner's random stream

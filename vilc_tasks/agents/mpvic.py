@@ -246,9 +246,10 @@ class MPVICAgent(ModelBasedAgent):
         self._start_planner(seed)
         return binding
 
-    def use_analytic_model(self, env: gym.Env, mass: float = 1.0, substeps: int = 10) -> None:
-        """Bind ``env`` and plan with the exact impedance toy dynamics instead of a PENN."""
-        binding = self._bind_task(env, seed=0)
+    def use_analytic_model(self, env: gym.Env, mass: float = 1.0, substeps: int = 10, seed: int = 0) -> None:
+        """Bind ``env`` and plan with the exact impedance toy dynamics instead of a PENN (the
+        planner's samples seeded by ``seed``)."""
+        binding = self._bind_task(env, seed=seed)
         self.set_dynamics(analytic_impedance_dynamics(binding, self.fixed_stiffness, mass, substeps))
         self.reset()
 
