@@ -249,3 +249,31 @@ def test_interrupted_training_resumes_from_its_checkpoint(tmp_path: Path) -> Non
     assert stats["eval"][0] == meta["eval"][0]
     with pytest.raises(ValueError, match="another run"):
         SACAgent(**opts).train(env, budget=200, seed=0)
+
+
+def test_several_env_processes_learn_reproducibly_with_the_budget_kept() -> None:
+    """n_envs=2: two env processes, two gradient steps per phase (one per transition, as with
+    one env); the same seed gives the same policy, and over the seeds the policy learns the toy."""
+    options = {**SMALL, "n_envs": 2, "eval_freq": 400, "n_eval_episodes": 3}
+    runs = {seed: SACAgent(**options) for seed in SEEDS}
+    stats = {seed: agent.train(gym.make(TOY_ID), budget=800, seed=seed) for seed, agent in runs.items()}
+    again = SACAgent(**options)
+    assert again.train(gym.make(TOY_ID), budget=800, seed=SEEDS[0]) == stats[SEEDS[0]]
+    a, b = actor_weights(runs[SEEDS[0]]), actor_weights(again)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    for s in stats.values():
+        assert s["samples"] == 800 and s["episodes"] == 800 // HORIZON
+        assert s["gradient_steps"] == 800 - SMALL["learning_starts"]
+        assert [r["samples"] for r in s["eval"]] == [400, 800]
+    after = [mean_return(agent, gym.make(TOY_ID)) for agent in runs.values()]
+    assert np.median(after) > -1.0, after  # ignoring the target costs about 3.3 per episode
+
+
+def test_several_env_processes_refuse_budgets_they_cannot_keep() -> None:
+    with pytest.raises(ValueError, match="multiple of n_envs"):
+        SACAgent(**{**SMALL, "n_envs": 3, "eval_freq": 400})
+    agent = SACAgent(**{**SMALL, "n_envs": 2})
+    with pytest.raises(ValueError, match="budget \\(301\\) must be a multiple of n_envs"):
+        agent.train(gym.make(TOY_ID), budget=301, seed=0)
+    with pytest.raises(ValueError, match="has none"):
+        agent.train(ToyTargetEnv(), budget=200, seed=0)

@@ -53,7 +53,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from stable_baselines3.sac.policies import Actor
 from tqdm.auto import tqdm
 
@@ -109,6 +109,14 @@ class SACConfig:
             the agent file; training that starts from such an agent or file first refills its
             replay buffer with them (the newest ``buffer_size`` of them), so fine-tuning in
             chunks learns from all its data, as one run would.
+        n_envs: env processes collecting transitions (stable-baselines3's ``SubprocVecEnv``),
+            each a copy made from the env's gymnasium spec, seeded ``seed + i``; 1 (default)
+            steps the env given, in this process. With n > 1 a training phase runs
+            ``n x gradient_steps`` gradient steps, so every transition still gets
+            ``gradient_steps`` of them, and the budget, ``eval_freq`` and ``checkpoint_freq``
+            must be multiples of n. The transitions come in another order than with one env,
+            so a seed's result differs from its one-env result (it is reproducible at the same
+            n). The gradient steps stay in this process: the gain is the env's share of the time.
     """
 
     learning_rate: float = 3e-4
@@ -130,15 +138,20 @@ class SACConfig:
     checkpoint_freq: int = 10_000
     init_from: Optional[str] = None
     save_data: bool = False
+    n_envs: int = 1
 
     def __post_init__(self) -> None:
         for name, minimum in (("buffer_size", 1), ("batch_size", 1), ("learning_starts", 0), ("train_freq", 1),
                               ("gradient_steps", 1), ("eval_freq", 0), ("n_eval_episodes", 1),
-                              ("torch_threads", 1), ("checkpoint_freq", 1)):
+                              ("torch_threads", 1), ("checkpoint_freq", 1), ("n_envs", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
                 raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
             setattr(self, name, int(value))
+        for name in ("eval_freq", "checkpoint_freq"):
+            if getattr(self, name) % self.n_envs:
+                raise ValueError(f"{name} ({getattr(self, name)}) must be a multiple of n_envs ({self.n_envs}): "
+                                 "the env processes step together")
         for name, low_open, high in (("learning_rate", 0.0, math.inf), ("gamma", 0.0, 1.0), ("tau", 0.0, 1.0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and low_open < value <= high):
@@ -417,14 +430,18 @@ class SACAgent(Agent):
         except ValueError as exc:
             raise ValueError(f"agent {self.name!r} cannot run on {env_name(env)}: {exc}") from None
         budget, seed = int(budget), int(seed)
+        if budget % cfg.n_envs:
+            raise ValueError(f"budget ({budget}) must be a multiple of n_envs ({cfg.n_envs}): the env processes "
+                             "step together")
         start = self._start_policy(env, binding)
         ckpt = Path(cfg.checkpoint) if cfg.checkpoint else None
         run = {"budget": budget, "seed": seed, "task": getattr(getattr(env, "spec", None), "id", None)}
         resume = _read_sac_checkpoint(ckpt, run) if ckpt is not None else None
         eval_env = self._make_eval_env(env, budget, seed)
+        train_env = self._train_env(env)
         try:
             with _torch_threads(cfg.torch_threads):
-                model = self._sb3_model(env, budget, seed, start, ckpt if resume else None)
+                model = self._sb3_model(train_env, budget, seed, start, ckpt if resume else None)
                 evaluator = None if eval_env is None else _Evaluator(eval_env, cfg.eval_freq, cfg.n_eval_episodes)
                 done = 0
                 if resume:
@@ -438,6 +455,8 @@ class SACAgent(Agent):
         finally:
             if eval_env is not None:
                 eval_env.close()
+            if train_env is not env:
+                train_env.close()
         self._keep_policy(model, binding)
         return {
             "samples": int(model.num_timesteps),
@@ -466,7 +485,7 @@ class SACAgent(Agent):
             tau=cfg.tau,
             gamma=cfg.gamma,
             train_freq=cfg.train_freq,
-            gradient_steps=cfg.gradient_steps,
+            gradient_steps=cfg.gradient_steps * cfg.n_envs,
             policy_kwargs={"net_arch": list(cfg.net_arch)},
             tensorboard_log=cfg.tensorboard_log,
             seed=seed,
@@ -549,6 +568,26 @@ class SACAgent(Agent):
                              + "; ".join(diffs))
         actor = {k: v.detach().clone() for k, v in source._actor.state_dict().items()}
         return actor, source._critic_state, source._log_ent_coef, source._data
+
+    def _train_env(self, env: gym.Env) -> Any:
+        """``env`` itself, or with ``n_envs`` > 1 a ``SubprocVecEnv`` of copies made from its spec
+        (refused when it has none, or when a copy's spaces differ from ``env``'s: a wrapper the
+        spec does not rebuild)."""
+        n = self.config.n_envs
+        if n == 1:
+            return env
+        spec = getattr(env, "spec", None)
+        if spec is None:
+            raise ValueError(f"n_envs={n} makes copies of the env from its gymnasium spec; {env_name(env)} has none")
+        probe = gym.make(spec)
+        try:
+            same = probe.observation_space == env.observation_space and probe.action_space == env.action_space
+        finally:
+            probe.close()
+        if not same:
+            raise ValueError(f"n_envs={n}: an env made from {env_name(env)}'s spec has other spaces than the env "
+                             "given (a wrapper its spec does not rebuild); train with n_envs=1")
+        return SubprocVecEnv([lambda: gym.make(spec) for _ in range(n)])
 
     def _make_eval_env(self, env: gym.Env, budget: int, seed: int) -> Optional[DummyVecEnv]:
         """A seeded second env from ``env``'s gymnasium spec, or None when no evaluation falls in the budget."""
