@@ -674,3 +674,31 @@ def test_estimate_counts_the_search_of_tuned_and_the_replays_of_the_oracle_on_it
     assert [e["reset_seed"] for e in records["oracle"]["episodes"]] == list(profile.eval_seeds(0)[:2])
     assert all(e["plan"]["evaluations"] <= 10 for e in records["oracle"]["episodes"])
     assert {s.reference for s in summarise(read_records(tmp_path / RESULTS_FILE))[TOY_ID]} == {"tuned"}
+
+
+def test_code_version_names_the_commit_and_ignores_the_results_folders(tmp_path):
+    """A record's ``modified`` says whether code differed from the commit; the results files a
+    run appends to (leaderboard/, results/) do not count."""
+    import subprocess
+
+    from vilc_tasks.bench.runner import _code_version
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    git("config", "user.email", "a@b.c")
+    git("config", "user.name", "a")
+    for rel in ("pkg/code.py", "leaderboard/ref/results.jsonl", "results/quick/results.jsonl"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x\n")
+    git("add", ".")
+    git("commit", "-q", "-m", "start")
+    clean = _code_version(tmp_path, "0.1.0")
+    assert len(clean["commit"]) == 40 and clean["modified"] is False
+    for rel in ("leaderboard/ref/results.jsonl", "results/quick/results.jsonl"):
+        (tmp_path / rel).write_text("x\ny\n")
+    assert _code_version(tmp_path, "0.1.0")["modified"] is False
+    (tmp_path / "pkg/code.py").write_text("changed\n")
+    assert _code_version(tmp_path, "0.1.0")["modified"] is True
+    assert _code_version(tmp_path / "nowhere", "0.1.0") == {"version": "0.1.0", "commit": None, "modified": None}

@@ -530,13 +530,21 @@ def _remove(checkpoint: Optional[Path]) -> None:
         shutil.rmtree(checkpoint) if checkpoint.is_dir() else checkpoint.unlink()
 
 
+#: tracked folders of results, left out of a record's ``modified``: a run appends to them
+RESULT_FOLDERS = ("leaderboard", "results")
+
+
 @functools.lru_cache(maxsize=1)
 def code_version() -> Dict[str, Any]:
     """What code made a record: the package version and, in a git checkout, the commit and
-    whether tracked files differed from it (``None`` where git cannot tell)."""
+    whether tracked files outside :data:`RESULT_FOLDERS` differed from it (``None`` where git
+    cannot tell): the results files a run writes into do not make its code modified."""
     from vilc_tasks import __version__
 
-    root = Path(__file__).resolve().parents[2]
+    return _code_version(Path(__file__).resolve().parents[2], __version__)
+
+
+def _code_version(root: Path, version: str) -> Dict[str, Any]:
 
     def git(*args: str) -> Optional[str]:
         try:
@@ -546,8 +554,9 @@ def code_version() -> Dict[str, Any]:
         return done.stdout.strip() if done.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
-    return {"version": __version__, "commit": commit, "modified": None if status is None else bool(status)}
+    outside = [f":(exclude){folder}" for folder in RESULT_FOLDERS]
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", *outside) if commit else None
+    return {"version": version, "commit": commit, "modified": None if status is None else bool(status)}
 
 
 def _now() -> str:
