@@ -3,14 +3,19 @@ recorded entries, with a verdict that a reader can trace to the results files.
 
 A claim says that a method does better (lower) than a baseline on one task and one
 quantity: a task metric (``force_mse``, N^2; ``time_to_steady_state_s``, s) or the episode
-cost (= -return). Ours is the ratio of the method's mean over seeds to the baseline's, with
-a 95% percentile-bootstrap interval (each side's seeds resampled on their own, fixed seed):
+cost (= -return). Ours is the ratio of the method to the baseline paired by seed (both ran
+the seed's evaluation episodes): the geometric mean of the per-seed ratios, with a 95% paired
+t-interval on their logs (:func:`~vilc_tasks.bench.summary.paired_ratio_ci`, whose coverage at
+3 and 5 seeds ``tests/unit/test_statistics.py`` measures):
 
-- **holds**: the whole interval lies below 1 (the method is lower on every resample);
+- **holds**: the whole interval lies below 1;
 - **does not hold**: the whole interval lies above 1;
-- **not resolved**: the interval contains 1 (these seeds cannot tell them apart);
-- **pending**: fewer than :data:`MIN_SEEDS` seeds of either side are recorded yet (with two, a
-  percentile bootstrap has three distinct resamples per side: no interval worth the name).
+- **not resolved**: the interval contains 1 (these seeds cannot tell them apart), or a value
+  is not positive (no log ratio);
+- **pending**: fewer than :data:`MIN_SEEDS` seeds that both sides recorded.
+
+Beside it stand the two means over seeds and each side's worst seed: a failure rarer than
+one seed in n hides from any interval at n seeds.
 
 The baseline ``REFERENCE`` is the task's reference of the leaderboard
 (:func:`~vilc_tasks.bench.summary.reference_agent`): the constant stiffness ``tuned`` on training
@@ -26,7 +31,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from vilc_tasks.bench.summary import (
-    TUNED_REFERENCE, _bootstrap, control_periods, latest_records, reference_agent, seed_metric, summarise,
+    TUNED_REFERENCE, control_periods, latest_records, paired_ratio_ci, reference_agent, seed_metric, summarise,
     task_label,
 )
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
@@ -102,7 +107,8 @@ CLAIMS: Tuple[Claim, ...] = (
 
 @dataclass(frozen=True)
 class Verdict:
-    """A claim checked on the records: the two sides' means, their ratio with its interval."""
+    """A claim checked on the records: the two sides' means and worst seeds, and their paired
+    ratio with its interval (over the ``seeds`` both sides recorded)."""
 
     claim: Claim
     verdict: str
@@ -113,18 +119,20 @@ class Verdict:
     lo: float = math.nan
     hi: float = math.nan
     seeds: Tuple[int, int] = (0, 0)
+    worst: Tuple[float, float] = (math.nan, math.nan)
+    paired: int = 0
 
 
 def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str,
-              dt: Optional[float]) -> np.ndarray:
-    values = []
+              dt: Optional[float]) -> Dict[int, float]:
+    values: Dict[int, float] = {}
     for r in records:
         if r.get("status") != "ok" or r["task"] != task or r["agent"] != agent:
             continue
         value = -float(r["return_mean"]) if quantity == COST else seed_metric(r, quantity, dt)
         if value is not None and math.isfinite(value):
-            values.append(float(value))
-    return np.asarray(values, dtype=float)
+            values[int(r["seed"])] = float(value)
+    return values
 
 
 def check(claim: Claim, records: Iterable[Mapping[str, Any]],
@@ -144,17 +152,18 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
         ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
         baseline = ref.agent if ref is not None else ""
     a = _per_seed(recs, claim.task, claim.agent, claim.quantity, dt)
-    b = _per_seed(recs, claim.task, baseline, claim.quantity, dt) if baseline else np.zeros(0)
-    if a.size < MIN_SEEDS or b.size < MIN_SEEDS:
-        return Verdict(claim, "pending", baseline=baseline, seeds=(int(a.size), int(b.size)))
-    ratio = float(a.mean() / b.mean()) if b.mean() != 0 else math.nan
-    if np.all(a == a[0]) and np.all(b == b[0]):
-        lo = hi = ratio
+    b = _per_seed(recs, claim.task, baseline, claim.quantity, dt) if baseline else {}
+    paired = len(set(a) & set(b))
+    sizes = (len(a), len(b))
+    if paired < MIN_SEEDS:
+        return Verdict(claim, "pending", baseline=baseline, seeds=sizes, paired=paired)
+    est = paired_ratio_ci(a, b)
+    if est.has_interval:
+        verdict = "holds" if est.hi < 1 else "does not hold" if est.lo > 1 else "not resolved"
     else:
-        lo, hi = _bootstrap([a, b], lambda x, y, axis=-1: np.mean(x, axis=axis) / np.mean(y, axis=axis))
-    verdict = "holds" if hi < 1 else "does not hold" if lo > 1 else "not resolved"
-    return Verdict(claim, verdict, float(a.mean()), float(b.mean()), baseline, ratio, lo, hi,
-                   (int(a.size), int(b.size)))
+        verdict = "not resolved"
+    return Verdict(claim, verdict, float(np.mean(list(a.values()))), float(np.mean(list(b.values()))), baseline,
+                   est.mean, est.lo, est.hi, sizes, (max(a.values()), max(b.values())), paired)
 
 
 def _num(x: float) -> str:
@@ -174,10 +183,10 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
         counts[v.verdict] += 1
         what = "cost" if claim.quantity == COST else claim.quantity
         if v.verdict == "pending":
-            ours = f"{v.seeds[0]} / {v.seeds[1]} seeds recorded"
+            ours = f"{v.seeds[0]} / {v.seeds[1]} seeds recorded, {v.paired} of them paired"
         else:
-            ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)}: ratio {_num(v.ratio)} "
-                    f"[{_num(v.lo)}, {_num(v.hi)}] ({v.seeds[0]} / {v.seeds[1]} seeds)")
+            ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)} (worst seeds {_num(v.worst[0])} vs "
+                    f"{_num(v.worst[1])}): ratio {_num(v.ratio)} [{_num(v.lo)}, {_num(v.hi)}] ({v.paired} paired seeds)")
         against = claim.baseline
         if claim.baseline == REFERENCE:
             kind = "tuned constant" if v.baseline == TUNED_REFERENCE else "the better fixed"
@@ -185,13 +194,15 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
         rows.append([claim.source, claim.text, task_label(claim.task), f"{claim.agent} vs {against}", what,
                      claim.thesis or "-", ours, f"**{v.verdict}**"])
     tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)
-    header = ["Thesis", "Claim", "Task", "Compared", "Quantity", "Thesis figures", "Ours: mean vs mean, ratio [95% CI]",
-              "Verdict"]
+    header = ["Thesis", "Claim", "Task", "Compared", "Quantity", "Thesis figures",
+              "Ours: mean vs mean (worst seeds), paired ratio [95% CI]", "Verdict"]
     return (["## Which thesis claims hold", "",
-             "Each claim compared on the recorded entries: the ratio of the method's mean over seeds to the "
-             "baseline's (lower is better for every quantity here; cost = -return per episode), with a 95% "
-             "bootstrap interval over seeds. Holds: the interval lies below 1; does not hold: above 1; not "
-             f"resolved: it contains 1; pending: fewer than {MIN_SEEDS} seeds of a side recorded. Now: {tally}.", "",
+             "Each claim compared on the recorded entries, paired by seed (both sides ran each seed's "
+             "evaluation episodes): the geometric mean of the per-seed ratios method / baseline (lower is "
+             "better for every quantity here; cost = -return per episode), with a 95% paired t-interval on "
+             "their logs, beside the two means over seeds and each side's worst seed. Holds: the interval "
+             "lies below 1; does not hold: above 1; not resolved: it contains 1; pending: fewer than "
+             f"{MIN_SEEDS} seeds that both sides recorded. Now: {tally}.", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
             + ["| " + " | ".join(r) + " |" for r in rows] + [""])
 

@@ -25,6 +25,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, NamedTuple, Opt
 
 import numpy as np
 from scipy.stats import bootstrap
+from scipy.stats import t as t_dist
 
 from vilc_tasks.bench.runner import DEFAULT_BACKEND, DONE_STATUSES, entry_key, split_entry_task
 
@@ -125,6 +126,33 @@ def bootstrap_ci(values: Sequence[float]) -> Estimate:
         return Estimate(mean, mean, mean, x.size)
     lo, hi = _bootstrap([x], lambda s, axis=-1: np.mean(s, axis=axis))
     return Estimate(mean, lo, hi, x.size)
+
+
+def paired_ratio_ci(agent: Mapping[int, float], baseline: Mapping[int, float]) -> Estimate:
+    """The ratio of two positive quantities (costs, errors) paired by seed: the geometric mean
+    over the seeds both sides have of agent / baseline, with a 95% paired t-interval on the
+    per-seed log ratios, exponentiated; no interval for fewer than two common seeds.
+
+    Why this interval: every agent of an entry shares the seed's evaluation episodes, so a
+    seed's episodes weigh on both sides and pairing takes them out; the log makes a seed
+    that costs several times the others one large difference instead of a ratio pulled by
+    it; and at the 3 to 5 seeds we run a percentile bootstrap cannot reach its level (at 3
+    seeds its interval is the seeds' range, which covers about 74% of the time), while the t
+    interval keeps its level on normal or heavy-tailed symmetric log ratios
+    (``tests/unit/test_statistics.py`` measures the coverage). It cannot see a failure mode rarer
+    than one seed in n: a method that fails on a seed in five looks fine at three seeds in half
+    the draws; the tables show each side's worst seed beside it."""
+    seeds = sorted(set(agent) & set(baseline))
+    a = np.asarray([agent[s] for s in seeds], dtype=float)
+    b = np.asarray([baseline[s] for s in seeds], dtype=float)
+    if a.size == 0 or np.any(a <= 0) or np.any(b <= 0) or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return NO_ESTIMATE
+    d = np.log(a) - np.log(b)
+    mean = float(np.exp(d.mean()))
+    if d.size < 2:
+        return Estimate(mean, n=1)
+    half = float(t_dist.ppf(0.5 + CONFIDENCE / 2, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size))
+    return Estimate(mean, float(np.exp(d.mean() - half)), float(np.exp(d.mean() + half)), int(d.size))
 
 
 def pointwise_ci(runs: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:

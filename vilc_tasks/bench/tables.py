@@ -37,7 +37,8 @@ _THESIS_METRICS = ("force_mse", "time_to_steady_state_s")
 MATCH_TARGET = "mpvic"
 # how the legends read the interval of "Cost / ref" (the claims resample the reference's seeds too)
 COST_RATIO_INTERVAL = ("its interval resamples the agent's seeds against the reference's mean, so it can differ "
-                       "from the interval of a claim, which resamples both sides")
+                       "from the interval of a claim, which pairs the two sides by seed (a paired t-interval on "
+                       "the per-seed log ratios)")
 
 
 def _num(x: Optional[float]) -> str:
