@@ -1,7 +1,10 @@
-"""The thesis-claims table: verdicts from the ratio's bootstrap interval, on synthetic records."""
+"""The thesis-claims and findings tables: verdicts from the paired ratio's interval, on synthetic records."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from vilc_tasks.bench.claims import COST, REFERENCE, Claim, check, claims_table
 
@@ -51,3 +54,42 @@ def test_table_lists_every_claim_with_its_verdict():
     rows = [line for line in lines if line.startswith("| ch. 10")]
     assert len(rows) == 2 and all("**holds**" in r and "stiff (the better fixed)" in r for r in rows)
     assert "Now: 2 holds." in "\n".join(lines)
+
+
+def test_similar_holds_inside_the_margin_and_fails_wholly_outside_it():
+    rng = np.random.default_rng(1)
+    base = _records("sac-finetune", 10 + rng.normal(0, 0.05, 5))
+    similar = Claim("ch. 11", "alike", TASK, COST, "mpvic", "sac-finetune", experiment="ch10", relation="similar")
+    assert check(similar, base + _records("mpvic", 10.2 + rng.normal(0, 0.05, 5))).verdict == "holds"
+    assert check(similar, base + _records("mpvic", 14 + rng.normal(0, 0.05, 5))).verdict == "does not hold"
+    assert check(similar, base + _records("mpvic", 11 + rng.normal(0, 1.5, 5))).verdict == "not resolved"
+
+
+def test_at_most_compares_the_mean_over_seeds_with_the_bound():
+    bound = Claim("ch. 10", "within 3 mm", TASK, "max_deviation_mm", "devilc", "", experiment="ch10",
+                  relation="at most", bound=3.0)
+    rec = lambda values: _records("devilc", values, metric="max_deviation_mm")  # noqa: E731
+    assert check(bound, rec([1.0, 1.2, 1.1])).verdict == "holds"
+    assert check(bound, rec([5.0, 5.5, 6.0])).verdict == "does not hold"
+    assert check(bound, rec([1.0, 5.0, 3.0])).verdict == "not resolved"
+    assert check(bound, rec([1.0, 1.1])).verdict == "pending"
+    for bad in (dict(relation="at most"), dict(relation="lower", bound=1.0), dict(relation="about")):
+        with pytest.raises(ValueError):
+            Claim("ch. 10", "x", TASK, COST, "devilc", "", **bad)
+
+
+def test_the_thesis_claims_quote_the_thesis_and_the_findings_are_apart():
+    from vilc_tasks.bench.claims import CLAIMS, FINDINGS
+
+    thesis = open(Path(__file__).resolve().parents[3] / "shared/seed/thesis.txt", encoding="utf-8").read() \
+        if (Path(__file__).resolve().parents[3] / "shared/seed/thesis.txt").exists() else None
+    assert all(c.quote and c.source.startswith("ch.") for c in CLAIMS)
+    assert all(not c.quote and c.source == "benchmark" for c in FINDINGS)
+    assert not any(c.baseline == REFERENCE for c in CLAIMS)  # the thesis compares no method with a constant
+    if thesis is not None:
+        flat = " ".join(thesis.replace("∆", "d").split())
+        assert all(" ".join(c.quote.split()) in flat for c in CLAIMS), [c.quote for c in CLAIMS
+                                                                       if " ".join(c.quote.split()) not in flat]
+    lines = claims_table(_records("stiff", [10, 11, 12]) + _records("devilc", [5, 6, 5.5]), [CLAIM], FINDINGS)
+    text = "\n".join(lines)
+    assert "## Which thesis claims hold" in text and "## Benchmark findings" in text

@@ -288,4 +288,6 @@ def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> No
     force = leaderboard_markdown(records).split("## Force tracking")[1].split("\n## ")[0]
     assert "settled" in force.splitlines()[4] and "never settles counts at its end" in force
     v = check(Claim("ch. 9", "sooner", task, "time_to_steady_state_s", "pilco", "adaptive"), records)
-    assert v.seeds == (3, 3) and v.verdict == "does not hold"
+    # the claim reads the same per-seed figures: 9/4, 1 and 4 s against 0.4 s, paired by seed
+    assert v.seeds == (3, 3) and v.ratio == pytest.approx(float(np.exp(np.mean(np.log([9 / 4 / 0.4, 2.5, 10.0])))))
+    assert v.worst == (4.0, 0.4) and v.verdict == "not resolved"  # 3 seeds this spread apart cannot tell

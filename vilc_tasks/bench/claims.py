@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+from scipy.stats import t as t_dist
 
 from vilc_tasks.bench.summary import (
     TUNED_REFERENCE, control_periods, latest_records, paired_ratio_ci, reference_agent, seed_metric, summarise,
@@ -46,20 +47,32 @@ VERDICTS = ("holds", "does not hold", "not resolved", "pending")
 MIN_SEEDS = 3
 
 
+#: how a claim relates the method to its baseline
+RELATIONS = ("lower", "similar", "at most")
+#: "similar" holds when the whole interval of the ratio lies within 1 +- this
+SIMILAR_MARGIN = 0.10
+
+
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the thesis: ``agent`` is lower than ``baseline`` in ``quantity`` on ``task``.
+    """One claim: ``agent`` is lower than ``baseline`` in ``quantity`` on ``task`` (``relation``
+    "lower"), about as high ("similar": the ratio within 1 +- :data:`SIMILAR_MARGIN`), or at most
+    ``bound`` in the quantity's units ("at most", no baseline).
 
     Attributes:
-        source: where the thesis makes it.
-        text: the claim in words.
+        source: where the thesis makes it (section, figure or table), or "benchmark" for a
+            question of this project's.
+        text: the claim in words, as checked here.
         task: the task id it is checked on.
         quantity: a task metric (mean over the evaluation episodes) or :data:`COST`.
         agent: our label of the method.
-        baseline: our label of what it beats, or :data:`REFERENCE`.
+        baseline: our label of what it is compared with, or :data:`REFERENCE` ("" for "at most").
         thesis: the thesis's own figures, as printed ("" if it gives none).
         experiment: the profile group member whose records check it (``ch9``, ``ch10``,
             ``ch11``: records of a profile named ``<group>-<experiment>``).
+        quote: the thesis's sentence the claim tests ("" for a benchmark finding).
+        relation: one of :data:`RELATIONS`.
+        bound: the bound of "at most".
     """
 
     source: str
@@ -70,38 +83,93 @@ class Claim:
     baseline: str
     thesis: str = ""
     experiment: str = ""
+    quote: str = ""
+    relation: str = "lower"
+    bound: float = math.nan
+
+    def __post_init__(self) -> None:
+        if self.relation not in RELATIONS:
+            raise ValueError(f"unknown relation {self.relation!r}; valid relations are {list(RELATIONS)}")
+        if (self.relation == "at most") != math.isfinite(self.bound):
+            raise ValueError("a bound goes with the relation 'at most', and only with it")
 
 
-def _ch9(task: str, controller: str, mse: str, settle: str) -> Tuple[Claim, ...]:
+_S951 = "ch. 9.5.1"
+
+
+def _ch9(task: str, controller: str, mse: str, settle: str, mse_quote: str, settle_quote: str,
+         agents: Sequence[Tuple[str, str]], source: str) -> Tuple[Claim, ...]:
     claims = []
-    for agent, gains in (("pilco", "held per episode"), ("pilco-feedback", "state feedback")):
+    for agent, gains in agents:
         claims += [
-            Claim("ch. 9",
+            Claim(source,
                   f"PILCO-learnt gains ({gains}) track the force of {controller} better than the hand-set ones",
-                  task, "force_mse", agent, "adaptive", mse, "ch9"),
-            Claim("ch. 9", f"PILCO-learnt gains ({gains}) reach steady state sooner on {controller}",
-                  task, "time_to_steady_state_s", agent, "adaptive", settle, "ch9"),
+                  task, "force_mse", agent, "adaptive", mse, "ch9", quote=mse_quote if source != "benchmark" else ""),
+            Claim(source, f"PILCO-learnt gains ({gains}) reach steady state sooner on {controller}",
+                  task, "time_to_steady_state_s", agent, "adaptive", settle, "ch9",
+                  quote=settle_quote if source != "benchmark" else ""),
         ]
     return tuple(claims)
 
 
-CH10_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0", "vilc/WaterPouring-v0")
-CH11_TRANSFER_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/DrawerOpening-v0")
-_BEATS_FIXED = "costs less than a fixed stiffness (the reference constant)"
+_VIC_MSE = "The force tracking error, dF in Fig. 9.2.a is decreased from 0.26 to 0.18 by introducing learning."
+_VIC_SETTLE = ("Steady-state is achieved in 0.35s for the learning-based controller compared to 1.5s for the "
+               "adaptive controller.")
+_HFMC_MSE = "Introducing learning has reduced dF from 0.28 to 0.14"
+_HFMC_SETTLE = "Steady-state is achieved in 0.32s for a learning-based controller"
 
-#: the claims checked, in the order the README lists them
+CH10_TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/WaterFilling-v0", "vilc/WaterPouring-v0")
+CH11_A, CH11_B, CH11_C = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0"
+CH11_TRANSFER_TASKS = (CH11_B, CH11_C, "vilc/DrawerOpening-v0")
+_BEATS_FIXED = "costs less than a fixed stiffness (the reference constant)"
+_FIG116_LEFT = ("Deep MPVIC performed better on task a, the performance was similar on task b and model-free RL "
+                "and PETS policies performed better on the task c")
+_FIG116_RIGHT = ("Figure 11.6-right illustrates the transferability of our deep MPVIC in comparison with RL-based "
+                 "approaches, where deep MPVIC demonstrates the major advantage")
+_PETS_TRANSFER = "PETS shows better task transferability compared to model-free RL"
+_LEARNER = {"sac": "SAC", "pets": "PETS"}
+
+#: the thesis's claims, each with its sentence, in the order the README lists them. Where the
+#: thesis compares retrained SAC and PETS on tasks b and c (Fig. 11.6 left), ours are the
+#: fine-tuned entries (``sac-finetune``, ``pets-finetune``).
 CLAIMS: Tuple[Claim, ...] = (
-    *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2", "1.5 -> 0.35 s"),
-    *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2", "learnt 0.32 s (hand-set not given)"),
-    *(Claim("ch. 10", f"DEVILC's learnt stiffness {_BEATS_FIXED}", task, COST, "devilc", REFERENCE,
+    *_ch9(VIC_FORCE_TASK, "VIC-force", "0.26 -> 0.18 N^2", "1.5 -> 0.35 s", _VIC_MSE, _VIC_SETTLE,
+          (("pilco-feedback", "state feedback"),), _S951),
+    *_ch9(HFMC_TASK, "HFMC", "0.28 -> 0.14 N^2", "learnt 0.32 s (hand-set not given)",
+          _HFMC_MSE, _HFMC_SETTLE, (("pilco-feedback", "state feedback"),), _S951),
+    Claim("ch. 10.3.2", "DEVILC's learnt stiffness holds the cup within 3 mm while water is filled in",
+          "vilc/WaterFilling-v0", "max_deviation_mm", "devilc", "", "3 mm (real robot)", "ch10",
+          quote="the learned VILC continuously increases the robot stiffness increases while water is added to the "
+                "cup allowing only a small deviation of only 3mm from the desired pose",
+          relation="at most", bound=3.0),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC costs less than {_LEARNER[l]} on task a, where both learnt",
+            CH11_A, COST, "mpvic", l, experiment="ch11", quote=_FIG116_LEFT) for l in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC performs like {_LEARNER[l]} retrained on task b",
+            CH11_B, COST, "mpvic", f"{l}-finetune", experiment="ch11", quote=_FIG116_LEFT, relation="similar")
+      for l in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"{_LEARNER[l]} retrained on task c costs less than MPVIC",
+            CH11_C, COST, f"{l}-finetune", "mpvic", experiment="ch11", quote=_FIG116_LEFT) for l in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 right)", f"transferred MPVIC costs less than {_LEARNER[l]} transferred from task a",
+            task, COST, "mpvic", l, experiment="ch11", quote=_FIG116_RIGHT)
+      for l in ("sac", "pets") for task in (CH11_B, CH11_C)),
+    *(Claim("ch. 11.5", "PETS transferred from task a costs less than SAC transferred from task a", task, COST,
+            "pets", "sac", experiment="ch11", quote=_PETS_TRANSFER) for task in (CH11_B, CH11_C)),
+)
+
+#: this project's own questions, which the thesis does not ask: each method against the tuned
+#: constant, PILCO with gains held per episode (not the thesis's state-feedback policy), and the
+#: DrawerOpening task (a qualitative real-robot task in the thesis)
+FINDINGS: Tuple[Claim, ...] = (
+    *_ch9(VIC_FORCE_TASK, "VIC-force", "", "", "", "", (("pilco", "held per episode"),), "benchmark"),
+    *_ch9(HFMC_TASK, "HFMC", "", "", "", "", (("pilco", "held per episode"),), "benchmark"),
+    *(Claim("benchmark", f"DEVILC's learnt stiffness {_BEATS_FIXED}", task, COST, "devilc", REFERENCE,
             experiment="ch10") for task in CH10_TASKS),
-    Claim("ch. 11", f"MPVIC {_BEATS_FIXED} on the task it learnt on",
-          "vilc/CartesianCompliance-v0", COST, "mpvic", REFERENCE, experiment="ch11"),
-    *(Claim("ch. 11", f"MPVIC, transferred with no retraining, {_BEATS_FIXED}", task, COST, "mpvic", REFERENCE,
+    Claim("benchmark", f"MPVIC {_BEATS_FIXED} on the task it learnt on", CH11_A, COST, "mpvic", REFERENCE,
+          experiment="ch11"),
+    *(Claim("benchmark", f"MPVIC, transferred with no retraining, {_BEATS_FIXED}", task, COST, "mpvic", REFERENCE,
             experiment="ch11") for task in CH11_TRANSFER_TASKS),
-    *(Claim("ch. 11 (Table 11.2)", f"transferred MPVIC costs less than {learner.upper()} transferred from task a",
-            task, COST, "mpvic", learner, experiment="ch11")
-      for learner in ("sac", "pets") for task in CH11_TRANSFER_TASKS),
+    *(Claim("benchmark", f"transferred MPVIC costs less than {_LEARNER[l]} transferred from task a",
+            "vilc/DrawerOpening-v0", COST, "mpvic", l, experiment="ch11") for l in ("sac", "pets")),
 )
 
 
@@ -152,18 +220,36 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
         ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
         baseline = ref.agent if ref is not None else ""
     a = _per_seed(recs, claim.task, claim.agent, claim.quantity, dt)
+    if claim.relation == "at most":
+        return _check_bound(claim, a)
     b = _per_seed(recs, claim.task, baseline, claim.quantity, dt) if baseline else {}
     paired = len(set(a) & set(b))
     sizes = (len(a), len(b))
     if paired < MIN_SEEDS:
         return Verdict(claim, "pending", baseline=baseline, seeds=sizes, paired=paired)
     est = paired_ratio_ci(a, b)
-    if est.has_interval:
-        verdict = "holds" if est.hi < 1 else "does not hold" if est.lo > 1 else "not resolved"
-    else:
+    if not est.has_interval:
         verdict = "not resolved"
+    elif claim.relation == "similar":
+        low, high = 1.0 - SIMILAR_MARGIN, 1.0 + SIMILAR_MARGIN
+        verdict = ("holds" if low <= est.lo and est.hi <= high else
+                   "does not hold" if est.hi < low or est.lo > high else "not resolved")
+    else:
+        verdict = "holds" if est.hi < 1 else "does not hold" if est.lo > 1 else "not resolved"
     return Verdict(claim, verdict, float(np.mean(list(a.values()))), float(np.mean(list(b.values()))), baseline,
                    est.mean, est.lo, est.hi, sizes, (max(a.values()), max(b.values())), paired)
+
+
+def _check_bound(claim: Claim, values: Mapping[int, float]) -> Verdict:
+    """An "at most" claim: the mean over seeds with a 95% t-interval against the bound."""
+    x = np.asarray(list(values.values()), dtype=float)
+    if x.size < MIN_SEEDS:
+        return Verdict(claim, "pending", seeds=(int(x.size), 0), paired=int(x.size))
+    half = float(t_dist.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    lo, hi = float(x.mean()) - half, float(x.mean()) + half
+    verdict = "holds" if hi < claim.bound else "does not hold" if lo > claim.bound else "not resolved"
+    return Verdict(claim, verdict, float(x.mean()), claim.bound, "", math.nan, lo, hi, (int(x.size), 0),
+                   (float(x.max()), math.nan), int(x.size))
 
 
 def _num(x: float) -> str:
@@ -172,39 +258,79 @@ def _num(x: float) -> str:
     return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
 
 
-def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS) -> List[str]:
-    """The Markdown section "Which thesis claims hold": one row per claim, with its verdict."""
-    recs = list(records)
-    periods = control_periods(recs)
+def _rows(records: Sequence[Mapping[str, Any]], claims: Sequence[Claim],
+          periods: Mapping[str, float]) -> Tuple[List[List[str]], Dict[str, int]]:
     rows: List[List[str]] = []
     counts: Dict[str, int] = {v: 0 for v in VERDICTS}
     for claim in claims:
-        v = check(claim, recs, periods)
+        v = check(claim, records, periods)
         counts[v.verdict] += 1
         what = "cost" if claim.quantity == COST else claim.quantity
-        if v.verdict == "pending":
-            ours = f"{v.seeds[0]} / {v.seeds[1]} seeds recorded, {v.paired} of them paired"
+        if claim.relation == "at most":
+            against = f"at most {_num(claim.bound)}"
+            ours = (f"{v.seeds[0]} seeds recorded" if v.verdict == "pending" else
+                    f"{_num(v.agent_mean)} [{_num(v.lo)}, {_num(v.hi)}] (worst seed {_num(v.worst[0])}; "
+                    f"{v.seeds[0]} seeds)")
         else:
-            ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)} (worst seeds {_num(v.worst[0])} vs "
-                    f"{_num(v.worst[1])}): ratio {_num(v.ratio)} [{_num(v.lo)}, {_num(v.hi)}] ({v.paired} paired seeds)")
-        against = claim.baseline
-        if claim.baseline == REFERENCE:
-            kind = "tuned constant" if v.baseline == TUNED_REFERENCE else "the better fixed"
-            against = f"{v.baseline} ({kind})" if v.baseline else "the reference constant"
-        rows.append([claim.source, claim.text, task_label(claim.task), f"{claim.agent} vs {against}", what,
-                     claim.thesis or "-", ours, f"**{v.verdict}**"])
-    tally = ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)
-    header = ["Thesis", "Claim", "Task", "Compared", "Quantity", "Thesis figures",
+            if v.verdict == "pending":
+                ours = f"{v.seeds[0]} / {v.seeds[1]} seeds recorded, {v.paired} of them paired"
+            else:
+                ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)} (worst seeds {_num(v.worst[0])} vs "
+                        f"{_num(v.worst[1])}): ratio {_num(v.ratio)} [{_num(v.lo)}, {_num(v.hi)}] "
+                        f"({v.paired} paired seeds)")
+            against = claim.baseline
+            if claim.baseline == REFERENCE:
+                kind = "tuned constant" if v.baseline == TUNED_REFERENCE else "the better fixed"
+                against = f"{v.baseline} ({kind})" if v.baseline else "the reference constant"
+            against = f"{claim.agent} {'~' if claim.relation == 'similar' else 'vs'} {against}"
+        rows.append([claim.source, claim.text, f"\"{claim.quote}\"" if claim.quote else "-", task_label(claim.task),
+                     against, what, claim.thesis or "-", ours, f"**{v.verdict}**"])
+    return rows, counts
+
+
+def _tally(counts: Mapping[str, int]) -> str:
+    return ", ".join(f"{n} {verdict}" for verdict, n in counts.items() if n)
+
+
+_METHOD = ("paired by seed (both sides ran each seed's evaluation episodes): the geometric mean of the per-seed "
+           "ratios method / baseline (lower is better for every quantity here; cost = -return per episode), "
+           "with a 95% paired t-interval on their logs, beside the two means over seeds and each side's worst "
+           "seed. Holds: the interval lies below 1; does not hold: above 1; not resolved: it contains 1; "
+           f"pending: fewer than {MIN_SEEDS} seeds that both sides recorded. A claim of similar performance "
+           f"(~) holds when the whole interval lies within 1 +- {SIMILAR_MARGIN:g}, and does not hold when it "
+           "lies wholly outside; a claim of at most a bound compares the mean over seeds, with its 95% "
+           "t-interval, with the bound")
+
+
+def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS,
+                 findings: Sequence[Claim] = FINDINGS) -> List[str]:
+    """The Markdown sections "Which thesis claims hold" (``claims``: the thesis's, each with its
+    sentence) and "Benchmark findings" (``findings``: this project's own questions), one row per
+    claim with its verdict."""
+    recs = list(records)
+    periods = control_periods(recs)
+    rows, counts = _rows(recs, claims, periods)
+    header = ["Thesis", "Claim", "The thesis says", "Task", "Compared", "Quantity", "Thesis figures",
               "Ours: mean vs mean (worst seeds), paired ratio [95% CI]", "Verdict"]
-    return (["## Which thesis claims hold", "",
-             "Each claim compared on the recorded entries, paired by seed (both sides ran each seed's "
-             "evaluation episodes): the geometric mean of the per-seed ratios method / baseline (lower is "
-             "better for every quantity here; cost = -return per episode), with a 95% paired t-interval on "
-             "their logs, beside the two means over seeds and each side's worst seed. Holds: the interval "
-             "lies below 1; does not hold: above 1; not resolved: it contains 1; pending: fewer than "
-             f"{MIN_SEEDS} seeds that both sides recorded. Now: {tally}.", "",
-             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            + ["| " + " | ".join(r) + " |" for r in rows] + [""])
+    lines = (["## Which thesis claims hold", "",
+              f"Each of the thesis's claims, with its sentence, compared on the recorded entries {_METHOD}. "
+              f"Now: {_tally(counts)}.", "",
+              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+             + ["| " + " | ".join(r) + " |" for r in rows] + [""])
+    if findings:
+        rows, counts = _rows(recs, findings, periods)
+        header = ["Source", "Question", "Task", "Compared", "Quantity",
+                  "Ours: mean vs mean (worst seeds), paired ratio [95% CI]", "Verdict"]
+        rows = [r[:2] + r[3:6] + r[7:] for r in rows]  # no sentence, no thesis figures
+        lines += (["## Benchmark findings", "",
+                   "This project's own questions, which the thesis does not ask (each learner against the tuned "
+                   "constant, PILCO with gains held per episode rather than the thesis's state-feedback policy, "
+                   f"the DrawerOpening task, a qualitative real-robot task in the thesis), checked alike. "
+                   f"Now: {_tally(counts)}.", "",
+                   "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                  + ["| " + " | ".join(r) + " |" for r in rows] + [""])
+    return lines
 
 
-__all__ = ["CLAIMS", "COST", "MIN_SEEDS", "REFERENCE", "VERDICTS", "Claim", "Verdict", "check", "claims_table"]
+__all__ = ["CLAIMS", "COST", "FINDINGS", "MIN_SEEDS", "REFERENCE", "RELATIONS", "SIMILAR_MARGIN", "VERDICTS", "Claim",
+           "Verdict", "check", "claims_table"]
