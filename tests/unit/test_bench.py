@@ -560,7 +560,7 @@ def test_readme_block_is_generated_from_the_results_and_nothing_else(tmp_path) -
     assert "stale numbers" not in text and "**toy-a**: 2 of 2 entries recorded." in text
     assert "**toy-b**: 0 of 8 entries recorded." in text
     block = text.split(README_START)[1].split(README_END)[0]
-    assert "| stiff | 1.00 |" in block and "\n## " not in block  # headings sit below the README's
+    assert "| stiff | 1.00 (100%) |" in block and "\n## " not in block  # headings sit below the README's
     (tmp_path / "plain.md").write_text("no markers")
     with pytest.raises(ValueError, match="results:start"):
         update_readme(tmp_path / "plain.md", tmp_path / "group", [profile], link="x")

@@ -93,3 +93,16 @@ def test_the_thesis_claims_quote_the_thesis_and_the_findings_are_apart():
     lines = claims_table(_records("stiff", [10, 11, 12]) + _records("devilc", [5, 6, 5.5]), [CLAIM], FINDINGS)
     text = "\n".join(lines)
     assert "## Which thesis claims hold" in text and "## Benchmark findings" in text
+
+
+def test_success_stands_beside_the_cost_where_the_task_records_it():
+    def recs(agent, costs, success):
+        out = _records(agent, costs)
+        for r, s in zip(out, success):
+            r["metrics"] = {"success": s}
+        return out
+
+    lines = claims_table(recs("stiff", [10, 11, 12], [1.0, 1.0, 1.0]) + recs("devilc", [5, 6, 5.5], [0.5, 1.0, 0.6]),
+                         [CLAIM], ())
+    row = next(line for line in lines if line.startswith("| ch. 10"))
+    assert "success 70% vs 100%" in row

@@ -32,8 +32,8 @@ import numpy as np
 from scipy.stats import t as t_dist
 
 from vilc_tasks.bench.summary import (
-    TUNED_REFERENCE, control_periods, latest_records, paired_ratio_ci, reference_agent, seed_metric, summarise,
-    task_label,
+    TUNED_REFERENCE, control_periods, latest_records, paired_ratio_ci, reference_agent, seed_metric, success_rate,
+    summarise, task_label,
 )
 from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
 
@@ -189,6 +189,8 @@ class Verdict:
     seeds: Tuple[int, int] = (0, 0)
     worst: Tuple[float, float] = (math.nan, math.nan)
     paired: int = 0
+    #: each side's share of successful evaluation episodes, where the task records one
+    success: Tuple[Optional[float], Optional[float]] = (None, None)
 
 
 def _per_seed(records: Sequence[Mapping[str, Any]], task: str, agent: str, quantity: str,
@@ -237,7 +239,13 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
     else:
         verdict = "holds" if est.hi < 1 else "does not hold" if est.lo > 1 else "not resolved"
     return Verdict(claim, verdict, float(np.mean(list(a.values()))), float(np.mean(list(b.values()))), baseline,
-                   est.mean, est.lo, est.hi, sizes, (max(a.values()), max(b.values())), paired)
+                   est.mean, est.lo, est.hi, sizes, (max(a.values()), max(b.values())), paired,
+                   (_success(recs, claim.task, claim.agent), _success(recs, claim.task, baseline)))
+
+
+def _success(records: Sequence[Mapping[str, Any]], task: str, agent: str) -> Optional[float]:
+    rows = [s for s in summarise(r for r in records if r["task"] == task).get(task, []) if s.agent == agent]
+    return success_rate(rows[0]) if rows else None
 
 
 def _check_bound(claim: Claim, values: Mapping[int, float]) -> Verdict:
@@ -278,6 +286,8 @@ def _rows(records: Sequence[Mapping[str, Any]], claims: Sequence[Claim],
                 ours = (f"{_num(v.agent_mean)} vs {_num(v.baseline_mean)} (worst seeds {_num(v.worst[0])} vs "
                         f"{_num(v.worst[1])}): ratio {_num(v.ratio)} [{_num(v.lo)}, {_num(v.hi)}] "
                         f"({v.paired} paired seeds)")
+                if v.success[0] is not None and v.success[1] is not None:
+                    ours += f"; success {100 * v.success[0]:.0f}% vs {100 * v.success[1]:.0f}%"
             against = claim.baseline
             if claim.baseline == REFERENCE:
                 kind = "tuned constant" if v.baseline == TUNED_REFERENCE else "the better fixed"
@@ -294,8 +304,9 @@ def _tally(counts: Mapping[str, int]) -> str:
 
 _METHOD = ("paired by seed (both sides ran each seed's evaluation episodes): the geometric mean of the per-seed "
            "ratios method / baseline (lower is better for every quantity here; cost = -return per episode), "
-           "with a 95% paired t-interval on their logs, beside the two means over seeds and each side's worst "
-           "seed. Holds: the interval lies below 1; does not hold: above 1; not resolved: it contains 1; "
+           "with a 95% paired t-interval on their logs, beside the two means over seeds, each side's worst "
+           "seed and, where the task says whether an episode succeeded, each side's share of successful "
+           "episodes. Holds: the interval lies below 1; does not hold: above 1; not resolved: it contains 1; "
            f"pending: fewer than {MIN_SEEDS} seeds that both sides recorded. A claim of similar performance "
            f"(~) holds when the whole interval lies within 1 +- {SIMILAR_MARGIN:g}, and does not hold when it "
            "lies wholly outside; a claim of at most a bound compares the mean over seeds, with its 95% "

@@ -357,6 +357,22 @@ class AgentSummary:
         return float(np.mean(returns)) if returns else math.nan
 
 
+#: the episode metrics that say whether an episode did what the task asks (0 / 1, or the share
+#: of episodes): the push completed, the drawer opened, the water poured ("success"), the force
+#: settled ("settled", force tracking)
+SUCCESS_METRICS: Tuple[str, ...] = ("success", "settled")
+
+
+def success_rate(summary: AgentSummary) -> Optional[float]:
+    """The agent's share of successful evaluation episodes (mean over seeds), where the task has
+    a success metric."""
+    for name in SUCCESS_METRICS:
+        est = summary.metrics.get(name)
+        if est is not None and math.isfinite(est.mean):
+            return float(est.mean)
+    return None
+
+
 def reference_agent(rows: Sequence[AgentSummary]) -> Optional[AgentSummary]:
     """The task's reference: :data:`TUNED_REFERENCE` if it ran, else the best (highest mean
     return) of :data:`REFERENCE_AGENTS` that ran, else :data:`FALLBACK_REFERENCE` if it ran,

@@ -22,7 +22,7 @@ from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_t
 from vilc_tasks.bench.summary import (
     FALLBACK_REFERENCE, MIN_HEADROOM, ORACLE, REFERENCE_AGENTS, SETTLED, TUNED_REFERENCE, AgentSummary, Estimate,
     bootstrap_ci, curve_samples_to_match, episode_costs, latest_records, overall_scores, short_task_labels, summarise,
-    task_headroom, task_label,
+    success_rate, task_headroom, task_label,
 )
 from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
 
@@ -96,7 +96,13 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         cells = []
         for task in tasks:
             s = score.per_task.get(task)
-            cells.append("" if s is None else _ratio(s.cost_ratio.mean) if s.status == "ok" else _status_cell(s))
+            if s is None:
+                cells.append("")
+            elif s.status != "ok":
+                cells.append(_status_cell(s))
+            else:
+                rate = success_rate(s)
+                cells.append(_ratio(s.cost_ratio.mean) + ("" if rate is None else f" ({100 * rate:.0f}%)"))
         scored = sum(1 for t in tasks if refs[t])
         name = f"{score.agent} (privileged)" if score.agent == ORACLE else score.agent
         body.append([name] + cells + [_ratio_est(score.aggregate), f"{score.aggregate.n}/{scored}"])
@@ -107,7 +113,9 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              f"where it ran, else the best of the fixed-stiffness baselines {', '.join(REFERENCE_AGENTS)} "
              f"that ran on the task, else the hand-set {FALLBACK_REFERENCE} (first row). Geo. mean: geometric mean "
              "over the tasks the agent was scored on (Tasks), with a 95% stratified bootstrap interval (seeds "
-             "resampled within each task). Tasks: " + legend + ".", ""]
+             "resampled within each task). In brackets, where the task says whether an episode succeeded: the "
+             "share of successful evaluation episodes (push completed, drawer opened, water poured, force "
+             "settled). Tasks: " + legend + ".", ""]
             + _table(["Agent"] + [labels[t] for t in tasks] + ["Geo. mean [95% CI]", "Tasks"], body) + [""])
 
 
