@@ -365,6 +365,16 @@ def test_agent_tasks_restrict_where_an_agent_runs(tmp_path) -> None:
     assert {r["agent"] for r in read_records(tmp_path / RESULTS_FILE)} == {"stiff"}
 
 
+def test_a_curve_reaches_the_target_where_it_stays_at_or_above_it() -> None:
+    """Not at its first crossing: a curve that crosses by a little and falls back has not."""
+    from vilc_tasks.bench.summary import samples_to_reach
+
+    curve = [(0.0, -40.0), (5.0, -9.99), (10.0, -30.7), (15.0, -9.0), (20.0, -8.0)]
+    assert samples_to_reach(curve, -10.0) == 15.0
+    assert samples_to_reach(curve[:3], -10.0) is None  # ends below: not reached
+    assert samples_to_reach([(0.0, -5.0), (5.0, -6.0)], -10.0) == 0.0
+
+
 def test_samples_to_match_reads_the_first_curve_point_reaching_the_reference() -> None:
     from vilc_tasks.bench.report import samples_to_match, training_curve
 

@@ -230,13 +230,23 @@ def training_curve(record: Mapping[str, Any]) -> Curve:
 
 
 def samples_to_reach(curve: Sequence[Tuple[float, float]], target: float) -> Optional[float]:
-    """Samples of the first point of ``curve`` whose return is >= ``target``; None if none is."""
-    return next((n for n, ret in curve if ret >= target), None)
+    """Samples of the first point of ``curve`` from which its return stays >= ``target`` (every
+    later point is at or above it too); None when its last point is below. A curve that crosses
+    the target and falls back has not reached it there: a seed that crosses by 0.01 and then
+    falls far below would otherwise count as done."""
+    first: Optional[float] = None
+    for n, ret in curve:
+        if ret < target:
+            first = None
+        elif first is None:
+            first = n
+    return first
 
 
 def samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]], reference: float) -> Optional[float]:
-    """Mean over seeds of the first sample count at which the training curve reaches
-    ``reference`` (a return); None when a seed never does (or there are no curves)."""
+    """Mean over seeds of the sample count from which the training curve stays at or above
+    ``reference`` (a return, :func:`samples_to_reach`); None when a seed's does not (or there
+    are no curves)."""
     firsts = [samples_to_reach(c, reference) for c in curves]
     if not firsts or any(f is None for f in firsts):
         return None
@@ -248,7 +258,8 @@ class SamplesToMatch:
     """Samples a training curve needs to reach a target return, per seed and over seeds.
 
     Attributes:
-        per_seed: first sample count reaching the target, None for a seed that never does.
+        per_seed: the sample count from which the curve stays at or above the target
+            (:func:`samples_to_reach`), None for a seed whose curve ends below it.
         budget: the most samples any seed's curve covers (its last point).
         estimate: mean over the seeds that reached it, with its bootstrap interval.
     """

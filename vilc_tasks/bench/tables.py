@@ -252,8 +252,10 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
             how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
                    else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
             extra = _extra_samples(s, matched) if matched is not None and math.isfinite(matched.return_mean) else "-"
-            body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra,
-                         _thesis_cell("extra_samples", task, s.agent)])
+            thesis = _thesis_cell("extra_samples", task, s.agent)
+            if thesis and thesis != "0":  # the table's x1e5, and the x1e4 its prose implies
+                thesis = f"{thesis} (x1e4 read: {_thesis_cell('extra_samples', task, s.agent, scale=10.0)})"
+            body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra, thesis])
     if not body:
         return []
     return (["## Transfer and fine-tuning", "",
@@ -261,12 +263,16 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "('learnt here' on the source itself): their return is the transfer score. A fine-tuning starts from "
              "a transferred agent and trains further on the task, evaluating as it goes. Extra samples: the env "
              f"steps (x{TABLE_11_2_UNIT:.0e}, the unit of thesis Table 11.2) until the agent's evaluated return "
-             f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve that does, "
+             f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve from which it "
+             "stays at or above it (not its first crossing), "
              f"mean over seeds [95% CI], each seed's curve (evaluated on the first few evaluation episodes of that "
              f"seed) read against {MATCH_TARGET}'s return on those same episodes; '> budget' when no seed's does, "
              "'> N (k/n seeds)' when k of n do (N counts the others at their budget); "
              "for a transferred agent, the samples it "
-             "learnt with on the source, or 0 elsewhere, when it matches with no more.", ""]
+             "learnt with on the source, or 0 elsewhere, when it matches with no more. Table 11.2 says x1e5, "
+             "but its prose gives SAC 500 000 and PETS and MPVIC 100 000 samples on task a, a tenth of the "
+             "table's task-a column (50 and 10): read as x1e4, its figures are a tenth of those; both "
+             "readings are given.", ""]
             + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
                       "Thesis (x1e5)"], body) + [""])
 
