@@ -210,6 +210,36 @@ def test_resume_skips_done_entries_and_survives_a_torn_line(tmp_path) -> None:
     assert fresh.ran == 4 and len(list(tmp_path.glob("results.*.jsonl"))) == 1
 
 
+def test_resume_runs_again_the_entries_a_changed_profile_makes_otherwise(tmp_path) -> None:
+    """A record made with another budget, options, env or evaluation seeds no longer stands
+    for its entry: a resume runs it again and the new record supersedes it; the rest stay."""
+    from vilc_tasks.bench.runner import entry_protocol, record_matches
+
+    profile = toy_profile(agents=("compliant", "stiff"), eval_episodes=1)
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    first = read_records(tmp_path / RESULTS_FILE)
+    assert all(record_matches(r, entry_protocol(profile, r["agent"], r["task"], r["seed"])) for r in first)
+    stiff = next(r for r in first if r["agent"] == "stiff")
+    legacy = {k: v for k, v in stiff.items() if k != "protocol"}  # a record from before the field
+    key = (legacy["agent"], legacy["task"], legacy["seed"])
+    assert record_matches(legacy, entry_protocol(profile, *key))
+    base = dict(agents=("compliant", "stiff"), eval_episodes=1)
+    for changed in (dict(eval_episodes=2), dict(agent_kwargs={"stiff": {"stiffness": 1500.0}}),
+                    dict(env_kwargs={TOY_ID: {"horizon": 25, "adapted_dofs": ("x", "z")}})):
+        other = toy_profile(**{**base, **changed})
+        assert not record_matches(legacy, entry_protocol(other, *key)), changed
+        assert not record_matches(stiff, entry_protocol(other, *key)), changed
+    log: List[str] = []
+    stiffer = toy_profile(agents=("compliant", "stiff"), eval_episodes=1,
+                          agent_kwargs={"stiff": {"stiffness": 1500.0}})
+    again = run_benchmark(stiffer, tmp_path, progress=False, log=log.append)
+    assert again.ran == 2 and again.resumed == 2  # the two stiff entries
+    assert any("running them again" in m for m in log)
+    latest = {(r["agent"], r["seed"]): r for r in read_records(tmp_path / RESULTS_FILE)}
+    assert latest[("stiff", 0)]["agent_kwargs"] == {"stiffness": 1500.0}
+    assert run_benchmark(stiffer, tmp_path, progress=False, log=lambda m: None).ran == 0
+
+
 def test_failures_are_recorded_and_retried(tmp_path) -> None:
     broken = toy_profile(agents=("stiff",), seeds=(0,), env_kwargs={TOY_ID: {"adapted_dofs": ("q",)}})
     log: List[str] = []

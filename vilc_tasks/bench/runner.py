@@ -302,6 +302,48 @@ def run_episode(
     return episode, trace
 
 
+def entry_protocol(profile: Profile, agent_name: str, task_id: str, seed: int) -> Dict[str, Any]:
+    """What the record of an entry must have been made with to stand for it in ``profile``:
+    its budget, the agent's options, the env's keyword arguments, the evaluation reset seeds,
+    for a transferred or fine-tuned agent the source's options, budget and task, and for a
+    fine-tuning its evaluation grid. A record made otherwise (the profile changed since) is
+    run again on resume (:func:`record_matches`)."""
+    base_id, _ = split_entry_task(task_id)
+    source = profile.finetune[agent_name].source if agent_name in profile.finetune else agent_name
+    transferred = source in profile.transfer_agents
+    out: Dict[str, Any] = {
+        "budget": profile.budget(agent_name) if agent_name in profile.finetune or not transferred else 0,
+        "agent_kwargs": profile.options(agent_name),
+        "env_kwargs": profile.task_kwargs(agent_name, base_id),
+        "eval_seeds": list(profile.eval_seeds(seed, agent_name)),
+    }
+    if transferred:
+        out["source"] = {"agent_kwargs": profile.options(source), "budget": profile.budget(source),
+                         "task": profile.transfer_source}
+    if agent_name in profile.finetune:
+        tune = profile.finetune[agent_name]
+        out["finetune"] = {"eval_every": tune.eval_every, "curve_episodes": tune.curve_episodes}
+    return jsonable(out)
+
+
+def record_matches(record: Mapping[str, Any], protocol: Mapping[str, Any]) -> bool:
+    """Whether a done record was made with ``protocol`` (:func:`entry_protocol`). A record from
+    before records carried their protocol is compared on what it holds: budget, options, env
+    keyword arguments, evaluation seeds and, for a transfer, the source's samples; a record of
+    an entry found not applicable always matches."""
+    if record.get("status") != "ok":
+        return True
+    if "protocol" in record:
+        return jsonable(record["protocol"]) == protocol
+    held = {"budget": record.get("budget"), "agent_kwargs": record.get("agent_kwargs"),
+            "env_kwargs": record.get("env_kwargs"),
+            "eval_seeds": [ep.get("reset_seed") for ep in record.get("episodes", [])]}
+    if any(jsonable(value) != protocol[key] for key, value in held.items()):
+        return False
+    source = protocol.get("source")
+    return source is None or not record.get("source_samples") or int(record["source_samples"]) == source["budget"]
+
+
 def run_entry(
     agent_name: str,
     task_id: str,
@@ -387,6 +429,7 @@ def run_entry(
         "eval_time_s": finished - trained,
         "wall_time_s": finished - started,
         "trace": trace,
+        "protocol": entry_protocol(profile, agent_name, task_id, seed),
         "code": code_version(),
         "finished_at": _now(),
     }
@@ -674,12 +717,17 @@ def run_benchmark(
             path.rename(backup)
             log(f"moved the previous results to {backup}")
         summary = RunSummary(results_path=path, executor=executor.name)
-        done = {entry_key(r) for r in read_records(path, log) if r["status"] in DONE_STATUSES}
+        latest = {entry_key(r): r for r in read_records(path, log) if r["status"] in DONE_STATUSES}
         wanted = plan_entries(profile)
-        pending = [k for k in wanted if k not in done]
+        stale = [k for k in wanted if k in latest and not record_matches(latest[k], entry_protocol(profile, *k))]
+        pending = [k for k in wanted if k not in latest or k in stale]
         summary.resumed = len(wanted) - len(pending)
         if summary.resumed:
             log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
+        if stale:
+            log(f"{len(stale)} recorded entries were made with another budget, options, env or evaluation "
+                f"seeds than the profile now gives: running them again ({', '.join(map(str, stale[:5]))}"
+                f"{', ...' if len(stale) > 5 else ''})")
         with tqdm(total=len(pending), unit="entry", desc=profile.name, disable=not progress) as bar:
             writer = _ResultsWriter(path, summary, bar, log)
             plan = _Schedule.of(profile, pending, out_dir, writer, log)
