@@ -131,7 +131,16 @@ def write_results(folder: Path, records: Sequence[Dict[str, Any]]) -> None:
 
 
 def test_group_report_lists_a_missing_member_as_pending(tmp_path) -> None:
-    write_results(tmp_path / "reference-ch10", [rec(a, TASK_C, 0, r) for a, r in (("stiff", -20.0), ("compliant", -80.0))])
+    from vilc_tasks.bench.profiles import get_profile
+    from vilc_tasks.bench.runner import entry_protocol
+
+    profile = get_profile("reference-ch10")
+    records = [rec(a, TASK_C, 0, r) for a, r in (("stiff", -20.0), ("compliant", -80.0))]
+    for r in records:  # made as the profile makes them
+        r["protocol"] = entry_protocol(profile, r["agent"], r["task"], r["seed"])
+    stale = rec("stiff", TASK_C, 1, -5.0)  # made with another budget: pending, not shown
+    stale["protocol"] = {**entry_protocol(profile, "stiff", TASK_C, 1), "budget": 123}
+    write_results(tmp_path / "reference-ch10", records + [stale])
     readme = write_group_report(tmp_path, ["reference-ch10", "reference-ch11", "custom"], "Reference runs",
                                 plots=False)
     text = readme.read_text()
@@ -140,6 +149,7 @@ def test_group_report_lists_a_missing_member_as_pending(tmp_path) -> None:
     assert "### Overall" in ch10 and "| *reference* | stiff |" in ch10
     assert "[reference-ch10/leaderboard.md](reference-ch10/leaderboard.md)" in ch10
     assert "### Pending" in ch10 and "devilc" in ch10  # the profile's entries not run yet
+    assert "- Push: stiff, seeds 1, 2, 3, 4\n" in ch10  # seed 1's record was made otherwise: pending
     assert "Pending: no results yet" in text.split("## reference-ch11")[1]
     assert "Pending: no results yet" in text.split("## custom")[1]
     assert (tmp_path / "reference-ch10" / "leaderboard.md").exists()

@@ -23,7 +23,7 @@ from vilc_tasks.bench.plots import (  # noqa: F401  (re-exported)
 )
 from vilc_tasks.bench.profiles import PROFILES, Profile
 from vilc_tasks.bench.runner import (
-    DONE_STATUSES, RESULTS_FILE, entry_key, plan_entries, read_records, validate_profile,
+    DONE_STATUSES, RESULTS_FILE, current_records, entry_key, plan_entries, read_records, validate_profile,
 )
 from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
     AgentSummary, Estimate, bootstrap_ci, geometric_mean_ci, latest_records, overall_scores, reference_agent,
@@ -105,7 +105,7 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
     results = out_dir / RESULTS_FILE
     if not results.exists():
         raise FileNotFoundError(f"no results at {results}: run the benchmark first")
-    records = read_records(results)
+    records = current_records(read_records(results), profile)
     plot_paths = plot_traces(records, out_dir / PLOT_DIR) if plots else {}
     curve_paths = (plot_learning_curves(records, out_dir / PLOT_DIR, match_targets(summarise(records)))
                    if plots else {})
@@ -129,9 +129,15 @@ def _member_profile(member: Union[str, Profile]) -> Tuple[str, Optional[Profile]
 
 
 def _group_records(top_dir: Path, members: Sequence[Union[str, Profile]]) -> List[Dict[str, Any]]:
-    """Every record of the group's members' results files (those that exist)."""
-    paths = (Path(top_dir) / _member_profile(m)[0] / RESULTS_FILE for m in members)
-    return [r for path in paths if path.exists() for r in read_records(path)]
+    """Every current record (:func:`~vilc_tasks.bench.runner.current_records`) of the group's
+    members' results files (those that exist)."""
+    out: List[Dict[str, Any]] = []
+    for member in members:
+        name, profile = _member_profile(member)
+        path = Path(top_dir) / name / RESULTS_FILE
+        if path.exists():
+            out += current_records(read_records(path), profile)
+    return out
 
 
 def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], title: str, *,
@@ -166,7 +172,7 @@ def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], ti
             continue
         try:
             report = write_report(folder, title=f"vilc-bench leaderboard: {name}", plots=plots, profile=profile)
-            records = read_records(results)
+            records = current_records(read_records(results), profile)
             rel = {key: p.relative_to(top_dir).as_posix() for key, p in report.plot_paths.items()}
             lines += [f"Full leaderboard: [{name}/{MARKDOWN_FILE}]({name}/{MARKDOWN_FILE}); every episode: "
                       f"[{name}/{CSV_FILE}]({name}/{CSV_FILE}).", ""]
@@ -206,7 +212,7 @@ def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Prof
     for member in members:
         name, profile = _member_profile(member)
         results = top_dir / name / RESULTS_FILE
-        records = read_records(results) if results.exists() else []
+        records = current_records(read_records(results), profile) if results.exists() else []
         planned = len(plan_entries(profile)) if profile is not None else 0
         done = len({entry_key(r) for r in records if r["status"] in DONE_STATUSES})
         lines += [f"**{name}**: {done} of {planned} entries recorded.", ""]

@@ -344,6 +344,17 @@ def record_matches(record: Mapping[str, Any], protocol: Mapping[str, Any]) -> bo
     return source is None or not record.get("source_samples") or int(record["source_samples"]) == source["budget"]
 
 
+def current_records(records: Sequence[Mapping[str, Any]], profile: Optional[Profile]) -> List[Dict[str, Any]]:
+    """``records`` without those of the profile's planned entries that it now makes otherwise
+    (:func:`record_matches`): a report of the profile shows what its protocol gives, the
+    entries made otherwise count as pending until they are run again. Without a profile, all."""
+    if profile is None:
+        return [dict(r) for r in records]
+    planned = set(plan_entries(profile))
+    return [dict(r) for r in records
+            if entry_key(r) not in planned or record_matches(r, entry_protocol(profile, *entry_key(r)))]
+
+
 def run_entry(
     agent_name: str,
     task_id: str,
