@@ -81,7 +81,12 @@ def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
 
     for name in GROUPS["reference"] + GROUPS["thesis"]:
         validate_profile(get_profile(name))  # every agent takes its options
-    assert len(get_profile("reference-ch11").seeds) == 3 and len(get_profile("reference-ch9").seeds) == 5
+    ch11 = get_profile("reference-ch11")
+    assert len(ch11.seeds) == 5 and len(get_profile("reference-ch9").seeds) == 5
+    # the thesis gives MPVIC and PETS one budget: so does the reference; one fine-tuning grid
+    assert ch11.budget("mpvic") == ch11.budget("pets") >= 20_000
+    assert len({(f.eval_every, f.curve_episodes) for f in ch11.finetune.values()}) == 1
+    assert all(f.curve_episodes >= 10 for f in ch11.finetune.values())
 
 
 def test_profile_refuses_bad_variants_and_finetunings() -> None:
@@ -617,7 +622,7 @@ def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_pat
     page = (top / "README.md").read_text()
     for name in GROUPS["reference"]:
         assert f"## {name}" in page and f"Pending: no results yet in `{name}/results.jsonl`" in page
-    assert "**reference-ch11**: 0 of 114 entries recorded." in readme.read_text()
+    assert "**reference-ch11**: 0 of 190 entries recorded." in readme.read_text()
     assert main(["--profile", "quick", "--readme", str(readme), "--report-only"]) == 2
     assert "--readme needs a group profile" in capsys.readouterr().err
     assert main(["--profile", "reference", "--out", str(top), "--rerun", "stiff", "Push", "0"]) == 2

@@ -456,19 +456,22 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
     }
 
 
-#: budgets that fit these machines: every entry within 2 process-hours; the whole group about 40
-#: on a 2-core machine (ch. 9 and 10 measured, ch. 11 calibrated and corrected to the run's speed:
-#: README). PILCO and DEVILC as the thesis; MPVIC 10k and PETS 20k samples with the fast planner,
-#: SAC 100k on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task. MPVIC's exploration
-#: scores every member on every member's trajectory (the disagreement, eq. 11.1): 5x the work of a
-#: control step, 0.5 s per sample here, so 20k samples would take about 3 h. MPVIC and PETS refit
-#: their model once its data has grown by 10% (``refit_growth``; the thesis refits after every
+#: budgets that fit these machines. PILCO and DEVILC as the thesis; ch. 11 at 5 seeds, MPVIC and
+#: PETS at equal budgets (the thesis gives both 100 000 samples): 20 000 each, with the fast
+#: planner, SAC 100k on task a; fine-tuning up to 20k (PETS) and 50k (SAC) per task, both
+#: evaluated on one grid (every 5 000 samples) on 10 episodes per point. MPVIC's exploration
+#: scores every member on every member's trajectory (the disagreement, eq. 11.1): about 5x the
+#: work of a control step, so its source model is the longest entry. MPVIC and PETS refit their
+#: model once its data has grown by 10% (``refit_growth``; the thesis refits after every
 #: episode): over 20k samples that fits about 10x the final data in all instead of about 100x
 REFERENCE_REFIT_GROWTH = 0.1
+#: evaluation grid of both fine-tunings (env steps) and episodes per point of their curves
+REFERENCE_FINETUNE_EVERY, REFERENCE_CURVE_EPISODES = 5_000, 10
 REFERENCE = _chapters(
-    "reference", {"pilco": 15, "devilc": 12, "mpvic": 10_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
-    (0, 1, 2),
-    {"sac-finetune": FineTune("sac", 50_000, 10_000), "pets-finetune": FineTune("pets", 20_000, 5_000)},
+    "reference", {"pilco": 15, "devilc": 12, "mpvic": 20_000, "pets": 20_000, "sac": 100_000}, (0, 1, 2, 3, 4),
+    (0, 1, 2, 3, 4),
+    {"sac-finetune": FineTune("sac", 50_000, REFERENCE_FINETUNE_EVERY, REFERENCE_CURVE_EPISODES),
+     "pets-finetune": FineTune("pets", 20_000, REFERENCE_FINETUNE_EVERY, REFERENCE_CURVE_EPISODES)},
     {"mpvic": {"preset": "fast", "refit_growth": REFERENCE_REFIT_GROWTH},
      "pets": {**PLANNER_PRESETS["fast"], "refit_growth": REFERENCE_REFIT_GROWTH}, "sac": {"eval_freq": 0}},
     "reference budgets")
