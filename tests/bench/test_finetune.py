@@ -70,5 +70,7 @@ def test_transfer_then_finetune_on_another_task(tmp_path) -> None:
         assert stats["curve_reset_seeds"] == [records[("mpvic", TARGET)]["episodes"][0]["reset_seed"]]
         # read against MPVIC's return on the curve's own evaluation episode
         target = mpvic_returns[stats["curve_reset_seeds"][0]]
-        reached = [p["samples"] for p in stats["curve"] if p["return_mean"] >= target]
-        assert cell == (f"{reached[0] / 1e5:.3g}" if reached else "> budget (0.0004)"), (agent, cell, reached)
+        # from the first point where the curve stays at or above it
+        curve = [(p["samples"], p["return_mean"]) for p in stats["curve"]]
+        stays = [n for i, (n, _) in enumerate(curve) if all(r >= target for _, r in curve[i:])]
+        assert cell == (f"{stays[0] / 1e5:.3g}" if stays else "> budget (0.0004)"), (agent, cell, curve, target)

@@ -370,6 +370,28 @@ def test_transfer_agent_learns_once_per_seed_and_acts_on_every_task(tmp_path) ->
     assert "## Transfer" in text and "memo_test" in text.split("## Transfer")[1]
 
 
+def test_a_transfer_model_learnt_with_another_budget_is_learnt_again(tmp_path) -> None:
+    """The learnt file serves the profile only as long as it learns it alike: with a larger source
+    budget a resume learns the models again and runs the transfer entries again on them."""
+    from vilc_tasks.bench.runner import MODEL_DIR, model_ready
+
+    profile = toy_profile(
+        tasks=(TOY_ID,), agents=("memo_test",), seeds=(0,), eval_episodes=1, train_budget=0,
+        agent_budgets={"memo_test": 15}, transfer_source=TOY_ID, transfer_agents=("memo_test",),
+        transfer_env_kwargs={"horizon": 10, "adapted_dofs": ("x", "y", "z")},
+        env_kwargs={TOY_ID: dict(horizon=20, adapted_dofs=("z",))})
+    _MemoAgent.trainings = 0
+    run_benchmark(profile, tmp_path, progress=False)
+    assert model_ready("memo_test", 0, profile, tmp_path / MODEL_DIR)
+    longer = dataclasses.replace(profile, agent_budgets={"memo_test": 30})
+    assert not model_ready("memo_test", 0, longer, tmp_path / MODEL_DIR)
+    again = run_benchmark(longer, tmp_path, progress=False)
+    assert again.ran == 1 and _MemoAgent.trainings == 2
+    latest = read_records(tmp_path / RESULTS_FILE)[-1]
+    assert latest["source_samples"] == 30 and model_ready("memo_test", 0, longer, tmp_path / MODEL_DIR)
+    assert run_benchmark(longer, tmp_path, progress=False).ran == 0 and _MemoAgent.trainings == 2
+
+
 def test_transfer_agent_without_from_model_is_refused(tmp_path) -> None:
     with pytest.raises(ValueError, match="from_model"):
         run_benchmark(toy_profile(transfer_source=TOY_ID, transfer_agents=("stiff",)), tmp_path, progress=False)

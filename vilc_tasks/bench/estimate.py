@@ -48,7 +48,7 @@ from vilc_tasks.agents.model_based import fit_schedule
 from vilc_tasks.bench.executors import thread_limits
 from vilc_tasks.bench.profiles import PLANNERS, Profile
 from vilc_tasks.bench.runner import (
-    DONE_STATUSES, backend_has_task, build_env, entry_key, entry_task, make_task_env, model_path, plan_entries,
+    DONE_STATUSES, backend_has_task, build_env, entry_key, entry_task, make_task_env, model_ready, plan_entries,
     split_entry_task, validate_profile,
 )
 from vilc_tasks.bench.summary import latest_records
@@ -180,7 +180,7 @@ def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Pat
         else:
             left_s[key] = seconds
     sources = {(agent, task, seed): s for (agent, task, seed), s in est.source_s.items()
-               if not model_path(agent, seed, model_dir, split_entry_task(task)[1]).exists()}
+               if not model_ready(agent, seed, est.profile, model_dir, split_entry_task(task)[1])}
     left = dataclasses.replace(est, entry_s=left_s, source_s=sources)
     loads = [est.entry_s[key] / seconds for key, seconds in timed.items()
              if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not _learns(est.profile.agent_of(key[0]))]

@@ -149,11 +149,34 @@ def model_path(agent_name: str, seed: int, model_dir: Path, backend: str = DEFAU
     return Path(model_dir) / f"{agent_name}-seed{seed}{suffix}.npz"
 
 
+def source_protocol(profile: Profile, agent_name: str) -> Dict[str, Any]:
+    """What a transfer agent's learnt file must have been learnt with to serve ``profile``: the
+    agent's options and budget, the source task, its keyword arguments and the common wrapper."""
+    return jsonable({"agent_kwargs": profile.options(agent_name), "budget": profile.budget(agent_name),
+                     "task": profile.transfer_source, "env_kwargs": profile.source_kwargs(agent_name),
+                     "common_stiffness": profile.common(agent_name)})
+
+
+def model_ready(agent_name: str, seed: int, profile: Profile, model_dir: Path,
+                backend: str = DEFAULT_BACKEND) -> bool:
+    """Whether the learnt file of ``seed`` exists and was learnt as ``profile`` now learns it
+    (:func:`source_protocol`; a file from before the stats kept it: its samples are the budget).
+    A file learnt otherwise is learnt again, in place."""
+    path = model_path(agent_name, seed, model_dir, backend)
+    stats_path = path.with_suffix(".json")
+    if not path.exists() or not stats_path.exists():
+        return path.exists() and not stats_path.exists()
+    stats = json.loads(stats_path.read_text())
+    if "protocol" in stats:
+        return stats["protocol"] == source_protocol(profile, agent_name)
+    return int(stats.get("samples", -1)) == profile.budget(agent_name)
+
+
 def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Path,
                      backend: str = DEFAULT_BACKEND) -> Tuple[Agent, int]:
     """The transfer agent of ``seed``, learnt on the profile's transfer source on ``backend``
     (once: the file ``model_dir/<agent>-seed<seed>[-<backend>].npz`` is reused by every later
-    task and by a resumed run).
+    task and by a resumed run, as long as the profile learns it alike: :func:`model_ready`).
 
     Returns:
         The agent built from that file (not yet bound to a task) and the samples its
@@ -162,7 +185,7 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
     path = model_path(agent_name, seed, model_dir, backend)
     stats_path = path.with_suffix(".json")
     base, options = profile.agent_of(agent_name), profile.options(agent_name)
-    if not path.exists():
+    if not model_ready(agent_name, seed, profile, model_dir, backend):
         env = build_env(profile.transfer_source, backend, profile.source_kwargs(agent_name), profile.common(agent_name))
         checkpoint = _checkpoint_path(agent_name, entry_task(profile.transfer_source, backend), seed, profile,
                                       Path(model_dir).parent / CHECKPOINT_DIR)
@@ -174,7 +197,8 @@ def pretrained_agent(agent_name: str, seed: int, profile: Profile, model_dir: Pa
         path.parent.mkdir(parents=True, exist_ok=True)
         # Stats first, each file complete or absent: the model file's existence means "learnt".
         tmp_stats = stats_path.with_name(f"{stats_path.name}.{os.getpid()}.tmp")
-        tmp_stats.write_text(json.dumps({"samples": int(stats["samples"])}))
+        tmp_stats.write_text(json.dumps({"samples": int(stats["samples"]),
+                                         "protocol": source_protocol(profile, agent_name)}))
         os.replace(tmp_stats, stats_path)
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         learner.save(tmp)
@@ -811,8 +835,8 @@ class _Schedule:
                       record_trace=seed == trace_seed)
             learner = profile.finetune[agent].source if agent in profile.finetune else agent
             backend = split_entry_task(task)[1]
-            if learner not in profile.transfer_agents or model_path(learner, seed, out_dir / MODEL_DIR,
-                                                                     backend).exists():
+            if learner not in profile.transfer_agents or model_ready(learner, seed, profile, out_dir / MODEL_DIR,
+                                                                      backend):
                 ready.append(job)
                 continue
             source = entry_task(profile.transfer_source, backend)
