@@ -15,9 +15,9 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.observables import Observable, sensor
 
 from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
-from vilc_tasks.robosuite.controllers import HeldSubstep, apply_point_force
 from vilc_tasks.core import (  # noqa: F401 (TABLE_TOP re-exported)
     TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation, scale_weights)
+from vilc_tasks.robosuite.controllers import HeldSubstep, apply_point_force
 from vilc_tasks.specs.base import TaskSpec, check_kwargs
 from vilc_tasks.specs.registry import SpecOf, register_task  # noqa: F401 (register_task for the task files)
 
