@@ -125,6 +125,21 @@ def test_samples_to_match_mpvic_read_off_the_fine_tuning_curves() -> None:
     assert "| 0 | 0 |" in mpvic  # transferred, matches itself with no extra samples; thesis: 0
 
 
+def test_a_fine_tuning_target_set_by_a_failing_mpvic_is_marked() -> None:
+    """MPVIC costing more than the reference on every seed sets a target that says little about
+    transfer: the fine-tuning's cell says so."""
+    records = [rec("stiff", TASK_B, s, -50.0 - s) for s in (0, 1, 2)]
+    records += [rec("mpvic", TASK_B, s, -100.0 - s, transferred=True, trained_on=TASK_A) for s in (0, 1, 2)]
+    records += [rec("sac-finetune", TASK_B, s, -60.0, curve=[(0, -120), (10_000, -60)], fine_tuned_from="sac",
+                    samples=10_000) for s in (0, 1, 2)]
+    transfer = leaderboard_markdown(records).split("## Transfer and fine-tuning")[1].split("\n## ")[0]
+    row = next(line for line in transfer.splitlines() if "| sac-finetune |" in line)
+    assert "(target: mpvic failing, 1.98 of the reference's cost)" in row  # 301 / 153
+    records[3:6] = [rec("mpvic", TASK_B, s, -45.0 - s, transferred=True, trained_on=TASK_A) for s in (0, 1, 2)]
+    transfer = leaderboard_markdown(records).split("## Transfer and fine-tuning")[1].split("\n## ")[0]
+    assert "failing" not in next(line for line in transfer.splitlines() if "| sac-finetune |" in line)
+
+
 def write_results(folder: Path, records: Sequence[Dict[str, Any]]) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))

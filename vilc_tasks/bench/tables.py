@@ -237,6 +237,12 @@ def match_targets(tables: Mapping[str, Sequence[AgentSummary]]) -> Dict[str, Dic
     return out
 
 
+def _fails(s: AgentSummary) -> bool:
+    """Whether an agent costs more than its task's reference on every seed's interval (the
+    interval of its cost ratio lies above 1): a target it sets says little about transfer."""
+    return s.cost_ratio.has_interval and s.cost_ratio.lo > 1.0
+
+
 def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
     """Per task: each transferred agent's return (its transfer score) and each fine-tuning's
     extra samples to reach :data:`MATCH_TARGET`'s evaluated return, next to the thesis's
@@ -252,6 +258,8 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
             how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
                    else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
             extra = _extra_samples(s, matched) if matched is not None and math.isfinite(matched.return_mean) else "-"
+            if s.fine_tuned_from and matched is not None and _fails(matched):
+                extra += f" (target: {MATCH_TARGET} failing, {_ratio(matched.cost_ratio.mean)} of the reference's cost)"
             thesis = _thesis_cell("extra_samples", task, s.agent)
             if thesis and thesis != "0":  # the table's x1e5, and the x1e4 its prose implies
                 thesis = f"{thesis} (x1e4 read: {_thesis_cell('extra_samples', task, s.agent, scale=10.0)})"
@@ -269,7 +277,9 @@ def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              f"seed) read against {MATCH_TARGET}'s return on those same episodes; '> budget' when no seed's does, "
              "'> N (k/n seeds)' when k of n do (N counts the others at their budget); "
              "for a transferred agent, the samples it "
-             "learnt with on the source, or 0 elsewhere, when it matches with no more. Table 11.2 says x1e5, "
+             "learnt with on the source, or 0 elsewhere, when it matches with no more. Where the target is "
+             f"{MATCH_TARGET} failing (its cost ratio's interval lies above 1), the cell says so: reaching it "
+             "says little about transfer. Table 11.2 says x1e5, "
              "but its prose gives SAC 500 000 and PETS and MPVIC 100 000 samples on task a, a tenth of the "
              "table's task-a column (50 and 10): read as x1e4, its figures are a tenth of those; both "
              "readings are given.", ""]
