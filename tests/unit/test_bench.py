@@ -83,6 +83,10 @@ def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
         validate_profile(get_profile(name))  # every agent takes its options
     ch11 = get_profile("reference-ch11")
     assert len(ch11.seeds) == 5 and len(get_profile("reference-ch9").seeds) == 5
+    # SPEC: Push's cube mass is U(0.5, 1.0) kg in ch. 10 and U(0.5, 3.0) kg (the default) in ch. 11
+    for group in ("reference", "thesis"):
+        assert get_profile(f"{group}-ch10").task_kwargs("devilc", "vilc/Push-v0") == {"mass_range": (0.5, 1.0)}
+        assert "mass_range" not in get_profile(f"{group}-ch11").task_kwargs("mpvic", "vilc/Push-v0")
     # the thesis gives MPVIC and PETS one budget: so does the reference; one fine-tuning grid
     assert ch11.budget("mpvic") == ch11.budget("pets") >= 20_000
     assert len({(f.eval_every, f.curve_episodes) for f in ch11.finetune.values()}) == 1

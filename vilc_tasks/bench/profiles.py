@@ -400,6 +400,8 @@ CH10_TASKS: Tuple[str, ...] = ("vilc/FallingObject-v0", "vilc/Push-v0", "vilc/Wa
 CH11_TASKS: Tuple[str, ...] = ("vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0",
                                "vilc/DrawerOpening-v0")
 CH11_ENV: Dict[str, Dict[str, Any]] = {"vilc/FallingObject-v0": {"variant": "sequence"}}
+#: ch. 10's Push draws its cube's mass from U(0.5, 1.0) kg (ch. 11's, the task's default: U(0.5, 3.0))
+CH10_ENV: Dict[str, Dict[str, Any]] = {"vilc/Push-v0": {"mass_range": (0.5, 1.0)}}
 FIXED_BASELINES: Tuple[str, ...] = ("compliant", "stiff", "force_scheduled")
 #: the two ends of every score of ch. 10 and 11: the constant tuned on training episodes (the
 #: reference) and the privileged oracle, which optimises each of its evaluation episodes in
@@ -441,6 +443,7 @@ def _chapters(prefix: str, budgets: Mapping[str, int], seeds9: Tuple[int, ...], 
             name=f"{prefix}-ch10", description=f"ch. 10 DEVILC (10 learnt episodes) vs fixed stiffness on its four "
                                                f"tasks, {len(seeds9)} seeds x 20 trials ({note})",
             tasks=CH10_TASKS, agents=FIXED_BASELINES + BOUNDS + ("devilc",), seeds=seeds9, eval_episodes=20,
+            env_kwargs=CH10_ENV,
             train_budget=0, agent_budgets={"devilc": budgets["devilc"]},
             agent_kwargs={"devilc": {"budget_unit": "episodes"}, "oracle": {"max_evals": ORACLE_REPLAYS}},
             agent_eval_episodes={"oracle": ORACLE_EPISODES}),
