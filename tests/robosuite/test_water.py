@@ -73,6 +73,8 @@ def test_filling_conserves_water_and_cup_catches_it(filling):
         assert last["n_unreleased"] == 0 and last["n_airborne"] == 0
         assert last["n_in_cup"] + last["n_spilled"] == env.water.n
         assert last["n_in_cup"] >= 0.95 * env.water.n
+    metrics = env.episode_metrics()  # the env stands at the end of the soft rollout
+    assert metrics["success"] == 1.0 and metrics["fraction_kept"] >= 0.95  # the water kept
     # the held mass grows while the water runs
     masses = [i["water_mass"] for i in stiff]
     assert masses[4] == 0 and masses[-1] > 0.9 * env.water.total_mass

@@ -56,3 +56,13 @@ def test_push_params_checks_shared_by_both_backends(kwargs):
 
     with pytest.raises(ValueError):
         PushParams(**kwargs)
+
+
+def test_filling_succeeds_when_the_cup_keeps_most_of_the_water_that_landed():
+    from vilc_tasks.specs.water import SUCCESS_FRACTION, kept_water
+
+    counts = dict(n_in_cup=90, n_in_target=0, n_spilled=10, n_airborne=5, n_unreleased=20)
+    assert kept_water(counts) == {"fraction_kept": 0.9, "success": 1.0}  # airborne and unreleased: not landed
+    spilt = dict(counts, n_in_cup=30, n_spilled=70)
+    assert kept_water(spilt)["success"] == 0.0 and kept_water(spilt)["fraction_kept"] < SUCCESS_FRACTION
+    assert kept_water(dict(counts, n_in_cup=0, n_spilled=0)) == {"fraction_kept": 0.0, "success": 0.0}

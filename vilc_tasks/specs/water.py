@@ -230,6 +230,16 @@ def water_episode_metrics(core_metrics: Dict[str, float], water_metrics: Dict[st
     return out
 
 
+def kept_water(counts: Dict[str, float]) -> Dict[str, float]:
+    """WaterFilling's outcome from the particle counts (:class:`WaterAccounting`):
+    ``fraction_kept``, the share of the water that has landed (in the cup, a target cup or
+    spilled) that is in the held cup, and ``success`` (1 when it is at least
+    :data:`SUCCESS_FRACTION`, 0 when less or when nothing has landed)."""
+    landed = counts["n_in_cup"] + counts["n_in_target"] + counts["n_spilled"]
+    kept = float(counts["n_in_cup"]) / landed if landed else 0.0
+    return {"fraction_kept": kept, "success": float(landed > 0 and kept >= SUCCESS_FRACTION)}
+
+
 def target_cup_parts(inner: Sequence[float]) -> Dict[str, Tuple[Tuple[float, ...], Tuple[float, ...]]]:
     """Boxes of the static target cup of inner size ``inner`` = (x, y, height) (m): part name ->
     (centre offset from the floor centre, half size), m; walls ``WALL`` thick, floor ``FLOOR_DEPTH``
@@ -389,6 +399,13 @@ class WaterFillingMixin(WaterTaskMixin):
 
     def _episode_start(self) -> None:
         self._start_flow()
+
+    def episode_metrics(self) -> Dict[str, float]:
+        """The water task's episode metrics plus :func:`kept_water`'s ``fraction_kept`` and
+        ``success`` (the water kept in the cup)."""
+        out = super().episode_metrics()
+        out.update(kept_water(out))
+        return out
 
     def _substep_hook(self) -> None:
         self._release_due()
