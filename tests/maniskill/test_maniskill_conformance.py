@@ -67,3 +67,26 @@ def test_wrapped_interface_matches_robosuite(env_id):
         env.step(np.full(env.action_space.shape, np.nan, np.float32))
     env.close()
     rs.close()
+
+
+@pytest.mark.parametrize("env_id", NATIVE_IDS)
+def test_visual_observation_modes_see_the_workspace(env_id):
+    """Every task has a sensor camera (``base_camera``, 128 x 128), so ManiSkill's visual
+    observation modes work: "rgbd" returns a frame that is not blank, "pointcloud" points."""
+    env = gym.make(env_id, obs_mode="rgbd")
+    try:
+        obs, _ = env.reset(seed=0)
+        cam = obs["sensor_data"]["base_camera"]
+        rgb = cam["rgb"].numpy()
+        assert rgb.shape == (1, 128, 128, 3) and cam["depth"].shape == (1, 128, 128, 1)
+        assert rgb.std() > 10 and len(np.unique(rgb.reshape(-1, 3), axis=0)) > 50
+    finally:
+        env.close()
+    if env_id == "VILC-Push-v1":
+        env = gym.make(env_id, obs_mode="pointcloud")
+        try:
+            obs, _ = env.reset(seed=0)
+            assert obs["pointcloud"]["xyzw"].shape == (1, 128 * 128, 4)
+            assert obs["pointcloud"]["rgb"].shape == (1, 128 * 128, 3)
+        finally:
+            env.close()

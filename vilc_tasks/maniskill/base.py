@@ -220,7 +220,14 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
 
     @property
     def _default_sensor_configs(self) -> list:
-        return []
+        """One 128 x 128 camera (``base_camera``, as ManiSkill's own tasks name theirs) looking at
+        the workspace from the front and above: the sensor of the visual observation modes
+        ("rgb", "rgbd", "pointcloud", ...), rendered only in those."""
+        from mani_skill.sensors.camera import CameraConfig
+        from mani_skill.utils import sapien_utils
+
+        pose = sapien_utils.look_at(eye=[0.35, 0.35, 1.2], target=[-0.25, 0.0, 0.85])
+        return [CameraConfig("base_camera", pose=pose, width=128, height=128, fov=np.pi / 2, near=0.01, far=100)]
 
     @property
     def _default_human_render_camera_configs(self) -> Any:
