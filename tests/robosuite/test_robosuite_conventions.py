@@ -129,3 +129,20 @@ def test_use_object_obs_false_leaves_the_task_observation_out():
     assert wrapped.keys == ["robot0_proprio-state"]
     assert flat.shape == obs["robot0_proprio-state"].shape == wrapped.observation_space.shape
     env.close()
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_robosuite_camera_observations_work_on_every_task(task):
+    """robosuite's own camera observations (offscreen EGL): the frame is in the observation dict
+    beside the task's state, and it is not blank."""
+    env = robosuite.make(task, has_offscreen_renderer=True, use_camera_obs=True, camera_names="frontview",
+                         camera_heights=64, camera_widths=64)
+    try:
+        env.reset()
+        obs, *_ = env.step(np.zeros(env.action_dim))
+        image = obs["frontview_image"]
+        assert image.shape == (64, 64, 3) and image.dtype == np.uint8
+        assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+        assert "task_obs" in obs
+    finally:
+        env.close()
