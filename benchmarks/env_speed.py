@@ -13,7 +13,9 @@ with the ratio ours / reference (target: >= 1.0). The row ``Lift/VIC`` is the
 same Lift scene with our VIC arm controller instead of OSC: it isolates the
 controller's cost from the tasks' own scenes (contacts, extra objects). The row
 ``Wipe/OSC`` is robosuite's own contact task (Panda, default OSC): the sweep task's
-target is a ratio Sweep / Wipe >= 1.0, printed at the end.
+target is a ratio Sweep / Wipe >= 1.0, printed at the end. Each row also times bare ``mujoco.mj_step``
+on a copy of that env's own model and state ("raw mj_step"), the physics alone, and the env's share
+of it; for CartesianCompliance the targets are 3x Lift/OSC and a share of 0.35, printed at the end.
 
 ManiSkill side (``--backend maniskill``, run after the robosuite side by default when
 mani-skill is installed): ManiSkill's own ``PushCube-v1`` with its ``pd_ee_delta_pose``
