@@ -148,7 +148,7 @@ class ICEMConfig(CEMConfig):
 
     Attributes:
         noise_beta: exponent beta of the samples' power spectrum 1/f^beta along the horizon
-            (0: white noise, CEM's; the paper's default 2.5 suits long horizons).
+            (0: white noise, CEM's).
         population_decay: gamma >= 1: iteration i (from 0) samples
             max(population / gamma^i, 2 elites) sequences.
         keep_elites: share of the elites carried into the next iteration and, shifted by one
@@ -173,6 +173,10 @@ class ICEMConfig(CEMConfig):
         if 2 * self.elites > self.population:
             raise ValueError(f"iCEM needs population >= 2 elites (its smallest population), got "
                              f"population={self.population}, elites={self.elites}")
+
+    def kept(self) -> int:
+        """Elites carried into the next iteration and the next MPC step."""
+        return int(round(self.keep_elites * self.elites))
 
     def populations(self) -> List[int]:
         """Sequences sampled at each iteration (the kept elites and the mean come on top)."""
@@ -236,7 +240,7 @@ class ICEM(CEM):
         mean = self._center() if init_mean is None else init_mean.clone().float()
         std = (cfg.init_std * width).expand(self.horizon, self.action_dim).clone()
         best_value, best, evaluations = -math.inf, mean.clone(), 0
-        n_keep = int(round(cfg.keep_elites * cfg.elites))
+        n_keep = cfg.kept()
         elites = torch.empty((0, self.horizon, self.action_dim))
         sizes = cfg.populations()
         for it, size in enumerate(sizes):
@@ -275,6 +279,5 @@ class ICEM(CEM):
             if self._kept is not None and self._kept.shape[0]:
                 kept = torch.cat([self._kept[:, 1:], self._kept[:, -1:]], dim=1)
         best, info = self.optimize(objective, init, kept)
-        n_keep = int(round(self.config.keep_elites * self.config.elites))
-        self._plan, self._kept = info["mean"], info["elites"][:n_keep]
+        self._plan, self._kept = info["mean"], info["elites"][:self.config.kept()]
         return best

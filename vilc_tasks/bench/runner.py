@@ -164,8 +164,10 @@ def model_ready(agent_name: str, seed: int, profile: Profile, model_dir: Path,
     A file learnt otherwise is learnt again, in place."""
     path = model_path(agent_name, seed, model_dir, backend)
     stats_path = path.with_suffix(".json")
-    if not path.exists() or not stats_path.exists():
-        return path.exists() and not stats_path.exists()
+    if not path.exists():
+        return False
+    if not stats_path.exists():  # a file without stats: nothing to compare
+        return True
     stats = json.loads(stats_path.read_text())
     if "protocol" in stats:
         return stats["protocol"] == source_protocol(profile, agent_name)
