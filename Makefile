@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: setup test demo bench clean vulkan
+.PHONY: setup test demo bench clean vulkan docs browser
 
 # SAPIEN (ManiSkill) needs a Vulkan device even on CPU: Debian 12's Mesa 22 lavapipe lacks an
 # extension it needs, Mesa 25 from bookworm-backports works (software rendering, llvmpipe).
@@ -28,12 +28,36 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	# the CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[dev,maniskill,ray]"
+	$(BIN)/pip install -q -e ".[dev,maniskill,ray,docs]"
 	touch $(STAMP)
 
 setup: vulkan $(STAMP)
 
-test: setup
+# headless Chromium (Debian's package) for the documentation site's browser tests (tests/docs)
+browser:
+	@if command -v chromium >/dev/null; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing Debian's chromium (the documentation site's browser tests need it)"; \
+		apt-get update -q >/dev/null && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null; \
+	else \
+		echo "the documentation site's browser tests need headless Chromium: install the chromium package"; \
+	fi
+
+# the documentation site (Sphinx, furo, MyST) into docs/_build/html, warnings as errors; the task
+# images and videos are rendered into docs/_generated/ only where missing
+define build_docs
+	$(BIN)/python docs/generate.py
+	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+endef
+
+docs: setup
+	$(build_docs)
+
+# lint first (ruff: pycodestyle, pyflakes, import order; configured in pyproject.toml), then the tests
+test: setup browser
+	$(BIN)/ruff check .
+	$(build_docs)
 	$(BIN)/python -m pytest -q
 
 # every core of the machine: one worker process per core (--jobs 1 is the in-process run)

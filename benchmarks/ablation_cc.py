@@ -1,6 +1,7 @@
 """Why MPVIC loses to a tuned constant on CartesianCompliance: the planner, the model, the chatter.
 
-Runs variants of MPVIC's controller on ch. 11 task a (CartesianCompliance, evaluation pushes) on
+Runs variants of MPVIC's controller on ch. 11 task a (CartesianCompliance, evaluation pushes), or
+with ``--task`` on another ch. 11 task (its model then transferred, as on the leaderboard), on
 the reference leaderboard's own evaluation episodes (``--episodes`` first reset seeds of each
 training seed, the oracle's) and sets each against the recorded ``tuned`` constant and
 ``oracle`` on the same episodes, paired by seed:
@@ -24,6 +25,7 @@ change |dK| in N/m) is made from that file alone.
 
     python benchmarks/ablation_cc.py [--rows analytic-fast penn-fast] [--seeds 0 1 2] [--episodes 3]
     python benchmarks/ablation_cc.py --table-only --doc docs/headroom.md   # the table of docs/headroom.md
+    python benchmarks/ablation_cc.py --task Push --out docs/ablation_push.jsonl --doc docs/headroom.md
     python benchmarks/ablation_cc.py --env-kwargs '{"force_profile": "pulses"}' --rows tuned oracle penn-fast \
         --episodes 1 --out docs/ablation_cc_pulses.jsonl
 """
@@ -44,9 +46,10 @@ import vilc_tasks  # noqa: F401  (registers the tasks)
 from vilc_tasks.agents import make_agent
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
+from vilc_tasks.bench.episodes import run_episode
 from vilc_tasks.bench.profiles import get_profile
-from vilc_tasks.bench.runner import RESULTS_FILE, read_records, run_episode
-from vilc_tasks.bench.summary import bootstrap_ci, latest_records
+from vilc_tasks.bench.records import RESULTS_FILE, latest_records, read_records
+from vilc_tasks.bench.statistics import bootstrap_ci
 
 TASK = "vilc/CartesianCompliance-v0"
 PROFILE = "reference-ch11"
@@ -82,7 +85,7 @@ def mpc_agent(row: str, env: gym.Env, seed: int) -> Agent:
         agent.use_analytic_model(env, mass=1.0)
         return agent
     agent = MPVICAgent.from_model(str(FOLDER / "models" / f"mpvic-seed{seed}.npz"), **options)
-    agent.train(env, 0, seed)
+    agent.bind(env, seed)
     return agent
 
 
@@ -111,7 +114,8 @@ def run_row(row: str, make: Callable[[gym.Env, int], Agent], env: gym.Env, seeds
         for reset_seed in todo:
             started = time.perf_counter()
             episode, trace = run_episode(agent, env, reset_seed, max_steps=1000, record_trace=True)
-            k = np.asarray(trace["stiffness"], dtype=float)[:, :3]
+            axes = ["xyz".index(d) for d in env.unwrapped.adapted_dofs]
+            k = np.asarray(trace["stiffness"], dtype=float)[:, axes]
             entry = {"row": row, "seed": seed, "reset_seed": reset_seed, "return": episode["return"],
                      "mean_stiffness": k.mean(0).tolist(),
                      "step_change": float(np.abs(np.diff(k, axis=0)).mean()) if len(k) > 1 else 0.0,
@@ -122,7 +126,7 @@ def run_row(row: str, make: Callable[[gym.Env, int], Agent], env: gym.Env, seeds
                   f"|dK| {entry['step_change']:.0f} N/m ({entry['seconds']:.0f} s)", flush=True)
 
 
-def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]]) -> Dict[int, Dict[int, float]]:
+def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]], task: str) -> Dict[int, Dict[int, float]]:
     """seed -> reset seed -> return of ``agent``: this file's row of that name if it has one
     (a task variant), else the recorded entries on the task."""
     out: Dict[int, Dict[int, float]] = {}
@@ -131,21 +135,28 @@ def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]]) -> Dict[in
             out.setdefault(int(e["seed"]), {})[int(e["reset_seed"])] = float(e["return"])
         return out
     for r in latest_records(read_records(FOLDER / RESULTS_FILE)):
-        if r["agent"] == agent and r["task"] == TASK and r["status"] == "ok":
+        if r["agent"] == agent and r["task"] == task and r["status"] == "ok":
             out[int(r["seed"])] = {int(e["reset_seed"]): float(e["return"]) for e in r["episodes"]}
     return out
 
 
-def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False) -> List[str]:
+def fmt(e: Any) -> str:
+    """A mean with its interval, the mean alone, or nothing."""
+    if e.has_interval:
+        return f"{e.mean:.2f} [{e.lo:.2f}, {e.hi:.2f}]"
+    return "" if not math.isfinite(e.mean) else f"{e.mean:.2f}"
+
+
+def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False, task: str = TASK) -> List[str]:
     rows: Dict[str, List[Mapping[str, Any]]] = {}
     for entry in done_keys(out).values():
         rows.setdefault(entry["row"], []).append(entry)
-    tuned, oracle = recorded("tuned", rows), recorded("oracle", rows)
+    tuned, oracle = recorded("tuned", rows, task), recorded("oracle", rows, task)
     lines = ["| Variant | cost / tuned [95% CI] | headroom score | step-to-step dK (N/m) | episodes |",
              "|---|---|---|---|---|"]
     series: Dict[str, List[Mapping[str, Any]]] = {}
     if not variant:
-        named = {"mpvic (recorded)": recorded("mpvic", {}), "stiff (recorded)": recorded("stiff", {})}
+        named = {f"{agent} (recorded)": recorded(agent, {}, task) for agent in ("mpvic", "pets", "stiff")}
         series = {name: [{"seed": s, "reset_seed": r, "return": ret} for s, eps in recs.items()
                          for r, ret in eps.items()] for name, recs in named.items()}
     series.update(rows)
@@ -166,8 +177,6 @@ def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False)
                     scores.append((c_tuned - c_agent) / (c_tuned - c_oracle))
         ratio, score = bootstrap_ci(ratios), bootstrap_ci(scores)
         change = [e["step_change"] for e in entries if "step_change" in e]
-        fmt = (lambda e: f"{e.mean:.2f} [{e.lo:.2f}, {e.hi:.2f}]" if e.has_interval
-               else ("" if not math.isfinite(e.mean) else f"{e.mean:.2f}"))
         lines.append(f"| {name} | {fmt(ratio)} | {fmt(score)} | {np.mean(change):.0f} | {n} |" if change
                      else f"| {name} | {fmt(ratio)} | {fmt(score)} | | {n} |")
     return lines
@@ -175,6 +184,7 @@ def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default=TASK, help="a ch. 11 task id or short name (default: %(default)s)")
     parser.add_argument("--rows", nargs="+", default=list(MPC_ROWS), choices=list(BOUND_ROWS) + list(MPC_ROWS))
     parser.add_argument("--env-kwargs", type=json.loads, default={}, metavar="JSON",
                         help='a task variant, e.g. \'{"force_profile": "pulses"}\' (then run the rows tuned and '
@@ -187,8 +197,12 @@ def main() -> None:
                         help="also write the table into this file's block named after the --out file's stem")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    profile = get_profile(PROFILE)
+    task = next((t for t in profile.tasks if args.task in (t, t.split("/")[1].rsplit("-", 1)[0])), None)
+    if task is None:
+        raise SystemExit(f"unknown task {args.task!r}; {PROFILE}'s tasks are {list(profile.tasks)}")
     if not args.table_only:
-        env = gym.make(TASK, **args.env_kwargs)
+        env = gym.make(task, **{**profile.env_kwargs.get(task, {}), **args.env_kwargs})
         for row in args.rows:
             run_row(row, lambda e, s, row=row: mpc_agent(row, e, s), env, args.seeds, args.episodes, args.out)
             held: Dict[int, List[float]] = {}
@@ -198,7 +212,7 @@ def main() -> None:
             if row not in BOUND_ROWS:
                 run_row(f"{row}+held", lambda e, s: held_agent(np.mean(held[s], axis=0), e), env,
                         [s for s in args.seeds if s in held], args.episodes, args.out)
-    lines = table(args.out, args.seeds, args.episodes, variant=bool(args.env_kwargs))
+    lines = table(args.out, args.seeds, args.episodes, variant=bool(args.env_kwargs), task=task)
     print("\n".join(lines))
     if args.doc is not None:
         write_block(args.doc, args.out.stem, lines)

@@ -21,8 +21,9 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".numba_cache"))
 
+from vilc_tasks.bench.driver import run_benchmark  # noqa: E402
 from vilc_tasks.bench.profiles import Profile  # noqa: E402
-from vilc_tasks.bench.runner import RESULTS_FILE, read_records, run_benchmark  # noqa: E402
+from vilc_tasks.bench.records import RESULTS_FILE, read_records  # noqa: E402
 
 TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0")
 VOLATILE = {"train_time_s", "eval_time_s", "wall_time_s", "finished_at", "host", "executor", "attempts"}
@@ -65,7 +66,8 @@ def main() -> None:
             print(f"{label:12s} wall {wall[label]:6.1f} s   (entries' own time {cpu:6.1f} s)", flush=True)
     first = records["--jobs 1"]
     differ = sorted({(label, key, field) for label, recs in records.items() for key, rec in recs.items()
-                     for field in set(rec) | set(first.get(key, {})) if rec.get(field) != first.get(key, {}).get(field)})
+                     for field in set(rec) | set(first.get(key, {}))
+                     if rec.get(field) != first.get(key, {}).get(field)})
     print(f"records identical across runs: {not differ}" + "".join(f"\n  differs: {d}" for d in differ[:10]))
     ratio = wall["--jobs 2"] / wall["--jobs 1"]
     print(f"--jobs 2 / --jobs 1 = {ratio:.2f}  (target <= 0.60)")

@@ -2,7 +2,8 @@
 
 Measures simulated seconds per wall-clock second (and env steps per second) of
 each robosuite task in ``vilc_tasks`` ("CartesianCompliance", "FallingObject",
-"Push", "DrawerOpening", "SweepForceTracking" with VIC-force and with HFMC) and of the reference, robosuite 1.5.2's ``Lift`` with
+"Push", "DrawerOpening", "SweepForceTracking" with VIC-force and with HFMC) and of the reference,
+robosuite 1.5.2's ``Lift`` with
 ``Panda`` and its default OSC controller, in one process, at the same control
 frequency and simulation timestep (robosuite's default 0.002 s). Every env is
 stepped with a constant zero action and reset when ``done``; only the
@@ -155,7 +156,8 @@ def maniskill_side(args) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--control-freq", type=float, default=10.0, help="control frequency in Hz (tasks use 10; 20 also fine)")
+    p.add_argument("--control-freq", type=float, default=10.0,
+                   help="control frequency in Hz (tasks use 10; 20 also fine)")
     p.add_argument("--seconds", type=float, default=20.0, help="simulated seconds timed per env and repeat")
     p.add_argument("--repeats", type=int, default=3, help="repeats; the best is reported")
     p.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS), help="subset of our tasks")

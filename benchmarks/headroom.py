@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import List, Sequence
 
-from vilc_tasks.bench.runner import RESULTS_FILE, read_records
+from vilc_tasks.bench.records import RESULTS_FILE, read_records
 from vilc_tasks.bench.summary import MIN_HEADROOM, ORACLE, TUNED_REFERENCE, summarise, task_headroom, task_label
 
 DEFAULT_FOLDERS = sorted(p.parent for p in Path("leaderboard/reference").glob(f"*/{RESULTS_FILE}"))

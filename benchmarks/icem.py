@@ -26,7 +26,7 @@ import torch
 
 import vilc_tasks  # noqa: F401  (registers the tasks)
 from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
-from vilc_tasks.bench.runner import run_episode
+from vilc_tasks.bench.episodes import run_episode
 from vilc_tasks.toys.impedance import ImpedanceToy
 
 PLANNERS: Dict[str, Dict[str, Any]] = {

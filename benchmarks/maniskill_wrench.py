@@ -20,14 +20,14 @@ import numpy as np
 import sapien
 
 from vilc_tasks.core import level_orientation
+from vilc_tasks.maniskill.base import ManiSkillTask
 from vilc_tasks.maniskill.robots import PandaCup
-from vilc_tasks.maniskill.base import VilcManiSkillEnv
 from vilc_tasks.specs.tasks import FALLING_OBJECT
 
 BOX_MASS, BOX_HALF = 0.3, 0.02  # kg, m
 
 
-class BoxInCup(VilcManiSkillEnv):
+class BoxInCup(ManiSkillTask):
     SPEC = FALLING_OBJECT
     AGENT = PandaCup
 

@@ -133,7 +133,8 @@ def main() -> None:
             report(label, preset, sampled, agents[label], env, rate, args.steps)
 
 
-def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: ImpedanceToy, rate: float, steps: int) -> None:
+def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: ImpedanceToy, rate: float,
+           steps: int) -> None:
     """Print one planner's step time, rate and ratio to the FLOP bound (``rate`` in FLOP/s)."""
     flops = step_flops(agent)
     seconds = time_steps(agent, env, steps)

@@ -48,7 +48,8 @@ def best_returns(env: ImpedanceToy):
 def main() -> None:
     print(f"{'control':>8} {'timing':>6} {'best fixed':>18} {'best two-level':>26} {'ratio':>6}")
     for (label, options), timing in itertools.product(SETTINGS, ("ended", "ahead")):
-        env = ImpedanceToy(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, f_ext_timing=timing, **options)
+        env = ImpedanceToy(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0,
+                           f_ext_timing=timing, **options)
         (r_fixed, k), (r_two, on, off) = best_returns(env)
         print(f"{label:>8} {timing:>6} {r_fixed:9.2f} @ {k:5.0f} N/m {r_two:9.2f} @ {on:5.0f}/{off:5.0f} N/m "
               f"{r_two / r_fixed:6.2f}")

@@ -2,7 +2,8 @@
 
 Importing the package registers every task with gymnasium as ``vilc/<Task>-v0``
 (tasks with a controller choice also as ``vilc/<Task>-<CONTROLLER>-v0`` for each
-non-default controller, e.g. ``vilc/SweepForceTracking-HFMC-v0``) and, when robosuite is installed, the tasks (by class name), the ``VILC``
+non-default controller, e.g. ``vilc/SweepForceTracking-HFMC-v0``) and, when robosuite is
+installed, the tasks (by class name), the ``VILC``
 composite controller and the ``CupGripper`` with robosuite, so plugin use
 (``robosuite.make("FallingObject", ...)``) works after ``import vilc_tasks``. With the
 ``maniskill`` extra installed it also adds our control modes to ManiSkill's Panda and
@@ -29,6 +30,7 @@ from vilc_tasks.envs import register_gym_envs  # noqa: E402
 #: the gymnasium ids of every registered task (:func:`vilc_tasks.envs.registered_task_ids`)
 TASK_IDS = register_gym_envs()
 
+from vilc_tasks.env_checker import check_env  # noqa: E402
 from vilc_tasks.wrappers import CommonStiffness  # noqa: E402
 
-__all__ = ["MANISKILL", "TASK_IDS", "CommonStiffness", "__version__"]
+__all__ = ["MANISKILL", "TASK_IDS", "CommonStiffness", "__version__", "check_env"]

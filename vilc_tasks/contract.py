@@ -13,7 +13,6 @@ stiffness in N/m, or force gains) and ``action_space``.
 """
 from __future__ import annotations
 
-import warnings
 from typing import Any, Dict, Optional, Protocol, Tuple, runtime_checkable
 
 import numpy as np
@@ -24,11 +23,9 @@ from vilc_tasks.specs.base import CostWeights, TaskSpec, action_to_values, rewar
 
 def action_bounds(env: Any) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """(low, high): the values at action -1 / +1 of an env following the vilc contract
-    (``action_low`` / ``action_high``, or the former ``stiffness_min`` / ``stiffness_max`` of an
-    env written before the rename); None if it has neither."""
-    for low, high in (("action_low", "action_high"), ("stiffness_min", "stiffness_max")):
-        if hasattr(env, low):
-            return np.asarray(getattr(env, low), dtype=float), np.asarray(getattr(env, high), dtype=float)
+    (``action_low`` / ``action_high``); None if it has none."""
+    if hasattr(env, "action_low"):
+        return np.asarray(env.action_low, dtype=float), np.asarray(env.action_high, dtype=float)
     return None
 
 
@@ -120,18 +117,6 @@ class SpecEnvContract:
     #: what ``f_ext`` and ``goal_pos`` of an observation describe (see ``specs.base.F_EXT_TIMINGS``):
     #: the control step that just ended, as a wrist sensor reads it, on every simulator task
     f_ext_timing: str = "ended"
-
-    @property
-    def stiffness_min(self) -> np.ndarray:
-        """Former name of ``action_low`` (deprecated: it also holds force gains)."""
-        warnings.warn("env.stiffness_min is deprecated: use env.action_low", DeprecationWarning, stacklevel=2)
-        return self.action_low
-
-    @property
-    def stiffness_max(self) -> np.ndarray:
-        """Former name of ``action_high`` (deprecated)."""
-        warnings.warn("env.stiffness_max is deprecated: use env.action_high", DeprecationWarning, stacklevel=2)
-        return self.action_high
 
     @property
     def supports_adaptive_law(self) -> bool:

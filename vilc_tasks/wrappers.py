@@ -146,8 +146,6 @@ class CommonStiffness(gym.Wrapper, gym.utils.RecordConstructorArgs):
     supports_adaptive_law = property(lambda self: False)
     action_low = property(lambda self: np.full(3, self._k_min), doc="Stiffness at action -1 per axis (N/m).")
     action_high = property(lambda self: np.full(3, self._k_max), doc="Stiffness at action +1 per axis (N/m).")
-    #: the action is always stiffness here, so the former names stay exact
-    stiffness_min, stiffness_max = action_low, action_high
     fixed_stiffness = property(lambda self: self._fixed.copy(),
                                doc="The task's fixed stiffness of the 3 axes (N/m): that of the held axes.")
 

@@ -91,7 +91,8 @@ def by_key(records) -> dict:
 @pytest.fixture(scope="session")
 def reference(tmp_path_factory):
     """The tiny profile run in-process (today's path): records by (agent, task, seed)."""
-    from vilc_tasks.bench.runner import RESULTS_FILE, read_records, run_benchmark
+    from vilc_tasks.bench.driver import run_benchmark
+    from vilc_tasks.bench.records import RESULTS_FILE, read_records
 
     out = tmp_path_factory.mktemp("reference")
     summary = run_benchmark(tiny_profile(), out, progress=False, log=lambda m: None)

@@ -10,10 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import TASKS, assert_same_record, by_key, tiny_profile, transfer_profile
-from vilc_tasks.bench.executors import ENTRY, LocalExecutor
-from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark
+
+from vilc_tasks.bench.driver import run_benchmark
+from vilc_tasks.bench.executors import LocalExecutor
+from vilc_tasks.bench.jobs import ENTRY
+from vilc_tasks.bench.records import RESULTS_FILE
+from vilc_tasks.bench.transfer import model_path
 
 HERE = Path(__file__).resolve().parent
 
@@ -53,7 +56,7 @@ DRIVER = """
 import sys
 sys.path.insert(0, {here!r})
 from conftest import tiny_profile
-from vilc_tasks.bench.runner import run_benchmark
+from vilc_tasks.bench.driver import run_benchmark
 run_benchmark(tiny_profile(agents={agents!r}), sys.argv[1], jobs=2, progress=False)
 """
 
@@ -194,7 +197,8 @@ def test_ray_storage_probe_names_the_nodes_that_do_not_answer_in_time(tmp_path) 
         RayExecutor(num_cpus=1, probe_timeout_s=-1)
     executor = RayExecutor(num_cpus=1, probe_timeout_s=0)  # no worker answers in no time
     try:
-        with pytest.raises(ExecutorError, match=r"1 of 1 Ray node\(s\) \(.+\) did not answer the storage probe within 0 s"):
+        with pytest.raises(ExecutorError,
+                           match=r"1 of 1 Ray node\(s\) \(.+\) did not answer the storage probe within 0 s"):
             executor.check_storage(tmp_path)
         assert not list(tmp_path.glob(".storage-probe-*"))  # the token is removed
     finally:

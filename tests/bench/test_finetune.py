@@ -7,9 +7,12 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[2] / ".numba_cache"))
 
+from vilc_tasks.bench.driver import run_benchmark  # noqa: E402
 from vilc_tasks.bench.profiles import FineTune, Profile  # noqa: E402
+from vilc_tasks.bench.records import RESULTS_FILE, read_records  # noqa: E402
 from vilc_tasks.bench.report import write_report  # noqa: E402
-from vilc_tasks.bench.runner import RESULTS_FILE, model_path, read_records, run_benchmark  # noqa: E402
+from vilc_tasks.bench.transfer import model_path  # noqa: E402
+from vilc_tasks.study.report import REPORT  # noqa: E402
 
 SOURCE, TARGET = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0"
 ENV = {"horizon": 20, "hard_reset": False}
@@ -29,7 +32,7 @@ def finetune_profile() -> Profile:
         source_env_kwargs={"sac": dict(ENV), "pets": dict(ENV)},
         finetune={"sac-finetune": FineTune("sac", 40, 20, curve_episodes=1),
                   "pets-finetune": FineTune("pets", 40, 20, curve_episodes=1)},
-        checkpoints=True,
+        checkpoints=True, report=REPORT,
     )
 
 

@@ -4,14 +4,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vilc_tasks.maniskill.tasks.drawer_opening import DRAWER_MASS, SLIDE_ARMATURE, DrawerOpeningEnv
+from vilc_tasks.maniskill.tasks.drawer_opening import DRAWER_MASS, SLIDE_ARMATURE, DrawerOpening
 
 #: robosuite's final opening (m) of the scripted pull (constant K_x action), seeds 0 and 1
 #: (``gym.make("vilc/DrawerOpening-v0")``, ``episode_metrics()["opening_m"]``)
 ROBOSUITE_OPENING = {1.0: (0.1484, 0.1448), 0.0: (0.1458, 0.1433)}
 
 
-def rollout(env: DrawerOpeningEnv, action: float, seed: int = 0, steps: int = 50):
+def rollout(env: DrawerOpening, action: float, seed: int = 0, steps: int = 50):
     env.vilc_reset(seed)
     infos = [env.vilc_step(np.array([action]))[1] for _ in range(steps)]
     return infos, env.episode_metrics()
@@ -19,7 +19,7 @@ def rollout(env: DrawerOpeningEnv, action: float, seed: int = 0, steps: int = 50
 
 @pytest.fixture(scope="module")
 def env():
-    return DrawerOpeningEnv(obs_mode="none")
+    return DrawerOpening(obs_mode="none")
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def pulls(env):
 
 def test_seeded_determinism(env):
     seqs = []
-    for e in (env, DrawerOpeningEnv(obs_mode="none")):
+    for e in (env, DrawerOpening(obs_mode="none")):
         e.vilc_reset(4)
         seq = [e.vilc_observation()]
         for _ in range(8):

@@ -15,7 +15,7 @@ import torch
 
 import vilc_tasks  # noqa: F401
 from vilc_tasks.controllers.vic import stiffness_to_action
-from vilc_tasks.maniskill.tasks.falling_object import FallingObjectEnv
+from vilc_tasks.maniskill.tasks.falling_object import FallingObject
 
 G = 9.81
 DT = 1.0 / 500  # physics step (s)
@@ -27,7 +27,7 @@ RESTING = slice(14, 18)
 def rollout(K, seed=0, **kwargs):
     """One episode at constant K_z (N/m) through the vilc interface that VilcEnv uses; returns
     the per-step infos, the episode metrics and the env's drop heights (m)."""
-    env = FallingObjectEnv(obs_mode="none", **kwargs)
+    env = FallingObject(obs_mode="none", **kwargs)
     try:
         env.vilc_reset(seed)
         spec = env.core.spec
@@ -93,7 +93,7 @@ def test_sequence_compliant_keeps_all_balls():
 def test_seeded_determinism():
     seqs = []
     for _ in range(2):
-        env = FallingObjectEnv(obs_mode="none")
+        env = FallingObject(obs_mode="none")
         env.vilc_reset(4)
         seq = [env.vilc_observation()]
         for _ in range(12):  # through the drop and the impact
@@ -133,4 +133,4 @@ def test_native_maniskill_env():
                                     dict(height_range=(1.0, 0.5)), dict(contact_offset=0.0)])
 def test_bad_arguments(kwargs):
     with pytest.raises(ValueError):
-        FallingObjectEnv(**kwargs)
+        FallingObject(**kwargs)

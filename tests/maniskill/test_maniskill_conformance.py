@@ -22,7 +22,9 @@ def test_every_maniskill_task_is_registered():
 def test_native_make_reset_step_determinism_nan(env_id):
     env = gym.make(env_id)
     env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(3)]
+    # long enough to reach contact (Push, DrawerOpening): PhysX's contact data must not carry
+    # over from one episode to the next
+    actions = [env.action_space.sample() for _ in range(20)]
 
     def run():
         obs, _ = env.reset(seed=5)

@@ -7,7 +7,13 @@ import pytest
 
 from vilc_tasks.controllers.vic import stiffness_to_action
 from vilc_tasks.maniskill.tasks.water import (
-    CONTACT_OFFSET, SIM_FREQ_WATER, SOLVER_POSITION_ITERATIONS, WATER_BIT, WaterFillingEnv, WaterPouringEnv)
+    CONTACT_OFFSET,
+    SIM_FREQ_WATER,
+    SOLVER_POSITION_ITERATIONS,
+    WATER_BIT,
+    WaterFilling,
+    WaterPouring,
+)
 
 G = 9.81
 PARTS = ("n_in_cup", "n_in_target", "n_spilled", "n_airborne", "n_unreleased")
@@ -57,7 +63,7 @@ def assert_conserved(infos, n):
 
 @pytest.fixture(scope="module")
 def filling():
-    env = WaterFillingEnv(obs_mode="none")  # defaults: 100 particles
+    env = WaterFilling(obs_mode="none")  # defaults: 100 particles
     stiff = rollout(env, 2000.0)
     soft = rollout(env, env.SPEC.k_min)
     yield env, stiff, soft
@@ -66,7 +72,7 @@ def filling():
 
 @pytest.fixture(scope="module")
 def pouring():
-    env = WaterPouringEnv(obs_mode="none")  # defaults: 100 particles, 120 deg tilt
+    env = WaterPouring(obs_mode="none")  # defaults: 100 particles, 120 deg tilt
     f0, infos = rollout(env, 1000.0)
     yield env, f0, infos
     env.close()
@@ -153,7 +159,7 @@ def test_pouring_transfers_water_into_target_cup(pouring):
     assert metrics["success"] == 1.0 and metrics["fraction_in_target"] == last["fraction_in_target"]
 
 
-@pytest.mark.parametrize("cls", [WaterFillingEnv, WaterPouringEnv])
+@pytest.mark.parametrize("cls", [WaterFilling, WaterPouring])
 def test_same_seed_same_trajectory(cls):
     env = cls(obs_mode="none", n_particles=30)
     runs = []
@@ -197,14 +203,14 @@ def test_parameters_metrics_and_info_match_robosuite_twin(name, filling, pouring
 
 
 @pytest.mark.parametrize("cls, kwargs", [
-    (WaterFillingEnv, dict(n_particles=0)),
-    (WaterFillingEnv, dict(n_particles=2.5)),
-    (WaterFillingEnv, dict(particle_radius=0.0)),
-    (WaterFillingEnv, dict(flow_rate=500.0)),
-    (WaterFillingEnv, dict(spout_height=0.05)),
-    (WaterPouringEnv, dict(tilt_angle=0.0)),
-    (WaterPouringEnv, dict(target_size=(0.1, 0.1))),
-    (WaterPouringEnv, dict(n_particles=2000)),
+    (WaterFilling, dict(n_particles=0)),
+    (WaterFilling, dict(n_particles=2.5)),
+    (WaterFilling, dict(particle_radius=0.0)),
+    (WaterFilling, dict(flow_rate=500.0)),
+    (WaterFilling, dict(spout_height=0.05)),
+    (WaterPouring, dict(tilt_angle=0.0)),
+    (WaterPouring, dict(target_size=(0.1, 0.1))),
+    (WaterPouring, dict(n_particles=2000)),
 ])
 def test_bad_parameters_raise(cls, kwargs):
     with pytest.raises(ValueError):

@@ -12,8 +12,8 @@ from mani_skill.agents.registration import REGISTERED_AGENTS
 from mani_skill.utils.registration import REGISTERED_ENVS
 
 import vilc_tasks  # noqa: F401  (registers the control modes)
-from vilc_tasks.maniskill.robots import VILC_AGENTS, VILC_MODES, panda_agent_classes
 from vilc_tasks.maniskill.controllers import VILCController
+from vilc_tasks.maniskill.robots import VILC_AGENTS, VILC_MODES, panda_agent_classes
 
 #: a ManiSkill 3.0.1 task whose default robot is each Panda arm agent
 TASK_OF = {"panda": "PushCube-v1", "panda_wristcam": "StackCube-v1", "panda_stick": "PushT-v1"}

@@ -14,7 +14,7 @@ import torch
 
 import vilc_tasks  # noqa: F401
 from vilc_tasks.controllers.vic import stiffness_to_action
-from vilc_tasks.maniskill.tasks.push import CUBE_START, PushEnv
+from vilc_tasks.maniskill.tasks.push import CUBE_START, Push
 
 OFFSET = np.array([0.1, 0.1])
 START_ERROR = float(np.linalg.norm(OFFSET))  # m: the cube starts a full offset from its target
@@ -23,7 +23,7 @@ START_ERROR = float(np.linalg.norm(OFFSET))  # m: the cube starts a full offset 
 def rollout(K, seed=0, **kwargs):
     """One episode at constant K_x = K_y (N/m) through the vilc interface that VilcEnv uses;
     returns the per-step infos, the episode metrics and the cube's mass (kg)."""
-    env = PushEnv(obs_mode="none", **kwargs)
+    env = Push(obs_mode="none", **kwargs)
     try:
         env.vilc_reset(seed)
         spec = env.core.spec
@@ -87,7 +87,7 @@ def test_metrics_match_the_step_info(episodes):
 def test_seeded_determinism():
     seqs = []
     for _ in range(2):
-        env = PushEnv(obs_mode="none")
+        env = Push(obs_mode="none")
         env.vilc_reset(4)
         seq = [env.vilc_observation()]
         for _ in range(10):  # through the first contact with the cube
@@ -131,4 +131,4 @@ def test_native_maniskill_env():
                                     dict(table_friction=-0.1), dict(contact_offset=0.0)])
 def test_bad_arguments(kwargs):
     with pytest.raises(ValueError):
-        PushEnv(**kwargs)
+        Push(**kwargs)

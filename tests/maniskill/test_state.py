@@ -18,7 +18,6 @@ There only the first replayed step is compared.
 import copy
 
 import gymnasium as gym
-import numpy as np
 import pytest
 import torch
 from mani_skill.utils.registration import REGISTERED_ENVS

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vilc_tasks.maniskill.tasks.sweep_force_tracking import SweepForceTrackingEnv
+from vilc_tasks.maniskill.tasks.sweep_force_tracking import SweepForceTracking
 
 F_D = 3.0
 #: robosuite's sweep-phase force MSE (N^2) with the hand-set gains, mean of seeds 0 and 1
@@ -13,7 +13,7 @@ ROBOSUITE_MSE2 = {"vic_force": 0.0040, "hfmc": 0.0019}
 
 
 def rollout(controller: str, seed: int = 0, steps: int = 50, **kwargs):
-    env = SweepForceTrackingEnv(obs_mode="none", controller=controller, **kwargs)
+    env = SweepForceTracking(obs_mode="none", controller=controller, **kwargs)
     env.vilc_reset(seed)
     a = env.default_action()
     infos, defl = [], []
@@ -33,7 +33,7 @@ def episode(request):
 def test_seeded_determinism():
     obs = []
     for _ in range(2):
-        env = SweepForceTrackingEnv(obs_mode="none")
+        env = SweepForceTracking(obs_mode="none")
         env.vilc_reset(7)
         a = env.default_action()
         seq = [env.vilc_observation()]
@@ -87,7 +87,7 @@ def test_sweep_tracks_force_and_motion(episode):
 
 
 def test_param_mode():
-    env = SweepForceTrackingEnv(obs_mode="none")
+    env = SweepForceTracking(obs_mode="none")
     env.vilc_reset(0)
     low, high = -0.5 * np.ones(2), 0.5 * np.ones(2)
     env.vilc_step(low)
@@ -100,7 +100,7 @@ def test_param_mode():
     _, info = env.vilc_step(high)
     assert np.all(info["gains"] > first)
     with pytest.raises(ValueError):
-        SweepForceTrackingEnv(obs_mode="none", controller="vic")
+        SweepForceTracking(obs_mode="none", controller="vic")
 
 
 def test_hfmc_registered():
@@ -119,7 +119,7 @@ def test_interface_matches_robosuite():
         twin = rs.SweepForceTracking(controller=controller)
         twin.vilc_reset(0)
         _, rs_info = twin.vilc_step(twin.default_action())
-        env = SweepForceTrackingEnv(obs_mode="none", controller=controller)
+        env = SweepForceTracking(obs_mode="none", controller=controller)
         env.vilc_reset(0)
         _, info = env.vilc_step(env.default_action())
         assert set(env.episode_metrics()) == set(twin.episode_metrics())

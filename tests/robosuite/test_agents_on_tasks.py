@@ -114,7 +114,7 @@ def test_tuned_and_oracle_on_a_real_push_the_oracle_replaying_its_plan_exactly()
     """robosuite reproduces an episode from its reset seed, so the oracle's planned episode is
     the one the leaderboard records, and it costs no more than the tuned constant it starts from."""
     from vilc_tasks.agents import make_agent
-    from vilc_tasks.bench.runner import run_episode
+    from vilc_tasks.bench.episodes import run_episode
 
     env = gym.make("vilc/CartesianCompliance-v0", horizon=15, force_profile="pulses", frequency=1.0)
     tuned = make_agent("tuned", grid=3, refine=1, refine_axis=0, search_episodes=1)

@@ -7,7 +7,8 @@ from stable_baselines3.common.env_checker import check_env
 
 import vilc_tasks  # noqa: F401
 from vilc_tasks import CommonStiffness
-from vilc_tasks.agents.base import EnvBinding, make_agent
+from vilc_tasks.agents.base import EnvBinding
+from vilc_tasks.agents.registry import make_agent
 from vilc_tasks.specs.base import LINEAR_Q_SLOPE, impedance_cost
 from vilc_tasks.specs.cartesian_compliance import CARTESIAN_COMPLIANCE
 

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import sys
-import tomllib
 import types
 from dataclasses import dataclass
 from importlib import metadata
@@ -10,13 +9,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 from vilc_tasks.agents import registry
-from vilc_tasks.agents.base import Agent, UnknownNameError, agent_class, agent_names, make_agent
+from vilc_tasks.agents.base import Agent
+from vilc_tasks.agents.registry import agent_class, agent_names, make_agent
+from vilc_tasks.errors import UnknownNameError
 
 PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
-BUILTIN = ("adaptive", "compliant", "devilc", "fixed", "force_scheduled", "mpvic", "oracle", "pets", "pilco", "sac", "stiff",
-           "tuned")
+BUILTIN = ("adaptive", "compliant", "devilc", "fixed", "force_scheduled", "mpvic", "oracle", "pets", "pilco", "sac",
+           "stiff", "tuned")
 
 
 def _declared() -> dict:

@@ -14,14 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from vilc_tasks.agents.base import (
-    AGENTS,
-    Agent,
-    EnvBinding,
-    UnknownNameError,
-    agent_class,
-    make_agent,
-)
+from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.baselines import (
     AdaptiveLawAgent,
     CompliantAgent,
@@ -31,6 +24,8 @@ from vilc_tasks.agents.baselines import (
     applicable,
     why_not_applicable,
 )
+from vilc_tasks.agents.registry import AGENTS, agent_class, make_agent
+from vilc_tasks.errors import UnknownNameError
 
 TOY_ID = "vilc_test/ToySpring-v0"
 AXES = ("x", "y", "z")
@@ -67,8 +62,8 @@ class ToySpringEnv(gym.Env):
         self._idx = np.array([AXES.index(d) for d in self.adapted_dofs])
         n = len(self.adapted_dofs)
         self.horizon, self.alpha_Q, self.alpha_R, self.mass = horizon, alpha_Q, alpha_R, mass
-        self.stiffness_min = np.full(n, k_min)
-        self.stiffness_max = np.full(n, k_max)
+        self.action_low = np.full(n, k_min)
+        self.action_high = np.full(n, k_max)
         self.k_fixed, self.push_min, self.push_max = k_fixed, push_min, push_max
         self.supports_adaptive_law = adaptive
         self.control_dt, self.substeps = 0.1, substeps
@@ -82,11 +77,11 @@ class ToySpringEnv(gym.Env):
 
     def stiffness_to_action(self, stiffness: np.ndarray) -> np.ndarray:
         k = np.asarray(stiffness, dtype=float)
-        return 2.0 * (k - self.stiffness_min) / (self.stiffness_max - self.stiffness_min) - 1.0
+        return 2.0 * (k - self.action_low) / (self.action_high - self.action_low) - 1.0
 
     def action_to_stiffness(self, action: np.ndarray) -> np.ndarray:
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        return self.stiffness_min + 0.5 * (a + 1.0) * (self.stiffness_max - self.stiffness_min)
+        return self.action_low + 0.5 * (a + 1.0) * (self.action_high - self.action_low)
 
     def adaptive_law_action(self) -> np.ndarray:
         return np.zeros(len(self.adapted_dofs), dtype=np.float32)
@@ -110,7 +105,7 @@ class ToySpringEnv(gym.Env):
         rng = self.np_random
         self._x, self._v = np.zeros(3), np.zeros(3)
         self._k = np.full(3, self.k_fixed)
-        self._k[self._idx] = self.stiffness_min
+        self._k[self._idx] = self.action_low
         self._t, self._max_dev, self._dev_sum = 0, 0.0, 0.0
         self._push_start = int(rng.integers(3, 8))
         self._push_len = int(rng.integers(8, 15))
@@ -136,7 +131,7 @@ class ToySpringEnv(gym.Env):
         self._max_dev = max(self._max_dev, deviation)
         self._dev_sum += deviation
         k_adapted = self._k[self._idx]
-        compliance_cost = float(np.sum((k_adapted / self.stiffness_max) ** 2))
+        compliance_cost = float(np.sum((k_adapted / self.action_high) ** 2))
         cost = self.alpha_Q * (deviation / 0.01) ** 2 + self.alpha_R * compliance_cost
         return self._obs(), -cost, False, self._t >= self.horizon, self._info()
 
@@ -201,7 +196,7 @@ def test_unknown_option_is_refused_naming_the_valid_ones() -> None:
 def test_fixed_agents_hold_the_ends_of_the_range_or_a_given_value() -> None:
     env = make_toy(adapted_dofs=("x", "z"))
     base = env.unwrapped
-    for agent, expected in [(make_agent("compliant"), base.stiffness_min), (make_agent("stiff"), base.stiffness_max),
+    for agent, expected in [(make_agent("compliant"), base.action_low), (make_agent("stiff"), base.action_high),
                             (make_agent("stiff", stiffness=[300.0, 700.0]), np.array([300.0, 700.0]))]:
         assert agent.train(env, budget=1000, seed=0) == {"samples": 0}
         actions, _ = rollout(agent, env, seed=1)

@@ -1,4 +1,4 @@
-"""Leaderboard: profiles, runner (JSONL, resume), report (CSV, Markdown, PNG) and CLI, on the toy env."""
+"""Leaderboard: profiles, driver (JSONL, resume), report (CSV, Markdown, PNG) and CLI, on the toy env."""
 from __future__ import annotations
 
 import csv
@@ -7,18 +7,24 @@ import importlib.util
 import json
 import runpy
 import sys
+import types
+from importlib import metadata
 from pathlib import Path
 from typing import Any, List
 
+import numpy as np
 import pytest
 
-import numpy as np
-
-from vilc_tasks.agents.base import Agent, UnknownNameError, register_agent
+from vilc_tasks.agents import registry
+from vilc_tasks.agents.base import Agent
 from vilc_tasks.bench import PROFILES, Profile, get_profile, read_records, run_benchmark, summarise, write_report
 from vilc_tasks.bench.cli import main
-from vilc_tasks.bench.profiles import BASELINE_AGENTS, BASELINE_TASKS, Variant
-from vilc_tasks.bench.runner import RESULTS_FILE, resolve_task_id
+from vilc_tasks.bench.profiles import Variant
+from vilc_tasks.bench.records import RESULTS_FILE
+from vilc_tasks.bench.tasks import resolve_task_id
+from vilc_tasks.errors import UnknownNameError
+from vilc_tasks.study.profiles import BASELINE_AGENTS, BASELINE_TASKS
+from vilc_tasks.study.report import REPORT
 
 # The toy env lives with the agent-protocol tests; load it by path so this works in any pytest import mode.
 _spec = importlib.util.spec_from_file_location("_vilc_toy_env", Path(__file__).with_name("test_agents_protocol.py"))
@@ -77,7 +83,7 @@ def test_reference_and_thesis_groups_hold_the_three_experiments() -> None:
         assert ch11.agent_of("sac-finetune") == "sac" and not ch11.runs("sac-finetune", ch11.transfer_source)
         assert ch11.source_kwargs("sac") == {} and ch11.source_kwargs("mpvic")["force_profile"] == "train"
         assert ch9.eval_episodes == ch10.eval_episodes == ch11.eval_episodes == 20
-    from vilc_tasks.bench.runner import validate_profile
+    from vilc_tasks.bench.plans import validate_profile
 
     for name in GROUPS["reference"] + GROUPS["thesis"]:
         validate_profile(get_profile(name))  # every agent takes its options
@@ -107,7 +113,7 @@ def test_profile_refuses_bad_variants_and_finetunings() -> None:
     with pytest.raises(ValueError, match="not transfer agents"):
         toy_profile(source_env_kwargs={"sac": {}})
     with pytest.raises(UnknownNameError, match="sacc"):
-        from vilc_tasks.bench.runner import validate_profile
+        from vilc_tasks.bench.plans import validate_profile
 
         validate_profile(toy_profile(agents=("v",), variants={"v": Variant("sacc")}))
 
@@ -141,7 +147,7 @@ def test_unknown_task_and_agent_are_refused_before_running(tmp_path) -> None:
     assert resolve_task_id(TOY_ID) == TOY_ID
 
 
-# -- runner + report ----------------------------------------------------------------
+# -- driver + report ----------------------------------------------------------------
 def test_end_to_end_run_writes_results_and_report(tmp_path) -> None:
     log: List[str] = []
     summary = run_benchmark(toy_profile(), tmp_path, progress=False, log=log.append)
@@ -202,7 +208,7 @@ def test_resume_skips_done_entries_and_survives_a_torn_line(tmp_path) -> None:
     assert again.ran == 0 and again.resumed == 4 and lines(path) == first
 
     # Drop one entry and leave a half-written line, as a killed run would.
-    kept = [l for l in first if not (json.loads(l)["agent"] == "stiff" and json.loads(l)["seed"] == 1)]
+    kept = [line for line in first if not (json.loads(line)["agent"] == "stiff" and json.loads(line)["seed"] == 1)]
     path.write_text("\n".join(kept) + '\n{"agent": "stiff", "ta')
     log: List[str] = []
     third = run_benchmark(profile, tmp_path, progress=False, log=log.append)
@@ -212,17 +218,33 @@ def test_resume_skips_done_entries_and_survives_a_torn_line(tmp_path) -> None:
     assert sorted((r["agent"], r["seed"]) for r in records) == [
         ("compliant", 0), ("compliant", 1), ("stiff", 0), ("stiff", 1)]
     redone = next(r for r in records if (r["agent"], r["seed"]) == ("stiff", 1))
-    original = next(json.loads(l) for l in first if (json.loads(l)["agent"], json.loads(l)["seed"]) == ("stiff", 1))
+    original = next(r for r in map(json.loads, first) if (r["agent"], r["seed"]) == ("stiff", 1))
     assert redone["return_mean"] == original["return_mean"]  # seeded evaluation is reproducible
 
     fresh = run_benchmark(profile, tmp_path, fresh=True, progress=False, log=lambda m: None)
     assert fresh.ran == 4 and len(list(tmp_path.glob("results.*.jsonl"))) == 1
 
 
+def test_a_record_is_added_whole_and_a_torn_line_is_closed(tmp_path) -> None:
+    """The results file is written anew and renamed over the old one (a killed write() may stop
+    short of a whole line; a rename cannot): readers see every line complete, a torn line an
+    older writer left is closed, the scratch copy of a writer killed mid-copy is removed."""
+    from vilc_tasks.bench.records import append_record, remove_partial_writes
+
+    path = tmp_path / RESULTS_FILE
+    path.write_text('{"agent": "a", "task": "t", "seed": 0, "status": "ok"}\n{"agent": "b", "ta')
+    (tmp_path / f".{RESULTS_FILE}.123.tmp").write_text("a copy a killed writer left")
+    remove_partial_writes(path)
+    append_record(path, {"agent": "c", "task": "t", "seed": 1, "status": "ok"})
+    assert [r["agent"] for r in read_records(path)] == ["a", "c"]
+    assert path.read_text().endswith('"status": "ok"}\n') and len(lines(path)) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == [RESULTS_FILE]
+
+
 def test_resume_runs_again_the_entries_a_changed_profile_makes_otherwise(tmp_path) -> None:
     """A record made with another budget, options, env or evaluation seeds no longer stands
     for its entry: a resume runs it again and the new record supersedes it; the rest stay."""
-    from vilc_tasks.bench.runner import entry_protocol, record_matches
+    from vilc_tasks.bench.records import entry_protocol, record_matches
 
     profile = toy_profile(agents=("compliant", "stiff"), eval_episodes=1)
     run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
@@ -311,19 +333,21 @@ def test_python_dash_m_entry_point(monkeypatch, capsys) -> None:
 
 
 # -- transfer: learn once on a source task, reuse everywhere -------------------------
-@register_agent
 class _MemoAgent(Agent):
     """Test agent: 'learns' the mean sensed force on the env it trains on, counts its trainings,
-    and can be rebuilt from its file on another task (``from_model``)."""
+    and can be rebuilt from its file on another task (``from_model``, then ``bind``)."""
 
     name = "memo_test"
+    transfers = True
     trainings = 0
+
+    def bind(self, env, seed):
+        self._bind(env)
+        self._force = self._loaded
+        return {"samples": 0}
 
     def train(self, env, budget, seed):
         binding = self._bind(env)
-        if getattr(self, "_loaded", None) is not None:
-            self._force = self._loaded
-            return {"samples": 0}
         type(self).trainings += 1
         obs, _ = env.reset(seed=seed)
         forces = []
@@ -351,6 +375,27 @@ class _MemoAgent(Agent):
         return agent
 
 
+@pytest.fixture(scope="module", autouse=True)
+def memo_agent_installed():
+    """_MemoAgent installed the one way an agent is: an entry point of ``vilc_tasks.agents`` (of a
+    package ``vilc_bench_test_agents`` made here)."""
+    module = types.ModuleType("vilc_bench_test_agents")
+    module.MemoAgent = _MemoAgent
+    entry = metadata.EntryPoint("memo_test", "vilc_bench_test_agents:MemoAgent", registry.ENTRY_POINT_GROUP)
+    real = metadata.entry_points
+
+    def entry_points(**kwargs):
+        eps = list(real(**kwargs))
+        return eps + [entry] if kwargs.get("group") == registry.ENTRY_POINT_GROUP else eps
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setitem(sys.modules, "vilc_bench_test_agents", module)
+        patch.setattr(registry.metadata, "entry_points", entry_points)
+        registry.discover_agents(refresh=True)
+        yield
+        registry.AGENTS.pop("memo_test", None)
+
+
 def test_transfer_agent_learns_once_per_seed_and_acts_on_every_task(tmp_path) -> None:
     other = dict(horizon=20, adapted_dofs=("z",))
     profile = toy_profile(
@@ -369,7 +414,7 @@ def test_transfer_agent_learns_once_per_seed_and_acts_on_every_task(tmp_path) ->
     # one learnt file per seed, reused by the second benchmark folder only if it shares the files
     assert sorted(p.name for p in (tmp_path / "models").glob("*.npz")) == ["memo_test-seed0.npz", "memo_test-seed1.npz"]
     assert _MemoAgent.trainings == 4  # 2 seeds x 2 folders, never once per task
-    report = write_report(tmp_path, plots=False)
+    report = write_report(tmp_path, plots=False, profile=dataclasses.replace(profile, report=REPORT))
     text = report.markdown
     assert "## Transfer" in text and "memo_test" in text.split("## Transfer")[1]
 
@@ -377,7 +422,9 @@ def test_transfer_agent_learns_once_per_seed_and_acts_on_every_task(tmp_path) ->
 def test_a_transfer_model_learnt_with_another_budget_is_learnt_again(tmp_path) -> None:
     """The learnt file serves the profile only as long as it learns it alike: with a larger source
     budget a resume learns the models again and runs the transfer entries again on them."""
-    from vilc_tasks.bench.runner import MODEL_DIR, model_ready
+    from vilc_tasks.bench.plans import source_plan
+    from vilc_tasks.bench.records import MODEL_DIR
+    from vilc_tasks.bench.transfer import model_ready
 
     profile = toy_profile(
         tasks=(TOY_ID,), agents=("memo_test",), seeds=(0,), eval_episodes=1, train_budget=0,
@@ -386,13 +433,13 @@ def test_a_transfer_model_learnt_with_another_budget_is_learnt_again(tmp_path) -
         env_kwargs={TOY_ID: dict(horizon=20, adapted_dofs=("z",))})
     _MemoAgent.trainings = 0
     run_benchmark(profile, tmp_path, progress=False)
-    assert model_ready("memo_test", 0, profile, tmp_path / MODEL_DIR)
+    assert model_ready(source_plan(profile, "memo_test"), 0, tmp_path / MODEL_DIR)
     longer = dataclasses.replace(profile, agent_budgets={"memo_test": 30})
-    assert not model_ready("memo_test", 0, longer, tmp_path / MODEL_DIR)
+    assert not model_ready(source_plan(longer, "memo_test"), 0, tmp_path / MODEL_DIR)
     again = run_benchmark(longer, tmp_path, progress=False)
     assert again.ran == 1 and _MemoAgent.trainings == 2
     latest = read_records(tmp_path / RESULTS_FILE)[-1]
-    assert latest["source_samples"] == 30 and model_ready("memo_test", 0, longer, tmp_path / MODEL_DIR)
+    assert latest["source_samples"] == 30 and model_ready(source_plan(longer, "memo_test"), 0, tmp_path / MODEL_DIR)
     assert run_benchmark(longer, tmp_path, progress=False).ran == 0 and _MemoAgent.trainings == 2
 
 
@@ -428,7 +475,7 @@ def test_agent_tasks_restrict_where_an_agent_runs(tmp_path) -> None:
 
 def test_a_curve_reaches_the_target_where_it_stays_at_or_above_it() -> None:
     """Not at its first crossing: a curve that crosses by a little and falls back has not."""
-    from vilc_tasks.bench.summary import samples_to_reach
+    from vilc_tasks.bench.statistics import samples_to_reach
 
     curve = [(0.0, -40.0), (5.0, -9.99), (10.0, -30.7), (15.0, -9.0), (20.0, -8.0)]
     assert samples_to_reach(curve, -10.0) == 15.0
@@ -448,7 +495,7 @@ def test_samples_to_match_reads_the_first_curve_point_reaching_the_reference() -
 
 
 def test_backend_entries_are_kept_apart_and_unknown_backends_refused() -> None:
-    from vilc_tasks.bench.runner import entry_task, split_entry_task
+    from vilc_tasks.bench.tasks import entry_task, split_entry_task
 
     assert entry_task("vilc/Push-v0", "robosuite") == "vilc/Push-v0"
     assert split_entry_task(entry_task("vilc/Push-v0", "maniskill")) == ("vilc/Push-v0", "maniskill")
@@ -605,7 +652,7 @@ def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None
 
 
 def test_rerun_reproduces_a_recorded_entry_and_names_missing_ones(tmp_path) -> None:
-    from vilc_tasks.bench.runner import rerun_entry
+    from vilc_tasks.bench.driver import rerun_entry
 
     profile = toy_profile(agents=("stiff", "force_scheduled"), seeds=(0, 1))
     run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
@@ -659,7 +706,8 @@ def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) 
     """Killed after its first chunk, a fine-tuning entry resumes from the chunk's file and
     ends with the curve and agent of an uninterrupted run."""
     from vilc_tasks.agents.pets import PETSAgent
-    from vilc_tasks.bench import runner
+    from vilc_tasks.bench import transfer
+    from vilc_tasks.bench.plans import entry_plan
     from vilc_tasks.bench.profiles import FineTune
     from vilc_tasks.toys.impedance import ImpedanceToy
 
@@ -675,8 +723,9 @@ def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) 
     def start():
         return PETSAgent.from_model(str(tmp_path / "source.npz"), **small)
 
-    _, whole = runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "whole")
-    real, calls = runner.run_episode, []
+    plan = entry_plan(profile, "pets-ft", TOY_ID, 0)
+    _, whole = transfer.fine_tune(start(), env, plan, tmp_path / "whole")
+    real, calls = transfer.run_episode, []
 
     def dies_on_the_third_evaluation(*args, **kwargs):
         calls.append(1)
@@ -684,12 +733,12 @@ def test_fine_tuning_resumes_after_a_kill_between_chunks(tmp_path, monkeypatch) 
             raise KeyboardInterrupt("killed")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(runner, "run_episode", dies_on_the_third_evaluation)
+    monkeypatch.setattr(transfer, "run_episode", dies_on_the_third_evaluation)
     with pytest.raises(KeyboardInterrupt):
-        runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "resumed")
+        transfer.fine_tune(start(), env, plan, tmp_path / "resumed")
     assert json.loads((tmp_path / "resumed" / "state.json").read_text())["samples"] == 20
-    monkeypatch.setattr(runner, "run_episode", real)
-    _, resumed = runner.fine_tune(start(), env, "pets-ft", 0, profile, tmp_path / "resumed")
+    monkeypatch.setattr(transfer, "run_episode", real)
+    _, resumed = transfer.fine_tune(start(), env, plan, tmp_path / "resumed")
     assert resumed["curve"] == whole["curve"] and [p["samples"] for p in whole["curve"]] == [0, 20, 40]
     assert not (tmp_path / "resumed").exists() and not (tmp_path / "whole").exists()
 
@@ -707,18 +756,18 @@ def test_estimate_counts_the_model_fits_of_the_refit_schedule() -> None:
     """A planner's fits cost seconds per fitted transition times the transitions of every fit:
     at growth 0 a 20 000-step run of 100-step episodes fits about 100x its data, at 0.1 about 10x;
     a fine-tuning's later chunks refit on the chunks before as well."""
-    from vilc_tasks.bench.estimate import AgentCost, _fit_seconds
+    from vilc_tasks.bench.calibration import AgentCost, fit_seconds
 
     def cost(growth: float) -> AgentCost:
         return AgentCost("task", 100, 0.0, 0.0, 0.0, fit_s_per_transition=1e-3, refit_growth=growth)
 
-    every, scheduled = _fit_seconds(cost(0.0), 20_000, 100), _fit_seconds(cost(0.1), 20_000, 100)
+    every, scheduled = fit_seconds(cost(0.0), 20_000, 100), fit_seconds(cost(0.1), 20_000, 100)
     assert every == pytest.approx(1e-3 * (sum(range(100, 20_000, 100)) + 20_000))
     assert 10 < scheduled / 20 < 12.5 and every / scheduled > 8
-    assert _fit_seconds(cost(0.1), 0, 100) == 0.0
-    assert _fit_seconds(AgentCost("task", 100, 0.0, 0.0, 0.0), 20_000, 100) == 0.0  # not a planner
-    chunked = _fit_seconds(cost(0.1), 20_000, 100, chunk=5_000)
-    assert chunked > _fit_seconds(cost(0.1), 5_000, 100) * 4  # later chunks start from 5k, 10k, 15k
+    assert fit_seconds(cost(0.1), 0, 100) == 0.0
+    assert fit_seconds(AgentCost("task", 100, 0.0, 0.0, 0.0), 20_000, 100) == 0.0  # not a planner
+    chunked = fit_seconds(cost(0.1), 20_000, 100, chunk=5_000)
+    assert chunked > fit_seconds(cost(0.1), 5_000, 100) * 4  # later chunks start from 5k, 10k, 15k
 
 
 def test_estimate_counts_the_search_of_tuned_and_the_replays_of_the_oracle_on_its_episodes(tmp_path) -> None:
@@ -752,7 +801,7 @@ def test_code_version_names_the_commit_and_ignores_the_results_folders(tmp_path)
     run appends to (leaderboard/, results/) do not count."""
     import subprocess
 
-    from vilc_tasks.bench.runner import _code_version
+    from vilc_tasks.bench.records import _code_version
 
     def git(*args):
         subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vilc_tasks.bench.claims import COST, REFERENCE, Claim, check, claims_table
+from vilc_tasks.study.claims import COST, REFERENCE, Claim, check, claims_table
 
 TASK = "vilc/FallingObject-v0"
 
@@ -79,7 +79,7 @@ def test_at_most_compares_the_mean_over_seeds_with_the_bound():
 
 
 def test_the_thesis_claims_quote_the_thesis_and_the_findings_are_apart():
-    from vilc_tasks.bench.claims import CLAIMS, FINDINGS
+    from vilc_tasks.study.claims import CLAIMS, FINDINGS
 
     thesis = open(Path(__file__).resolve().parents[3] / "shared/seed/thesis.txt", encoding="utf-8").read() \
         if (Path(__file__).resolve().parents[3] / "shared/seed/thesis.txt").exists() else None

@@ -64,22 +64,6 @@ def test_an_unknown_controller_names_the_valid_ones():
         law_settings("vic", stifness=100.0)
 
 
-def test_the_former_tables_still_read_with_a_deprecation_warning():
-    from vilc_tasks import controllers
-    from vilc_tasks.controllers import laws
-
-    assert controllers.CONFIG_NAMES == {"vic": "VIC", "vic_force": "VIC_FORCE", "hfmc": "HFMC"}
-    with pytest.warns(DeprecationWarning):
-        classes = controllers.CONFIG_CLASSES
-    assert {k: v.__name__ for k, v in classes.items()} == {"VIC": "VICConfig", "VIC_FORCE": "VICForceConfig",
-                                                           "HFMC": "HFMCConfig"}
-    with pytest.warns(DeprecationWarning):
-        table = laws.LAWS
-    assert {k: v[1].__name__ for k, v in table.items()} == {"VIC": "VICLaw", "VIC_FORCE": "VICLaw", "HFMC": "HFMCLaw"}
-    with pytest.warns(DeprecationWarning):
-        assert laws.make_law is make_law
-
-
 def test_check_known_keys_and_finite_action():
     check_known_keys("X", ["a"], ["a", "b"])
     with pytest.raises(UnknownOptionError, match=r"agent 'y': unknown option\(s\) \['c'\]; valid options are \['a'\]"):
@@ -105,14 +89,9 @@ def test_jsonable_gives_plain_json_types():
 
 
 def test_the_force_mode_adaptive_law_has_a_name_of_its_own():
-    """``.adaptive_law`` is the force-tracking mode's adaptive law; the old ``.law`` still gives
-    it, with a DeprecationWarning ("law" also names the whole control law)."""
-    import warnings
-
+    """``.adaptive_law`` is the force-tracking mode's adaptive law ("law" names the whole control law)."""
     from vilc_tasks.controllers.config import VICForceConfig
-    from vilc_tasks.controllers.laws import VICLaw
-
-    from vilc_tasks.controllers.laws import LawFacade
+    from vilc_tasks.controllers.laws import LawFacade, VICLaw
 
     law = VICLaw(VICForceConfig())
     assert law.adaptive_law.gamma_p == VICForceConfig().gamma_p
@@ -122,5 +101,4 @@ def test_the_force_mode_adaptive_law_has_a_name_of_its_own():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert arm.adaptive_law is law.adaptive_law
-    with pytest.warns(DeprecationWarning, match="adaptive_law"):
-        assert arm.law is law.adaptive_law
+    assert not hasattr(arm, "law")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from vilc_tasks.agents.penn import FitConfig, PENN, PENNConfig
+from vilc_tasks.agents.penn import PENN, FitConfig, PENNConfig
 from vilc_tasks.agents.rollout import ensemble_disagreement
 
 torch.set_num_threads(1)

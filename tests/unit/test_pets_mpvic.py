@@ -10,9 +10,9 @@ import torch
 
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
-from vilc_tasks.agents.penn import PENN, PENNConfig
 from vilc_tasks.agents.model_based import collect_episode, fit_schedule, refit_due
 from vilc_tasks.agents.mpvic import MPVICAgent
+from vilc_tasks.agents.penn import PENN, PENNConfig
 from vilc_tasks.agents.pets import PETSAgent
 from vilc_tasks.toys.impedance import ImpedanceToy, impedance_step
 
@@ -43,7 +43,8 @@ def _pulse_env():
     two-level policy "K_on while a force is sensed, else K_off" is then 10% cheaper than the
     best fixed stiffness, and 39% with the force announced (benchmarks/sensing_delay.py), so
     these tests take the delay out and test what the learners make of the force they are given."""
-    return ImpedanceToy(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50, f_ext_timing="ahead")
+    return ImpedanceToy(force_profile="step", force=(0.0, 0.0, 10.0), t_on=1.0, t_off=2.0, horizon=50,
+                        f_ext_timing="ahead")
 
 
 def _best_fixed_return(env) -> float:
@@ -165,7 +166,8 @@ def test_mirrored_transitions_are_the_impedance_law_mirrored():
         info["stiffness"], env.mass, env.control_dt, env.substeps,
     )
     np.testing.assert_allclose(x[1, 9:], x[0, 9:])  # ln K is unchanged
-    np.testing.assert_allclose(y[1], np.concatenate([pos - mirror[lay["eef_pos"]], vel - mirror[lay["eef_vel"]]]), atol=1e-5)
+    expected = np.concatenate([pos - mirror[lay["eef_pos"]], vel - mirror[lay["eef_vel"]]])
+    np.testing.assert_allclose(y[1], expected, atol=1e-5)
 
 
 def _random_transitions(env, seed):

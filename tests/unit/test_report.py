@@ -11,12 +11,18 @@ import numpy as np
 import pytest
 
 from vilc_tasks.bench.report import write_group_report, write_report
-from vilc_tasks.bench.summary import (
-    bootstrap_ci, curve_samples_to_match, geometric_mean_ci, overall_scores, summarise, training_curve,
-)
-from vilc_tasks.bench.tables import leaderboard_markdown, match_targets
+from vilc_tasks.bench.statistics import bootstrap_ci, curve_samples_to_match, geometric_mean_ci
+from vilc_tasks.bench.summary import overall_scores, summarise, training_curve
+from vilc_tasks.bench.tables import leaderboard_markdown as generic_markdown
+from vilc_tasks.study.report import REPORT
+from vilc_tasks.study.tables import match_targets
 
 TASK_A, TASK_B, TASK_C = "vilc/CartesianCompliance-v0", "vilc/FallingObject-v0", "vilc/Push-v0"
+
+
+def leaderboard_markdown(records: Sequence[Dict[str, Any]]) -> str:
+    """The leaderboard as the study's profiles print it: the generic tables and the study's own."""
+    return generic_markdown(records, extras=REPORT)
 
 
 def rec(agent: str, task: str, seed: int, ret: float, *, curve: Optional[Sequence[tuple]] = None,
@@ -147,7 +153,7 @@ def write_results(folder: Path, records: Sequence[Dict[str, Any]]) -> None:
 
 def test_group_report_lists_a_missing_member_as_pending(tmp_path) -> None:
     from vilc_tasks.bench.profiles import get_profile
-    from vilc_tasks.bench.runner import entry_protocol
+    from vilc_tasks.bench.records import entry_protocol
 
     profile = get_profile("reference-ch10")
     records = [rec(a, TASK_C, 0, r) for a, r in (("stiff", -20.0), ("compliant", -80.0))]
@@ -286,8 +292,8 @@ def test_an_episode_that_never_settles_counts_at_its_end_not_as_infinity() -> No
     """Time to steady state is inf in an episode whose force is still off at the end: the seed's
     figure counts that episode at its end (50 steps x 0.1 s) and ``settled`` says how many
     settled; a seed with no such episode keeps its recorded mean; the claims read the same."""
-    from vilc_tasks.bench.claims import Claim, check
     from vilc_tasks.bench.summary import seed_metric
+    from vilc_tasks.study.claims import Claim, check
 
     task = "vilc/SweepForceTracking-HFMC-v0"
 

@@ -16,7 +16,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from vilc_tasks.agents.base import Agent, make_agent
+from vilc_tasks.agents.base import Agent
+from vilc_tasks.agents.registry import make_agent
 from vilc_tasks.agents.sac import SACAgent, SACConfig
 
 TOY_ID = "vilc_test/ToyTarget-v0"
@@ -31,17 +32,17 @@ class ToyTargetEnv(gym.Env):
 
     def __init__(self, extra_obs: int = 0) -> None:
         self.adapted_dofs = ("z",)
-        self.stiffness_min, self.stiffness_max = np.array([100.0]), np.array([1000.0])
+        self.action_low, self.action_high = np.array([100.0]), np.array([1000.0])
         self.control_dt = 0.1
         self.obs_layout = {"target": slice(0, 1), "stiffness": slice(1, 2)}
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (2 + extra_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
     def stiffness_to_action(self, stiffness: np.ndarray) -> np.ndarray:
-        return 2.0 * (np.asarray(stiffness, dtype=float) - self.stiffness_min) / 900.0 - 1.0
+        return 2.0 * (np.asarray(stiffness, dtype=float) - self.action_low) / 900.0 - 1.0
 
     def action_to_stiffness(self, action: np.ndarray) -> np.ndarray:
-        return self.stiffness_min + 0.5 * (np.clip(action, -1.0, 1.0) + 1.0) * 900.0
+        return self.action_low + 0.5 * (np.clip(action, -1.0, 1.0) + 1.0) * 900.0
 
     def _obs(self) -> np.ndarray:
         obs = np.zeros(self.observation_space.shape, np.float32)

@@ -1,6 +1,6 @@
 """Coverage of the leaderboard's verdict interval at the numbers of seeds it is used with.
 
-:func:`~vilc_tasks.bench.summary.paired_ratio_ci` is the interval of every claim's verdict: the
+:func:`~vilc_tasks.bench.statistics.paired_ratio_ci` is the interval of every claim's verdict: the
 geometric mean of per-seed cost ratios, a paired t-interval on their logs. Simulated here on
 per-seed costs like ours: each seed's evaluation episodes weigh on both sides (a shared,
 log-normal difficulty with a spread of 50%), and the method's per-seed ratio to the baseline
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vilc_tasks.bench.summary import bootstrap_ci, paired_ratio_ci
+from vilc_tasks.bench.statistics import bootstrap_ci, paired_ratio_ci
 
 TRUE_RATIO = 0.8
 TRIALS = 4000

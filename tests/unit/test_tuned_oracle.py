@@ -11,8 +11,8 @@ import pytest
 from vilc_tasks.agents import make_agent
 from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.tuned import SEARCH_SEED_BASE, replay, search_seeds
+from vilc_tasks.bench.episodes import run_episode
 from vilc_tasks.bench.profiles import PROFILES
-from vilc_tasks.bench.runner import run_episode
 from vilc_tasks.bench.summary import summarise, task_headroom
 from vilc_tasks.bench.tables import leaderboard_markdown
 from vilc_tasks.toys.impedance import ImpedanceToy
@@ -195,7 +195,8 @@ def test_a_task_with_under_5_percent_headroom_is_flagged() -> None:
     records = [record("tuned", 0, [10.0, 10.0]), record("oracle", 0, [9.7, 9.8])]
     room = task_headroom(summarise(records)["vilc/Push-v0"])
     assert room.flat
-    assert "cannot tell learners apart" in leaderboard_markdown(records).split("## Headroom")[1].split("Headroom score")[0]
+    headroom = leaderboard_markdown(records).split("## Headroom")[1].split("Headroom score")[0]
+    assert "cannot tell learners apart" in headroom
 
 
 class _Core:
@@ -206,7 +207,7 @@ class _Core:
 
 
 def pulse_forces(seed: int, seconds: float = 12.0, dt: float = 0.002, **options: Any) -> np.ndarray:
-    from vilc_tasks.core import ExternalForceProfile
+    from vilc_tasks.specs.cartesian_compliance import ExternalForceProfile
 
     profile, core = ExternalForceProfile("pulses", **options), _Core(seed)
     return np.array([profile.substep(t, core) for t in np.arange(0.0, seconds, dt)])

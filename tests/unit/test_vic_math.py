@@ -4,8 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from vilc_tasks.controllers import ConfigError, VICConfig, config_path, load_config
-from vilc_tasks.controllers import vic
+from vilc_tasks.controllers import ConfigError, VICConfig, config_path, load_config, vic
 
 
 def test_unknown_key_is_named():

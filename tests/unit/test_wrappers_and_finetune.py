@@ -24,7 +24,7 @@ class Target(gym.Env):
 
     def __init__(self, horizon: int = 10) -> None:
         self.adapted_dofs = ("z",)
-        self.stiffness_min, self.stiffness_max = np.array([100.0]), np.array([1000.0])
+        self.action_low, self.action_high = np.array([100.0]), np.array([1000.0])
         self.obs_layout = {"target": slice(0, 1)}
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -149,7 +149,7 @@ def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task()
     task = env.task_env
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
-    O, A, N = [], [], []
+    obs_seen, actions, next_seen = [], [], []
     for _ in range(8):
         a = rng.uniform(-1, 1, 3).astype(np.float32)
         nobs, r, *_ = env.step(a)
@@ -157,11 +157,11 @@ def test_wrapper_reward_fn_is_batched_for_numpy_and_torch_and_matches_the_task()
         np.testing.assert_allclose(nobs[12:], [np.clip(K[0], 20, 2000), 1000.0, np.clip(K[2], 20, 2000)], rtol=1e-5)
         assert r == pytest.approx(float(env.reward_fn(obs.astype(float), a.astype(float), nobs.astype(float))),
                                   rel=1e-5)
-        O.append(obs), A.append(a), N.append(nobs)
+        obs_seen.append(obs), actions.append(a), next_seen.append(nobs)
         obs = nobs
-    O, A, N = (np.array(x, dtype=float) for x in (O, A, N))
-    r_np = env.reward_fn(O, A, N)
-    r_t = env.reward_fn(torch.as_tensor(O), torch.as_tensor(A), torch.as_tensor(N))
+    o, a, n = (np.array(x, dtype=float) for x in (obs_seen, actions, next_seen))
+    r_np = env.reward_fn(o, a, n)
+    r_t = env.reward_fn(torch.as_tensor(o), torch.as_tensor(a), torch.as_tensor(n))
     np.testing.assert_allclose(r_t.numpy(), r_np, rtol=1e-12)
     assert env.unwrapped is env and task.task_spec.name == "ImpedanceToy"
 

@@ -10,12 +10,24 @@ env maps linearly to [K_min, K_max] (N/m). The life cycle is::
     action = agent.act(obs, info)                     # deterministic
     agent.save("agent.npz"); same = Agent.load("agent.npz", env=env)
 
+and, for the agents that declare it (:attr:`Agent.transfers`, :attr:`Agent.fine_tunes`,
+:attr:`Agent.checkpoints`)::
+
+    agent = SomeAgent.from_model("agent.npz", **options)   # reuse a learnt file
+    stats = agent.bind(env, seed=0)                         # act on env, learning nothing
+    agent = SomeAgent.continue_from("agent.npz", **options) # fine-tune: train goes on from the file
+    agent.use_checkpoint("run.npz")                         # a train writes and resumes a checkpoint
+
+What a caller needs to know about an agent without building one (the leaderboard's runner
+and estimate) is declared on its class: the budget's unit, whether it learns, plans,
+transfers, fine-tunes or checkpoints (see the class attributes of :class:`Agent`).
+
 The parts live in their own modules, and this one re-exports their names:
 :mod:`~vilc_tasks.agents.binding` (:class:`EnvBinding`: what ``train`` records of the env
 and the agent file saves, so a loaded agent acts without an env and refuses an env of
-other dimensions), :mod:`~vilc_tasks.agents.files` (the ``.npz`` file format) and
-:mod:`~vilc_tasks.agents.registry` (name -> class, filled from the ``vilc_tasks.agents``
-entry points: ``make_agent``, ``agent_names``, ``register_agent``).
+other dimensions) and :mod:`~vilc_tasks.agents.files` (the ``.npz`` file format). The
+registry (name -> class, filled from the ``vilc_tasks.agents`` entry points: ``make_agent``,
+``agent_names``, ``agent_class``) is :mod:`~vilc_tasks.agents.registry`.
 """
 from __future__ import annotations
 
@@ -30,18 +42,7 @@ import numpy as np
 
 from vilc_tasks.agents.binding import TRANSLATIONAL_AXES, EnvBinding, env_name
 from vilc_tasks.agents.files import FILE_FORMAT, FILE_FORMAT_VERSION, PathLike, read_agent_file, write_agent_file
-from vilc_tasks.agents.registry import (
-    AGENTS,
-    ENTRY_POINT_GROUP,
-    UnknownNameError,
-    agent_class,
-    agent_names,
-    applicable,
-    discover_agents,
-    make_agent,
-    register_agent,
-    why_not_applicable,
-)
+from vilc_tasks.agents.registry import agent_class
 from vilc_tasks.checks import check_known_keys, jsonable
 
 A = TypeVar("A", bound="Agent")
@@ -56,10 +57,12 @@ class NoConfig:
 class Agent(ABC):
     """Base class of all agents: a stiffness policy with train / act / save / load.
 
-    Subclasses set ``name`` (registry key), ``version`` (bump when the saved arrays
-    change meaning) and ``Config`` (a dataclass of constructor options), and
-    implement :meth:`train` and :meth:`act`. Agents with learnt state override
-    :meth:`_arrays` / :meth:`_restore_arrays` so that save / load round-trips it.
+    Subclasses set ``name`` (registry key, the name of the agent's entry point), ``version``
+    (bump when the saved arrays change meaning) and ``Config`` (a dataclass of constructor
+    options), and implement :meth:`train` and :meth:`act`. Agents with learnt state override
+    :meth:`_arrays` / :meth:`_restore_arrays` so that save / load round-trips it. What the
+    class offers beyond that it declares in the class attributes below, and implements the
+    methods they name.
 
     Construction: ``Agent(config)`` or ``Agent(**options)``; an unknown option
     raises ``ValueError`` naming the valid ones.
@@ -71,6 +74,27 @@ class Agent(ABC):
     #: a privileged agent reads the env before each evaluation episode (:meth:`plan_episode`):
     #: a bound for the scores, not a policy a robot could run; reports label it so
     privileged: ClassVar[bool] = False
+    #: what ``train``'s budget may count (the first is the default; :attr:`budget_unit` says
+    #: which one an agent's options chose): "steps" (env steps) or "episodes" (whole episodes)
+    budget_units: ClassVar[Tuple[str, ...]] = ("steps",)
+    #: whether :meth:`train` learns from the env (spends env steps); False: it only binds
+    learns: ClassVar[bool] = True
+    #: whether the agent plans with a learnt model at every step (CEM-MPC): each :meth:`act`
+    #: costs a plan, so its entries may take several CPUs, and its model is refitted on a
+    #: schedule (:func:`~vilc_tasks.agents.model_based.fit_schedule`)
+    planner: ClassVar[bool] = False
+    #: whether its training steps act otherwise than :meth:`act` does (:meth:`explore_act`)
+    explores: ClassVar[bool] = False
+    #: whether its model fits (a GP's) grow with its data beyond what a short training shows
+    growing_fits: ClassVar[bool] = False
+    #: whether :meth:`train` writes a checkpoint and resumes from it (:meth:`use_checkpoint`)
+    checkpoints: ClassVar[bool] = False
+    #: whether a learnt file of it acts on other tasks with no more training (:meth:`from_model`,
+    #: then :meth:`bind`): a transfer agent of the leaderboard
+    transfers: ClassVar[bool] = False
+    #: whether it continues a saved training on a new task (:meth:`continue_from`, then
+    #: :meth:`train`): fine-tuning
+    fine_tunes: ClassVar[bool] = False
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         self.config = _build_config(type(self), config, options)
@@ -107,17 +131,93 @@ class Agent(ABC):
 
         Args:
             env: the task env (it may be reset and stepped freely).
-            budget: sample budget, in env steps (agent decisions); agents whose config has
-                ``budget_unit`` (DEVILC, PILCO) count whole episodes with ``budget_unit="episodes"``.
+            budget: sample budget, in env steps (agent decisions); an agent whose
+                :attr:`budget_units` include "episodes" counts whole episodes where its options
+                say so (:attr:`budget_unit`).
             seed: seed of all the agent's randomness.
 
         Returns:
             Training statistics; always includes ``"samples"``: env steps used.
         """
 
+    def bind(self, env: gym.Env, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` and act on it with what the agent holds (loaded, learnt before, or the
+        file of :meth:`from_model` / :meth:`continue_from`), learning nothing.
+
+        Args:
+            env: the task env (its dimensions must fit what the agent holds).
+            seed: seed of the agent's acting (a planner's random stream).
+
+        Returns:
+            Statistics of the binding; always includes ``"samples"``: 0.
+
+        Raises:
+            ValueError: if the agent cannot run on ``env`` or holds nothing to act with.
+        """
+        held = self.binding
+        binding = self._bind(env)
+        diffs = held.differences(binding) if held is not None else []
+        if diffs:
+            self.binding = held
+            raise ValueError(f"agent {self.name!r} holds what it learnt for other dimensions than "
+                             f"{env_name(env)} (held vs env): " + "; ".join(diffs))
+        return {"samples": 0}
+
+    @classmethod
+    def from_model(cls: Type[A], path: str, **options: Any) -> A:
+        """Transfer agents (:attr:`transfers`): an agent with ``options`` that acts with what the
+        agent file ``path`` learnt, on any task it fits; :meth:`bind` then binds it to one.
+
+        Raises:
+            TypeError: for an agent that does not declare :attr:`transfers`.
+        """
+        raise TypeError(f"agent {cls.name!r} cannot reuse a learnt file on other tasks (it does not declare "
+                        "transfers)")
+
+    @classmethod
+    def continue_from(cls: Type[A], path: str, **options: Any) -> A:
+        """Fine-tunable agents (:attr:`fine_tunes`): an agent with ``options`` whose :meth:`train`
+        continues the training saved in the agent file ``path`` (its learnt state and the data
+        the file keeps, like stable-baselines3's ``learn(reset_num_timesteps=False)``), and
+        whose :meth:`save` keeps all its data, so that a chain of ``continue_from`` / ``train`` /
+        ``save`` learns from everything seen so far.
+
+        Raises:
+            TypeError: for an agent that does not declare :attr:`fine_tunes`.
+        """
+        raise TypeError(f"agent {cls.name!r} cannot continue a saved training (it does not declare fine_tunes)")
+
+    def use_checkpoint(self, path: PathLike) -> None:
+        """Agents that checkpoint (:attr:`checkpoints`): :meth:`train` writes its training state to
+        ``path`` as it goes and a ``train`` of the same run resumes from it, with the result of an
+        uninterrupted one.
+
+        Raises:
+            TypeError: for an agent that does not declare :attr:`checkpoints`.
+        """
+        raise TypeError(f"agent {self.name!r} writes no training checkpoints (it does not declare checkpoints)")
+
+    @property
+    def budget_unit(self) -> str:
+        """What this agent's ``train`` budget counts, one of :attr:`budget_units`."""
+        return self.budget_units[0]
+
+    @property
+    def warmup_steps(self) -> int:
+        """Env steps of a ``train`` that act at random before any learning (0 for most agents)."""
+        return 0
+
     @abstractmethod
     def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
         """Normalised stiffness action (n,) in [-1, 1] for ``obs``; deterministic."""
+
+    def explore_act(self, obs: np.ndarray) -> np.ndarray:
+        """Agents that explore otherwise (:attr:`explores`): the action a training step takes.
+
+        Raises:
+            TypeError: for an agent whose training steps act as :meth:`act` does.
+        """
+        raise TypeError(f"agent {self.name!r} explores with its own act (it does not declare explores)")
 
     def reset(self) -> None:
         """Start of an episode: forget per-episode memory (none for stateless agents)."""
@@ -270,8 +370,4 @@ def _build_config(cls: type, config: Any, options: Mapping[str, Any]) -> Any:
     return dataclasses.replace(config, **options)
 
 
-__all__ = [
-    "AGENTS", "ENTRY_POINT_GROUP", "FILE_FORMAT", "FILE_FORMAT_VERSION", "TRANSLATIONAL_AXES", "Agent", "EnvBinding",
-    "NoConfig", "PathLike", "UnknownNameError", "agent_class", "agent_names", "applicable", "discover_agents",
-    "make_agent", "register_agent", "why_not_applicable",
-]
+__all__ = ["FILE_FORMAT", "FILE_FORMAT_VERSION", "TRANSLATIONAL_AXES", "Agent", "EnvBinding", "NoConfig", "PathLike"]

@@ -19,14 +19,8 @@ from typing import Any, ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Unio
 import gymnasium as gym
 import numpy as np
 
-from vilc_tasks.agents.base import (
-    Agent,
-    EnvBinding,
-    NoConfig,
-    applicable,
-    register_agent,
-    why_not_applicable,
-)
+from vilc_tasks.agents.base import Agent, EnvBinding, NoConfig
+from vilc_tasks.agents.registry import applicable, why_not_applicable
 
 __all__ = [
     "AdaptiveLawAgent",
@@ -44,6 +38,7 @@ __all__ = [
 class _UntrainedAgent(Agent):
     """An agent whose ``train`` only binds the env and uses no samples."""
 
+    learns: ClassVar[bool] = False
     #: what the env's action may set (``EnvBinding.action_kind``) for this agent to apply
     action_kinds: ClassVar[Tuple[str, ...]] = ("stiffness",)
 
@@ -55,7 +50,11 @@ class _UntrainedAgent(Agent):
         return None
 
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
-        """Bind ``env``; no learning, so the budget is left unused."""
+        """Bind ``env`` (:meth:`bind`); no learning, so the budget is left unused."""
+        return self.bind(env, seed)
+
+    def bind(self, env: gym.Env, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` and precompute what :meth:`act` needs from it."""
         self._on_bind(env, self._bind(env))
         return {"samples": 0}
 
@@ -87,7 +86,6 @@ class FixedStiffnessConfig:
         self.stiffness = float(values[0]) if np.ndim(self.stiffness) == 0 else tuple(float(v) for v in values)
 
 
-@register_agent
 class FixedStiffnessAgent(_UntrainedAgent):
     """Constant stiffness on every adapted DoF, given in N/m (``stiffness=``, required)."""
 
@@ -151,7 +149,6 @@ class FixedStiffnessAgent(_UntrainedAgent):
         self._set_stiffness(stiffness)
 
 
-@register_agent
 class CompliantAgent(FixedStiffnessAgent):
     """Constant low stiffness: K_min unless ``stiffness=`` (N/m) is given."""
 
@@ -159,7 +156,6 @@ class CompliantAgent(FixedStiffnessAgent):
     default_level: ClassVar[Optional[str]] = "min"
 
 
-@register_agent
 class StiffAgent(FixedStiffnessAgent):
     """Constant high stiffness: K_max unless ``stiffness=`` (N/m) is given."""
 
@@ -184,7 +180,6 @@ class ForceScheduledConfig:
         self.d_allow = float(self.d_allow)
 
 
-@register_agent
 class ForceScheduledAgent(_UntrainedAgent):
     """K = clip(|f_ext| / d_allow, K_min, K_max) per adapted axis, f_ext read from the observation.
 
@@ -230,7 +225,6 @@ class ForceScheduledAgent(_UntrainedAgent):
             raise ValueError(f"saved adapted DoFs {self.binding.adapted_dofs} are not all translational") from None
 
 
-@register_agent
 class AdaptiveLawAgent(_UntrainedAgent):
     """Lets the controller's own adaptive law run with its default parameters.
 

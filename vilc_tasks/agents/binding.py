@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
@@ -19,12 +18,6 @@ from vilc_tasks.contract import action_bounds
 from vilc_tasks.specs.base import ACTION_KINDS, ACTION_MAPS, F_EXT_TIMINGS, action_to_values, values_to_action
 
 TRANSLATIONAL_AXES: Tuple[str, ...] = ("x", "y", "z")
-#: keys of binding files written before the action bounds were renamed
-_FORMER_KEYS = {"stiffness_min": "action_low", "stiffness_max": "action_high"}
-
-
-def _warn_former(old: str, new: str) -> None:
-    warnings.warn(f"{old} is deprecated: use {new}", DeprecationWarning, stacklevel=3)
 
 
 @dataclass(frozen=True)
@@ -161,7 +154,6 @@ class EnvBinding:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "EnvBinding":
-        data = {_FORMER_KEYS.get(k, k): v for k, v in data.items()}  # files written before the rename
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         missing = sorted(f.name for f in dataclasses.fields(cls)
@@ -202,18 +194,6 @@ class EnvBinding:
         if dict(self.obs_layout) != dict(other.obs_layout):
             diffs.append(f"obs_layout {dict(self.obs_layout)} vs {dict(other.obs_layout)}")
         return diffs
-
-    @property
-    def stiffness_min(self) -> Tuple[float, ...]:
-        """Former name of :attr:`action_low` (deprecated)."""
-        _warn_former("EnvBinding.stiffness_min", "action_low")
-        return self.action_low
-
-    @property
-    def stiffness_max(self) -> Tuple[float, ...]:
-        """Former name of :attr:`action_high` (deprecated)."""
-        _warn_former("EnvBinding.stiffness_max", "action_high")
-        return self.action_high
 
     def obs_part(self, obs: np.ndarray, key: str) -> np.ndarray:
         """The named part of a flat observation (e.g. ``"f_ext"``, N, world frame)."""

@@ -19,8 +19,8 @@ import torch
 
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.binding import EnvBinding
-from vilc_tasks.agents.penn import FitConfig, PENN, PENNConfig
 from vilc_tasks.agents.optim import CEM, ICEM, CEMConfig, ICEMConfig
+from vilc_tasks.agents.penn import PENN, FitConfig, PENNConfig
 from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout_objective
 from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
 

@@ -41,6 +41,8 @@ only - no samples, no learning - whatever its adapted DoFs.
 """
 from __future__ import annotations
 
+import dataclasses
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Dict, Mapping, Optional, Tuple
@@ -49,9 +51,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from vilc_tasks.agents.base import EnvBinding, register_agent
+from vilc_tasks.agents.base import EnvBinding, PathLike
 from vilc_tasks.agents.checkpoint import read_checkpoint, run_identity, write_checkpoint
-from vilc_tasks.agents.model_based import MPCConfig, ModelBasedAgent, collect_episode, task_reward_fn
+from vilc_tasks.agents.model_based import ModelBasedAgent, MPCConfig, collect_episode, task_reward_fn
 from vilc_tasks.agents.penn import PENN
 from vilc_tasks.agents.rollout import AnalyticDynamics, ensemble_disagreement
 from vilc_tasks.controllers.point_mass import impedance_step
@@ -180,12 +182,15 @@ def analytic_impedance_dynamics(
     return AnalyticDynamics(step)
 
 
-@register_agent
 class MPVICAgent(ModelBasedAgent):
     """Deep MPVIC: a task-independent PENN impedance model + CEM-MPC on the task cost."""
 
     name: ClassVar[str] = "mpvic"
     Config: ClassVar[type] = MPVICConfig
+    planner: ClassVar[bool] = True
+    explores: ClassVar[bool] = True  # model learning plans on the ensemble disagreement
+    checkpoints: ClassVar[bool] = True
+    transfers: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -193,8 +198,25 @@ class MPVICAgent(ModelBasedAgent):
 
     @classmethod
     def from_model(cls, path: str, **options: Any) -> "MPVICAgent":
-        """An agent that reuses the model of the MPVIC file ``path`` (``train`` only binds)."""
+        """An agent that reuses the model of the MPVIC file ``path`` (``train`` only binds: :meth:`bind`)."""
         return cls(model_path=str(path), **options)
+
+    def use_checkpoint(self, path: PathLike) -> None:
+        """``train`` checkpoints into ``path`` (the ``checkpoint`` option)."""
+        self.config = dataclasses.replace(self.config, checkpoint=os.fspath(path))
+
+    def bind(self, env: gym.Env, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` to the pre-trained model of ``model_path`` (0 samples).
+
+        Raises:
+            ValueError: for an agent without ``model_path`` (:meth:`train` learns the model).
+        """
+        if self.config.model_path is None:
+            raise ValueError("agent 'mpvic' binds a pre-trained model (model_path); without one, train learns it")
+        self._bind_task(env, seed)
+        self.set_model(self.read_model(self.config.model_path))
+        self.reset()
+        return {"samples": 0, "pretrained": True}
 
     @staticmethod
     def read_model(path: str) -> PENN:
@@ -255,11 +277,9 @@ class MPVICAgent(ModelBasedAgent):
 
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Algorithm 6 within ``budget`` env steps; with a pre-trained model, bind only (0 samples)."""
-        self._bind_task(env, seed)
         if self.config.model_path is not None:
-            self.set_model(self.read_model(self.config.model_path))
-            self.reset()
-            return {"samples": 0, "pretrained": True}
+            return self.bind(env, seed)
+        self._bind_task(env, seed)
         self.model = None
         cfg = self.config
         rng = np.random.default_rng(seed)
@@ -274,6 +294,7 @@ class MPVICAgent(ModelBasedAgent):
             samples, episode, eps_history, rho_max = meta["samples"], meta["episode"], meta["eps"], meta["rho_max"]
             rng.bit_generator.state = meta["rng"]
             self._start_fits(meta.get("fitted_at"))
+            self._fit_log.update(meta.get("fit_log", {}))  # the fits before the checkpoint count too
             if model is not None:
                 self.set_model(model)
         while samples < budget:
@@ -302,7 +323,7 @@ class MPVICAgent(ModelBasedAgent):
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "samples": samples, "episode": episode, "eps": eps_history,
                                         "rho_max": rho_max, "rng": rng.bit_generator.state,
-                                        "fitted_at": self._fitted_at}, data, self.model)
+                                        "fitted_at": self._fitted_at, "fit_log": self._fit_log}, data, self.model)
         fit = self._fit(data, seed + episode)
         self._disagreement_weight = 0.0
         self.reset()

@@ -34,6 +34,8 @@ no random episodes, refitting on the saved transitions (written when the saved a
 """
 from __future__ import annotations
 
+import dataclasses
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Dict, List, Mapping, Optional, Tuple
@@ -42,12 +44,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
+from vilc_tasks.agents.base import Agent, EnvBinding, PathLike
 from vilc_tasks.agents.checkpoint import read_checkpoint, run_identity, write_checkpoint
+
 # the model-based parts lived here first; their names stay importable from this module
 from vilc_tasks.agents.model_based import (  # noqa: F401
-    MPCConfig,
     ModelBasedAgent,
+    MPCConfig,
     collect_episode,
     task_reward_fn,
     task_spec_of,
@@ -96,12 +99,15 @@ class PETSConfig(MPCConfig):
 _DATA_KEYS = ("data.obs", "data.actions", "data.next_obs")
 
 
-@register_agent
 class PETSAgent(ModelBasedAgent):
     """PETS on the task's own reward; see the module docstring."""
 
     name: ClassVar[str] = "pets"
     Config: ClassVar[type] = PETSConfig
+    planner: ClassVar[bool] = True
+    checkpoints: ClassVar[bool] = True
+    transfers: ClassVar[bool] = True
+    fine_tunes: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, reward_fn: Optional[RewardFn] = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -113,8 +119,34 @@ class PETSAgent(ModelBasedAgent):
     @classmethod
     def from_model(cls, path: str, **options: Any) -> "PETSAgent":
         """An agent that fine-tunes the PETS agent saved at ``path``: ``train(env, budget, seed)``
-        continues from its model (and saved transitions); a budget of 0 only binds ``env``."""
+        continues from its model (and saved transitions); :meth:`bind` binds ``env`` to it."""
         return cls(init_from=str(path), **options)
+
+    @classmethod
+    def continue_from(cls, path: str, **options: Any) -> "PETSAgent":
+        """An agent whose ``train`` continues the PETS file ``path`` (its model, refitted on the
+        transitions it kept and the new ones) and whose file keeps its transitions (``save_data``)."""
+        return cls.from_model(path, **{**options, "save_data": True})
+
+    def use_checkpoint(self, path: PathLike) -> None:
+        """``train`` checkpoints into ``path`` (the ``checkpoint`` option)."""
+        self.config = dataclasses.replace(self.config, checkpoint=os.fspath(path))
+
+    def bind(self, env: gym.Env, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` to the model of the ``init_from`` file (or none), training nothing: what a
+        ``train`` of budget 0 does, with its statistics."""
+        reason = self.why_not_applicable(env)
+        if reason is not None:
+            raise ValueError(f"agent {self.name!r} cannot run on {env}: {reason}")
+        self._bind_env(env)
+        prior = self._start_model(env)
+        self._start_planner(seed)
+        prior_samples = int(sum(len(d[0]) for d in prior))
+        self._start_fits(prior_samples or None)
+        self._data = tuple(np.concatenate(c) for c in zip(*prior)) if prior else None
+        self.reset()
+        return {"samples": 0, "episodes": 0, "episode_returns": [], "episode_end_samples": [], "final_fit": None,
+                "fine_tuned_from": self.config.init_from, "prior_samples": prior_samples, **self._fit_stats()}
 
     @classmethod
     def why_not_applicable(cls, env: gym.Env) -> Optional[str]:
@@ -203,7 +235,7 @@ class PETSAgent(ModelBasedAgent):
 
         With ``init_from`` (fine-tuning) there are no random episodes: the first episode plans
         with the file's model, then every episode refits it on the file's transitions (if saved)
-        and the new ones; a budget of 0 only binds ``env`` to the file's model.
+        and the new ones; a budget of 0 trains nothing (:meth:`bind`).
 
         With ``refit_growth`` > 0 an episode refits only once the transitions have grown by that
         fraction since the last fit (a fine-tuning's file model counts as fitted on the file's
@@ -230,6 +262,7 @@ class PETSAgent(ModelBasedAgent):
             returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
             rng.bit_generator.state = meta["rng"]
             self._start_fits(meta.get("fitted_at", prior_samples or None))
+            self._fit_log.update(meta.get("fit_log", {}))  # the fits before the checkpoint count too
             if model is not None:
                 self.set_model(model)
         n = self._action_dim()
@@ -252,7 +285,7 @@ class PETSAgent(ModelBasedAgent):
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
                                          "episode": episode, "rng": rng.bit_generator.state,
-                                         "fitted_at": self._fitted_at}, data, self.model)
+                                         "fitted_at": self._fitted_at, "fit_log": self._fit_log}, data, self.model)
         everything = prior + data
         fit = self._fit(everything, seed + episode) if data else None
         self._data = tuple(np.concatenate(c) for c in zip(*everything)) if everything else None

@@ -41,9 +41,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vilc_tasks.agents.base import Agent, EnvBinding, register_agent
+from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.gp import ExactGP, GPConfig
-from vilc_tasks.agents.rollout import TrainingBudget, check_budget_unit
 from vilc_tasks.agents.moment_matching import (
     GPTensors,
     Moments,
@@ -56,6 +55,7 @@ from vilc_tasks.agents.moment_matching import (
     rbf_policy_moments,
     squashed,
 )
+from vilc_tasks.agents.rollout import BUDGET_UNITS, TrainingBudget, check_budget_unit
 
 __all__ = ["PILCOAgent", "PILCOConfig", "rollout_cost", "rollout_cost_and_grad_time"]
 
@@ -273,13 +273,14 @@ class _Episode:
     force_mse: float
 
 
-@register_agent
 class PILCOAgent(Agent):
     """PILCO with GP dynamics, moment matching and L-BFGS policy search (module docstring)."""
 
     name: ClassVar[str] = "pilco"
     version: ClassVar[int] = 1
     Config: ClassVar[type] = PILCOConfig
+    budget_units: ClassVar[Tuple[str, ...]] = BUDGET_UNITS
+    growing_fits: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -291,6 +292,11 @@ class PILCOAgent(Agent):
         self.hold_action = False
         self.contact_phase: Optional[float] = None  # phase value of contact establishment (two_models)
         self._held: Optional[np.ndarray] = None  # the episode's gains when the agent holds them itself
+
+    @property
+    def budget_unit(self) -> str:
+        """What ``train``'s budget counts: the ``budget_unit`` option."""
+        return self.config.budget_unit
 
     def reset(self) -> None:
         """Start of an episode: with ``param_mode="episode"`` the next action is chosen afresh."""

@@ -1,9 +1,9 @@
 """The agent registry: agent name -> class, filled from the ``vilc_tasks.agents`` entry points.
 
-Every installed distribution may add agents by declaring entry points in the group
-``vilc_tasks.agents``, each naming an :class:`~vilc_tasks.agents.base.Agent` subclass whose
-``name`` is the entry point's name; vilc-tasks declares its own agents the same way (in
-``pyproject.toml``)::
+An entry point is the one way an agent is registered. Every installed distribution may add
+agents by declaring entry points in the group ``vilc_tasks.agents``, each naming an
+:class:`~vilc_tasks.agents.base.Agent` subclass whose ``name`` is the entry point's name;
+vilc-tasks declares its own agents the same way (in ``pyproject.toml``)::
 
     [project.entry-points."vilc_tasks.agents"]
     my_agent = "my_package.agents:MyAgent"
@@ -11,65 +11,46 @@ Every installed distribution may add agents by declaring entry points in the gro
 The entry points are loaded on the first registry use (:func:`agent_names`,
 :func:`agent_class`, :func:`make_agent`), so ``import vilc_tasks.agents`` stays cheap; an
 installed agent then runs everywhere a built-in one does (``make_agent``, ``Agent.load``,
-the leaderboard). A class decorated with :func:`register_agent` is registered on import too.
+the leaderboard).
+
+This module sits below :mod:`~vilc_tasks.agents.base` (which looks classes up here to load
+agent files): it checks a loaded class by the protocol's methods, not by its base class.
 """
 from __future__ import annotations
 
 import warnings
+from collections.abc import MutableMapping
 from importlib import metadata
-from typing import TYPE_CHECKING, Any, Dict, Optional, Tuple, Type, TypeVar
+from typing import Any, Dict, Iterator, Optional, Tuple
 
-if TYPE_CHECKING:  # base re-exports this module, so it imports base lazily
-    import gymnasium as gym
-
-    from vilc_tasks.agents.base import Agent
+from vilc_tasks.errors import UnknownNameError
 
 ENTRY_POINT_GROUP = "vilc_tasks.agents"
+#: what every agent class offers (:class:`~vilc_tasks.agents.base.Agent`'s protocol)
+PROTOCOL = ("train", "bind", "act", "reset", "save", "load", "why_not_applicable")
 
-A = TypeVar("A", bound="Agent")
-
-
-class UnknownNameError(KeyError, ValueError):
-    """An unknown registry name (agent, profile, task); the message lists the valid choices.
-
-    Subclasses both ``KeyError`` (it is a failed lookup) and ``ValueError`` (it is
-    a bad argument), and prints its message without ``KeyError``'s quoting.
-    """
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else ""
-
-
-#: agent name -> class
-AGENTS: Dict[str, Type["Agent"]] = {}
+#: agent name -> class, as the entry points loaded so far registered them
+_REGISTERED: Dict[str, type] = {}
 #: entry point name -> why it could not be loaded
 _BROKEN: Dict[str, str] = {}
 _discovered = False
 
 
-def register_agent(cls: Type[A]) -> Type[A]:
-    """Class decorator: add ``cls`` to :data:`AGENTS` under ``cls.name``."""
-    if not cls.name:
-        raise ValueError(f"{cls.__name__} must set a non-empty class attribute 'name'")
-    existing = AGENTS.get(cls.name)
-    # Re-importing a module (e.g. importlib.reload) re-registers the same class: allow that.
-    if existing is not None and (existing.__module__, existing.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise ValueError(f"agent name {cls.name!r} is taken by {existing.__module__}.{existing.__qualname__}")
-    AGENTS[cls.name] = cls
-    return cls
+def _add(name: str, cls: Any) -> None:
+    """Register the class an entry point named ``name`` loaded, or raise why it cannot be."""
+    lacking = [m for m in PROTOCOL if not callable(getattr(cls, m, None))]
+    if not isinstance(cls, type) or lacking:
+        raise TypeError(f"{cls!r} is not an agent class (it lacks {lacking or list(PROTOCOL)})")
+    if getattr(cls, "name", None) != name:
+        raise ValueError(f"{cls.__module__}.{cls.__qualname__}.name is {getattr(cls, 'name', None)!r}, "
+                         f"not the entry point's name {name!r}")
+    _REGISTERED[name] = cls
 
 
 def _load_entry_point(ep: metadata.EntryPoint) -> None:
     """Load one entry point and register its class; a failure is kept in ``_BROKEN`` and warned."""
-    from vilc_tasks.agents.base import Agent
-
     try:
-        obj = ep.load()
-        if not (isinstance(obj, type) and issubclass(obj, Agent)):
-            raise TypeError(f"{ep.value} is not an Agent subclass")
-        if obj.name != ep.name:
-            raise ValueError(f"{ep.value}.name is {obj.name!r}, not the entry point's name {ep.name!r}")
-        register_agent(obj)
+        _add(ep.name, ep.load())
     except Exception as exc:  # an installed package's bug must not take the other agents down
         _BROKEN[ep.name] = f"entry point {ep.name} = {ep.value!r} failed to load: {type(exc).__name__}: {exc}"
         warnings.warn(_BROKEN[ep.name], RuntimeWarning, stacklevel=3)
@@ -83,10 +64,39 @@ def discover_agents(refresh: bool = False) -> Tuple[str, ...]:
         _BROKEN.clear()
     if refresh or not _discovered:
         for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-            if ep.name not in AGENTS and ep.name not in _BROKEN:
+            if ep.name not in _REGISTERED and ep.name not in _BROKEN:
                 _load_entry_point(ep)
         _discovered = True
-    return tuple(sorted(AGENTS))
+    return tuple(sorted(_REGISTERED))
+
+
+class _Agents(MutableMapping):
+    """Agent name -> class of every installed entry point, read on first use."""
+
+    def __getitem__(self, name: str) -> type:
+        discover_agents()
+        return _REGISTERED[name]
+
+    def __setitem__(self, name: str, cls: type) -> None:
+        _REGISTERED[name] = cls
+
+    def __delitem__(self, name: str) -> None:
+        del _REGISTERED[name]
+
+    def __iter__(self) -> Iterator[str]:
+        discover_agents()
+        return iter(dict(_REGISTERED))
+
+    def __len__(self) -> int:
+        discover_agents()
+        return len(_REGISTERED)
+
+    def __repr__(self) -> str:
+        return repr(dict(self))
+
+
+#: agent name -> class of every installed agent (the entry points are loaded on first use)
+AGENTS: MutableMapping = _Agents()
 
 
 def agent_names() -> Tuple[str, ...]:
@@ -94,7 +104,7 @@ def agent_names() -> Tuple[str, ...]:
     return discover_agents()
 
 
-def agent_class(name: str) -> Type["Agent"]:
+def agent_class(name: str) -> Any:
     """The agent class registered under ``name``.
 
     Raises:
@@ -103,19 +113,19 @@ def agent_class(name: str) -> Type["Agent"]:
     """
     discover_agents()
     try:
-        return AGENTS[name]
+        return _REGISTERED[name]
     except (KeyError, TypeError):
         pass
     if name in _BROKEN:
         raise ImportError(f"agent {name!r}: {_BROKEN[name]}")
-    valid = ", ".join(sorted(AGENTS))
+    valid = ", ".join(sorted(_REGISTERED))
     if not valid:
         valid = (f"none (no entry points in the group {ENTRY_POINT_GROUP!r}: "
                  "is vilc-tasks installed? pip install -e .)")
     raise UnknownNameError(f"unknown agent {name!r}; valid agents are: {valid}")
 
 
-def make_agent(name: str, **options: Any) -> "Agent":
+def make_agent(name: str, **options: Any) -> Any:
     """Construct the agent registered under ``name`` with its config ``options``.
 
     Raises:
@@ -125,17 +135,23 @@ def make_agent(name: str, **options: Any) -> "Agent":
     return agent_class(name)(**options)
 
 
-def why_not_applicable(agent_name: str, env: "gym.Env") -> Optional[str]:
+def agents_where(attribute: str) -> Tuple[str, ...]:
+    """Names (sorted) of the registered agents whose class declares ``attribute`` true (e.g.
+    ``"planner"``: :class:`~vilc_tasks.agents.base.Agent`'s declared attributes)."""
+    return tuple(name for name in agent_names() if getattr(_REGISTERED[name], attribute, False))
+
+
+def why_not_applicable(agent_name: str, env: Any) -> Optional[str]:
     """Why agent ``agent_name`` cannot run on ``env``, or ``None`` if it can."""
     return agent_class(agent_name).why_not_applicable(env)
 
 
-def applicable(agent_name: str, env: "gym.Env") -> bool:
+def applicable(agent_name: str, env: Any) -> bool:
     """Whether agent ``agent_name`` can run on ``env`` (e.g. "adaptive" needs an adaptive law)."""
     return why_not_applicable(agent_name, env) is None
 
 
 __all__ = [
-    "AGENTS", "ENTRY_POINT_GROUP", "UnknownNameError", "agent_class", "agent_names", "applicable",
-    "discover_agents", "make_agent", "register_agent", "why_not_applicable",
+    "AGENTS", "ENTRY_POINT_GROUP", "PROTOCOL", "agent_class", "agent_names", "agents_where",
+    "applicable", "discover_agents", "make_agent", "why_not_applicable",
 ]

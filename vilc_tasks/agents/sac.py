@@ -35,6 +35,7 @@ units, bounds saved with the agent.
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import math
@@ -57,7 +58,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from stable_baselines3.sac.policies import Actor
 from tqdm.auto import tqdm
 
-from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike, register_agent
+from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike
 from vilc_tasks.agents.binding import env_name
 
 __all__ = ["SACAgent", "SACConfig"]
@@ -361,13 +362,15 @@ class _FineTuneSAC(SAC):
         return super()._sample_action(0, action_noise, n_envs)
 
 
-@register_agent
 class SACAgent(Agent):
     """stable-baselines3 SAC; acts with the deterministic (mean) policy."""
 
     name: ClassVar[str] = "sac"
     version: ClassVar[int] = 1
     Config: ClassVar[type] = SACConfig
+    checkpoints: ClassVar[bool] = True
+    transfers: ClassVar[bool] = True
+    fine_tunes: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -397,8 +400,7 @@ class SACAgent(Agent):
 
         Args:
             env: the task env; it is reset with ``seed`` and then stepped by SAC.
-            budget: env steps (agent decisions) to train for; 0 only binds ``env`` to the held or
-                ``init_from`` policy (a transferred agent).
+            budget: env steps (agent decisions) to train for; 0 trains nothing: :meth:`bind`.
             seed: seed of SAC (networks, replay sampling, exploration) and of both envs' resets.
 
         Returns:
@@ -416,7 +418,7 @@ class SACAgent(Agent):
         if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
             raise ValueError(f"budget must be a non-negative number of env steps, got {budget!r}")
         if budget == 0:
-            return self._bind_held(env)
+            return self.bind(env, seed)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         cfg = self.config
@@ -518,14 +520,14 @@ class SACAgent(Agent):
                               else model.log_ent_coef.detach().cpu().numpy().reshape(1).astype(np.float32))
         self._data = _buffer_data(model.replay_buffer) if self.config.save_data else None
 
-    def _bind_held(self, env: gym.Env) -> Dict[str, Any]:
-        """A budget of 0: bind ``env`` to the held (or ``init_from``) policy without training."""
+    def bind(self, env: gym.Env, seed: int) -> Dict[str, Any]:
+        """Bind ``env`` to the held (or ``init_from``) policy without training (a transferred agent)."""
         try:
             binding = _binding_of(env)
         except ValueError as exc:
             raise ValueError(f"agent {self.name!r} cannot run on {env_name(env)}: {exc}") from None
         if self._actor is None and self.config.init_from is None:
-            raise ValueError("a budget of 0 env steps only binds a held or init_from policy; this agent has neither")
+            raise ValueError("binding (a train of budget 0) needs a held or init_from policy; this agent has neither")
         if self._actor is None:
             source = SACAgent.load(self.config.init_from)
             self.binding, self._actor = source.binding, source._actor
@@ -537,9 +539,25 @@ class SACAgent(Agent):
 
     @classmethod
     def from_model(cls, path: str, **options: Any) -> "SACAgent":
-        """An agent that starts from the SAC file ``path``: ``train(env, 0, seed)`` binds ``env``
-        to its policy (transfer), a positive budget fine-tunes it."""
+        """An agent that starts from the SAC file ``path``: :meth:`bind` binds ``env`` to its
+        policy (transfer), ``train`` fine-tunes it."""
         return cls(init_from=str(path), **options)
+
+    @classmethod
+    def continue_from(cls, path: str, **options: Any) -> "SACAgent":
+        """An agent whose ``train`` continues the SAC file ``path`` (its policy, critics and the
+        replay buffer's transitions it kept) and whose file keeps its transitions
+        (``save_data``)."""
+        return cls.from_model(path, **{**options, "save_data": True})
+
+    def use_checkpoint(self, path: PathLike) -> None:
+        """``train`` checkpoints into the folder ``path`` (the ``checkpoint`` option)."""
+        self.config = dataclasses.replace(self.config, checkpoint=os.fspath(path))
+
+    @property
+    def warmup_steps(self) -> int:
+        """The random steps before SAC's first update (``learning_starts``)."""
+        return int(self.config.learning_starts)
 
     def _start_policy(self, env: gym.Env, binding: EnvBinding) -> Optional[Tuple[Any, ...]]:
         """(actor state, critic state or None, log entropy coefficient or None, saved transitions

@@ -215,6 +215,7 @@ class TunedStiffnessAgent(FixedStiffnessAgent):
 
     name: ClassVar[str] = "tuned"
     Config: ClassVar[type] = TunedConfig
+    learns: ClassVar[bool] = True  # the search plays training episodes
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         # FixedStiffnessAgent's constructor reads a ``stiffness`` option; the search replaces it

@@ -13,6 +13,9 @@ Examples::
     vilc-bench --profile thesis --estimate --jobs 16   # entries, process-hours, wall time
     vilc-bench --profile reference               # the three experiments -> leaderboard/reference/
     vilc-bench --profile reference --rerun stiff Push 0   # one recorded entry again, and how far it lands
+
+The profiles and groups are those of the installed catalogs (:data:`~vilc_tasks.bench.profiles.PROFILES`:
+the study's, :mod:`vilc_tasks.study.profiles`, and any other distribution's).
 """
 from __future__ import annotations
 
@@ -22,11 +25,15 @@ import sys
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-from vilc_tasks.agents.base import agent_names
-from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError
-from vilc_tasks.bench.profiles import GROUPS, PLANNERS, PROFILES, Profile, get_profile
+from vilc_tasks.agents.registry import agent_names, agents_where
+from vilc_tasks.bench.driver import rerun_entry, run_benchmark
+from vilc_tasks.bench.estimate import estimate, format_estimate, format_progress
+from vilc_tasks.bench.estimate import progress as run_progress
+from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError, check_address
+from vilc_tasks.bench.profiles import GROUPS, PROFILES, Profile, get_profile
+from vilc_tasks.bench.records import MODEL_DIR, RESULTS_FILE, read_records
 from vilc_tasks.bench.report import update_readme, write_group_report, write_report
-from vilc_tasks.bench.runner import registered_tasks, run_benchmark
+from vilc_tasks.bench.tasks import registered_tasks, resolve_task_id
 
 
 def _split(values: Optional[Sequence[str]]) -> Optional[List[str]]:
@@ -62,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget", type=int, metavar="N",
                         help="training budget per (agent, task, seed) for every agent, replacing the profile's "
                              "per-agent budgets: env steps, or whole episodes for an agent whose options say "
-                             "budget_unit='episodes' (PILCO, DEVILC in the reference and thesis groups)")
+                             "budget_unit='episodes'")
     parser.add_argument("--backend", nargs="+", metavar="BACKEND",
                         help="simulator backend(s), replacing the profile's: robosuite, maniskill, or both "
                              "(then the report has a parity table)")
@@ -79,8 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"times an entry whose worker died is started again before it is recorded as "
                              f"failed (default {DEFAULT_MAX_RETRIES})")
     parser.add_argument("--planner-cpus", "--torch-threads", dest="planner_cpus", type=int, metavar="N",
-                        help=f"CPUs (torch and BLAS threads) of each {' / '.join(PLANNERS)} entry (default 1; "
-                             "every other entry takes one: on 2 cores shared with the simulator one thread "
+                        help=f"CPUs (torch and BLAS threads) of each {' / '.join(agents_where('planner'))} entry "
+                             "(default 1; every other entry takes one: on 2 cores shared with the simulator one thread "
                              "was measured 5x faster than two)")
     parser.add_argument("--estimate", action="store_true",
                         help="calibrate the env and agents on this machine, print the entries, process-hours "
@@ -132,8 +139,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print("vilc-bench: error: --address needs --executor ray", file=sys.stderr)
         return 2
     if args.address is not None:
-        from vilc_tasks.bench.executors import check_address
-
         try:
             check_address(args.address)
         except ExecutorError as exc:
@@ -197,8 +202,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def _rerun(args: argparse.Namespace) -> int:
-    from vilc_tasks.bench.runner import rerun_entry, resolve_task_id
-
     agent, task, seed = args.rerun
     try:
         names = GROUPS.get(args.profile, (args.profile,))
@@ -227,9 +230,6 @@ def _rerun(args: argparse.Namespace) -> int:
 
 def _print_estimate(profile: Profile, out_dir: Path, workers: int, progress: bool) -> None:
     """The estimate of ``profile``; with a results file in ``out_dir``, also what is left of it."""
-    from vilc_tasks.bench.estimate import estimate, format_estimate, format_progress, progress as run_progress
-    from vilc_tasks.bench.runner import MODEL_DIR, RESULTS_FILE, read_records
-
     est = estimate(profile, progress=progress)
     print(format_estimate(est, workers))
     records = read_records(out_dir / RESULTS_FILE)

@@ -4,9 +4,10 @@ Calibration, each piece timed here and now:
 
 - every task of the profile: env construction, a seeded reset, and one whole episode of the
   stiff baseline's action (time per env step, episode length);
-- every learning agent: a short ``train`` (one or two episodes; SAC past its random start)
-  on the first task it applies to (transfer agents: the transfer source), then ``act`` on a
-  few steps (a planner's CEM-MPC step), each with the entry's CPUs as torch threads.
+- every learning agent: a short ``train`` (one or two episodes, past the agent's random start:
+  its ``warmup_steps``) on the first task it applies to (transfer agents: the transfer source),
+  then ``act`` on a few steps (a planner's CEM-MPC step), each with the entry's CPUs as torch
+  threads.
 
 An entry's process time is then: env construction + resets + budget x (env step + the agent's
 training time per sample) + evaluation episodes x episode length x (env step + act), plus the
@@ -14,14 +15,16 @@ whole episodes the agent simulates besides (:meth:`~vilc_tasks.agents.base.Agent
 the tuned constant's search, the oracle's replays) at the task's step and reset times. The
 training time per sample is the calibration's, and never less than one ``act`` for a planner
 (it plans at every step after its first episode), nor than one ``explore_act`` for an agent
-that explores otherwise (MPVIC's model learning plans on the ensemble disagreement).
+that explores otherwise (its class declares ``explores``: a model learning that plans on the
+ensemble disagreement).
 
 A planner's model fits are counted apart: the calibration's seconds per fitted transition
 times the transitions of every fit of the entry's refit schedule
 (:func:`~vilc_tasks.agents.model_based.fit_schedule`; a fine-tuning's chunks start from the
 transitions of the chunks before). The calibration's fit starts cold and runs more epochs
-than a warm-started one, so that term leans high. PILCO's and DEVILC's GP fits grow with
-their data too and are not counted apart: their figures are lower bounds.
+than a warm-started one, so that term leans high. The fits of an agent whose class declares
+``growing_fits`` (a GP's) grow with their data too and are not counted apart: their figures
+are lower bounds.
 
 Wall time at W workers comes from list scheduling the entries (source models first) on W
 CPUs, each entry holding its CPUs for its estimated time.
@@ -43,40 +46,24 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 import numpy as np
 from tqdm.auto import tqdm
 
-from vilc_tasks.agents.base import make_agent, why_not_applicable
-from vilc_tasks.agents.model_based import fit_schedule
-from vilc_tasks.bench.executors import thread_limits
-from vilc_tasks.bench.profiles import PLANNERS, Profile
-from vilc_tasks.bench.runner import (
-    DONE_STATUSES, backend_has_task, build_env, entry_key, entry_task, make_task_env, model_ready, plan_entries,
-    split_entry_task, validate_profile,
+from vilc_tasks.agents.registry import agent_class, make_agent, why_not_applicable
+from vilc_tasks.bench.calibration import (
+    AgentCost,
+    TaskCost,
+    budget_steps,
+    calibrate_agent,
+    calibrate_task,
+    entry_seconds,
+    learns,
 )
-from vilc_tasks.bench.summary import latest_records
+from vilc_tasks.bench.plans import entry_keys, source_plan, validate_profile
+from vilc_tasks.bench.profiles import Profile
+from vilc_tasks.bench.records import DONE_STATUSES, entry_key, latest_records
+from vilc_tasks.bench.tasks import backend_has_task, build_env, entry_task, make_task_env, split_entry_task
+from vilc_tasks.bench.transfer import model_ready
 
-ACT_STEPS = 3  # act() calls timed per learning agent
 #: calibrated / measured time of the recorded fixed-gain entries above which --estimate warns
 LOADED_CALIBRATION = 1.5
-
-
-@dataclass
-class TaskCost:
-    build_s: float
-    reset_s: float
-    step_s: float
-    episode_steps: int
-    action_dim: int = 1
-
-
-@dataclass
-class AgentCost:
-    calibrated_on: str
-    samples: int
-    train_s_per_sample: float  # beyond the env step
-    act_s: float
-    train_wall_s: float
-    fit_s_per_transition: float = 0.0  # a planner's model fit, per transition fitted
-    refit_growth: float = 0.0
-    random_episodes: int = 1
 
 
 @dataclass
@@ -180,10 +167,10 @@ def progress(est: Estimate, records: Iterable[Mapping[str, Any]], model_dir: Pat
         else:
             left_s[key] = seconds
     sources = {(agent, task, seed): s for (agent, task, seed), s in est.source_s.items()
-               if not model_ready(agent, seed, est.profile, model_dir, split_entry_task(task)[1])}
+               if not model_ready(source_plan(est.profile, agent), seed, model_dir, split_entry_task(task)[1])}
     left = dataclasses.replace(est, entry_s=left_s, source_s=sources)
     loads = [est.entry_s[key] / seconds for key, seconds in timed.items()
-             if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not _learns(est.profile.agent_of(key[0]))]
+             if seconds > 0 and est.entry_s.get(key, 0.0) > 0 and not learns(est.profile.agent_of(key[0]))]
     load = float(np.median(loads)) if loads else None
     return Progress(done_s, left, tuple(from_records), tuple(scaled), load)
 
@@ -211,119 +198,12 @@ def format_progress(prog: Progress, workers: int) -> str:
     return "\n".join(lines)
 
 
-def _calibrate_task(task: str, profile: Profile) -> Tuple[TaskCost, Any]:
-    t0 = time.perf_counter()
-    env = make_task_env(task, profile)
-    t1 = time.perf_counter()
-    env.reset(seed=profile.eval_seed_offset)
-    t2 = time.perf_counter()
-    action = np.ones(env.action_space.shape, dtype=np.float32)  # the stiff end of the range
-    steps, done = 0, False
-    while not done and steps < profile.max_episode_steps:
-        _, _, terminated, truncated, _ = env.step(action)
-        steps += 1
-        done = terminated or truncated
-    t3 = time.perf_counter()
-    return TaskCost(t1 - t0, t2 - t1, (t3 - t2) / max(steps, 1), steps, int(np.prod(env.action_space.shape))), env
-
-
-def _in_episodes(agent_name: str, profile: Profile) -> bool:
-    """Whether the agent's budget counts whole episodes (``budget_unit="episodes"``)."""
-    return profile.options(agent_name).get("budget_unit", "steps") == "episodes"
-
-
-def budget_steps(agent_name: str, profile: Profile, episode_steps: int) -> int:
-    """The agent's training budget in env steps (an episode budget times the episode length)."""
-    budget = profile.budget(agent_name)
-    return budget * episode_steps if _in_episodes(agent_name, profile) else budget
-
-
-def _calibration_budget(agent_name: str, profile: Profile, episode_steps: int) -> int:
-    """A short training run, in the agent's own budget unit."""
-    budget = profile.budget(agent_name)
-    if _in_episodes(agent_name, profile):
-        return max(1, min(budget, 2))
-    base = profile.agent_of(agent_name)
-    if base in PLANNERS:
-        want = episode_steps  # the random first episode and a model fit; act() times the planner
-    else:
-        options = profile.options(agent_name)
-        want = max(2 * episode_steps, int(options.get("learning_starts", 0) or 0) + episode_steps) \
-            if base == "sac" else 2 * episode_steps
-    return max(1, min(budget, want))
-
-
-def _calibrate_agent(agent_name: str, task: str, env: Any, cost: TaskCost, profile: Profile) -> AgentCost:
-    options = profile.options(agent_name)
-    samples = _calibration_budget(agent_name, profile, cost.episode_steps)
-    with thread_limits(profile.cpus(agent_name)):
-        agent = make_agent(profile.agent_of(agent_name), **options)
-        t0 = time.perf_counter()
-        stats = agent.train(env, samples, 0)
-        train_wall = time.perf_counter() - t0
-        if not _in_episodes(agent_name, profile):
-            samples = int(stats.get("samples", samples)) or samples
-        obs, info = env.reset(seed=profile.eval_seed_offset)
-        agent.reset()
-        act_s = 0.0
-        for _ in range(ACT_STEPS):
-            t = time.perf_counter()
-            action = agent.act(obs, info)
-            act_s += time.perf_counter() - t
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                obs, info = env.reset(seed=profile.eval_seed_offset)
-        act_s /= ACT_STEPS
-        explore_s = 0.0  # a training step that plans otherwise (MPVIC's disagreement exploration)
-        if callable(getattr(agent, "explore_act", None)):
-            for _ in range(ACT_STEPS):
-                t = time.perf_counter()
-                agent.explore_act(obs)
-                explore_s += time.perf_counter() - t
-            explore_s /= ACT_STEPS
-    if _in_episodes(agent_name, profile):
-        samples = int(stats.get("samples", samples * cost.episode_steps)) or samples * cost.episode_steps
-    episodes = math.ceil(samples / max(cost.episode_steps, 1))
-    fitting = {}
-    if profile.agent_of(agent_name) in PLANNERS:
-        cfg = agent.config
-        fitted = sum(fit_schedule(samples, cost.episode_steps, cfg.refit_growth, cfg.random_episodes))
-        fit_s = float(stats.get("fit_seconds", 0.0))
-        fitting = dict(fit_s_per_transition=fit_s / max(fitted, 1), refit_growth=cfg.refit_growth,
-                       random_episodes=cfg.random_episodes)
-        train_wall -= fit_s
-    per_sample = (train_wall - samples * cost.step_s - episodes * cost.reset_s) / samples
-    if profile.agent_of(agent_name) in PLANNERS:
-        per_sample = max(per_sample, act_s, explore_s)
-    return AgentCost(task, samples, max(per_sample, 0.0), act_s, train_wall, **fitting)
-
-
-def _fit_seconds(agent: Optional[AgentCost], budget: int, episode_steps: int, chunk: int = 0) -> float:
-    """A planner's model fits over a ``train`` of ``budget`` steps (in chunks of ``chunk`` steps,
-    each starting from the transitions of the chunks before: a fine-tuning)."""
-    if agent is None or not agent.fit_s_per_transition or budget <= 0:
-        return 0.0
-    chunk = chunk or budget
-    fitted = sum(sum(fit_schedule(min(chunk, budget - start), episode_steps, agent.refit_growth,
-                                  agent.random_episodes, prior=start))
-                 for start in range(0, budget, chunk))
-    return fitted * agent.fit_s_per_transition
-
-
-def _entry_seconds(task: TaskCost, agent: Optional[AgentCost], budget: int, episodes: int, chunk: int = 0) -> float:
-    train_eps = math.ceil(budget / max(task.episode_steps, 1)) if budget else 0
-    per_train = task.step_s + (agent.train_s_per_sample if agent else 0.0)
-    per_eval = task.step_s + (agent.act_s if agent else 0.0)
-    return (task.build_s + (train_eps + episodes) * task.reset_s + budget * per_train
-            + episodes * task.episode_steps * per_eval + _fit_seconds(agent, budget, task.episode_steps, chunk))
-
-
 def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Estimate:
     """Calibrate ``profile``'s tasks and agents here and estimate the cost of every entry."""
     log = log or tqdm.write
     started = time.perf_counter()
     profile = validate_profile(profile)
-    entries = plan_entries(profile)
+    entries = entry_keys(profile)
     tasks: Dict[str, TaskCost] = {}
     envs: Dict[str, Any] = {}
     missing: Dict[str, str] = {}
@@ -332,7 +212,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
     sources = [entry_task(profile.transfer_source, b) for b in profile.backends] if transfer else []
     na: Dict[Tuple[str, str], str] = {}
     agents: Dict[str, AgentCost] = {}
-    learners = [a for a in profile.agents if profile.budget(a) > 0 and _learns(profile.agent_of(a))]
+    learners = [a for a in profile.agents if profile.budget(a) > 0 and learns(profile.agent_of(a))]
     steps = len(wanted_tasks) + len(sources) + len(learners)
     with tqdm(total=steps, desc="calibrating", unit="step", disable=not progress) as bar:
         try:
@@ -341,7 +221,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                 if reason is not None:
                     missing[task] = reason
                 else:
-                    tasks[task], envs[task] = _calibrate_task(task, profile)
+                    tasks[task], envs[task] = calibrate_task(task, profile)
                 bar.update(1)
             for agent in profile.agents:
                 for task in envs:
@@ -358,7 +238,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                 if backend != "robosuite":
                     kwargs["backend"] = backend
                 source_profile = _with_env_kwargs(profile, task_id, kwargs)
-                tasks[f"{source} (source)"], source_envs[source] = _calibrate_task(source, source_profile)
+                tasks[f"{source} (source)"], source_envs[source] = calibrate_task(source, source_profile)
                 bar.update(1)
             for agent in learners:
                 if agent in profile.finetune:  # costs what its transfer agent costs per sample
@@ -378,7 +258,7 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
                     cost, env = tasks[where], _entry_env(agent, where, profile, envs)
                 bar.set_postfix_str(f"{agent} on {where}")
                 try:
-                    agents[agent] = _calibrate_agent(agent, where, env, cost, profile)
+                    agents[agent] = calibrate_agent(agent, where, env, cost, profile)
                 finally:
                     if env not in envs.values():
                         env.close()
@@ -395,23 +275,23 @@ def estimate(profile: Profile, *, progress: bool = True, log: Any = None) -> Est
         if task in missing or (agent, task) in na:
             continue
         steps = tasks[task].episode_steps
-        budget = budget_steps(agent, profile, steps) if _learns(profile.agent_of(agent)) else 0  # baselines: none
+        budget = budget_steps(agent, profile, steps) if learns(profile.agent_of(agent)) else 0  # baselines: none
         if agent in profile.finetune:
             tune = profile.finetune[agent]
             evals = (math.ceil(tune.budget / tune.eval_every) + 1) * tune.curve_episodes
-            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(tune.source), tune.budget,
+            entry_s[(agent, task, seed)] = entry_seconds(tasks[task], agents.get(tune.source), tune.budget,
                                                           profile.eval_episodes + evals, tune.eval_every)
         elif agent in transfer:
             backend = split_entry_task(task)[1]
             source = entry_task(profile.transfer_source, backend)
             if (agent, source, seed) not in source_s and f"{source} (source)" in tasks:
-                source_s[(agent, source, seed)] = _entry_seconds(
+                source_s[(agent, source, seed)] = entry_seconds(
                     tasks[f"{source} (source)"], agents.get(agent),
                     budget_steps(agent, profile, tasks[f"{source} (source)"].episode_steps), 0)
-            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
+            entry_s[(agent, task, seed)] = entry_seconds(tasks[task], agents.get(agent), 0, profile.eval_episodes)
         else:
             episodes = len(profile.eval_seeds(seed, agent))
-            entry_s[(agent, task, seed)] = _entry_seconds(tasks[task], agents.get(agent), budget, episodes)
+            entry_s[(agent, task, seed)] = entry_seconds(tasks[task], agents.get(agent), budget, episodes)
             # whole episodes the agent simulates besides (a search, an oracle's replays)
             if agent not in built:
                 built[agent] = make_agent(profile.agent_of(agent), **profile.options(agent))
@@ -430,15 +310,7 @@ def _entry_env(agent: str, task: str, profile: Profile, envs: Mapping[str, Any])
     return make_task_env(task, profile, agent)
 
 
-def _learns(agent: str) -> bool:
-    from vilc_tasks.agents.base import agent_class
-
-    return agent_class(agent).train.__qualname__.split(".")[0] not in ("_UntrainedAgent", "Agent")
-
-
 def _with_env_kwargs(profile: Profile, task_id: str, kwargs: Mapping[str, Any]) -> Profile:
-    import dataclasses
-
     env_kwargs = {**profile.env_kwargs, task_id: {k: v for k, v in kwargs.items() if k != "backend"}}
     return dataclasses.replace(profile, env_kwargs=env_kwargs)
 
@@ -462,7 +334,7 @@ def _duration(seconds: float) -> str:
 def format_estimate(est: Estimate, workers: int) -> str:
     """The ``--estimate`` printout: entries, process-hours per agent and task, wall time."""
     p = est.profile
-    n_entries = len(plan_entries(p))
+    n_entries = len(entry_keys(p))
     runnable = len(est.entry_s)
     lines = [f"profile {p.name}: {n_entries} entries ({runnable} applicable, {n_entries - runnable} not), "
              f"{len(p.seeds)} seed(s) x {p.eval_episodes} evaluation episode(s)"
@@ -489,6 +361,22 @@ def format_estimate(est: Estimate, workers: int) -> str:
     lines += ["", f"total: {total_h:.4g} process-hours; longest entry {_duration(longest)}",
               f"wall time at {workers} worker(s): {_duration(est.wall_s(workers))}"
               + "".join(f"; at {w}: {_duration(est.wall_s(w))}" for w in (2, 8, 32, 128) if w != workers)]
-    lines.append("(PILCO's and DEVILC's GP fits are extrapolated from a short run: lower bounds; PETS's and MPVIC's "
-                 "fits are counted on their refit schedule at the cost of one cold fit: they lean high)")
+    note = _fits_note(p)
+    if note:
+        lines.append(note)
     return "\n".join(lines)
+
+
+def _fits_note(profile: Profile) -> str:
+    """How far the model fits of the profile's agents are from measured: those whose fits grow
+    with their data (lower bounds) and the planners' (counted on their refit schedule, high)."""
+    agents = list(dict.fromkeys(profile.agent_of(a) for a in profile.agents))
+    growing = [a.upper() + "'s" for a in agents if agent_class(a).growing_fits]
+    planners = [a.upper() + "'s" for a in agents if agent_class(a).planner]
+    parts = []
+    if growing:
+        parts.append(f"{' and '.join(growing)} GP fits are extrapolated from a short run: lower bounds")
+    if planners:
+        parts.append(f"{' and '.join(planners)} fits are counted on their refit schedule at the cost of one cold fit: "
+                     "they lean high")
+    return f"({'; '.join(parts)})" if parts else ""

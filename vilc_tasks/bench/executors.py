@@ -1,15 +1,13 @@
 """Where the leaderboard's entries run: in this process, in local worker processes, or on Ray.
 
-Every executor runs :class:`Job` s through the same function, :func:`execute`, which builds
-the entry's own env, sets torch's and BLAS's thread counts from the job's CPUs, trains and
-evaluates, and returns the entry's record (or an error record with the traceback). An entry
-shares no state with other entries, so its record is the same under every executor; only its
-timings, ``host`` and ``executor`` differ.
+Every executor runs :class:`~vilc_tasks.bench.jobs.Job` s through the same function,
+:func:`~vilc_tasks.bench.jobs.execute`, so an entry's record is the same under every executor;
+only its timings, ``host`` and ``executor`` differ.
 
-The driver (:func:`vilc_tasks.bench.runner.run_benchmark`) alone writes ``results.jsonl``;
+The driver (:func:`vilc_tasks.bench.driver.run_benchmark`) alone writes ``results.jsonl``;
 executors only hand records back. A worker that dies mid-job (killed, out of memory) is
-reported as a crash (:attr:`Outcome.crash`); the driver retries the job a bounded number of
-times.
+reported as a crash (:attr:`~vilc_tasks.bench.jobs.Outcome.crash`); the driver retries the job
+a bounded number of times.
 
 - :class:`InProcessExecutor` (``--jobs 1``, the default): one job at a time in the driver.
 - :class:`LocalExecutor` (``--jobs N``): N worker processes started with ``spawn``; each one
@@ -24,182 +22,23 @@ import os
 import socket
 import threading
 import time
-import traceback
 import uuid
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, Dict, List, Optional
 
-from vilc_tasks.bench.profiles import Profile
+from vilc_tasks.bench.jobs import Job, Outcome, execute
+from vilc_tasks.bench.records import CHECKPOINT_DIR, MODEL_DIR
 
-ENTRY = "entry"  # an (agent, task, seed) entry of the leaderboard: one line of results.jsonl
-MODEL = "model"  # a transfer agent's learning on the transfer source (one file per agent and seed)
 EXECUTORS = ("inprocess", "local", "ray")
 DEFAULT_MAX_RETRIES = 2
 # BLAS / OpenMP pools read these when they load: workers start with one thread each and
-# :func:`thread_limits` raises torch's count to the job's CPUs.
+# :func:`~vilc_tasks.bench.jobs.thread_limits` raises torch's count to the job's CPUs.
 _THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 class ExecutorError(RuntimeError):
     """An executor cannot start (bad settings, unreachable cluster, unwritable shared folder)."""
-
-
-@dataclass(frozen=True)
-class Job:
-    """One unit of work: an entry, or a transfer agent's source learning.
-
-    Attributes:
-        kind: :data:`ENTRY` or :data:`MODEL`.
-        agent: agent name.
-        task: the entry's task as recorded (``"<id>"`` or ``"<id>@<backend>"``); for a
-            :data:`MODEL` job, the transfer source on the entry's backend.
-        seed: training seed.
-        profile: the (validated) profile.
-        out_dir: the output folder (models and checkpoints live below it).
-        cpus: CPUs the job asks for; torch and BLAS use this many threads.
-        record_trace: record the per-step trace of the first evaluation episode.
-    """
-
-    kind: str
-    agent: str
-    task: str
-    seed: int
-    profile: Profile
-    out_dir: str
-    cpus: int = 1
-    record_trace: bool = False
-
-    @property
-    def key(self) -> Tuple[str, str, str, int]:
-        return self.kind, self.agent, self.task, self.seed
-
-    @property
-    def label(self) -> str:
-        what = f"{self.agent} | {self.task} | seed {self.seed}"
-        return what if self.kind == ENTRY else f"{what} (source model)"
-
-
-@dataclass
-class Outcome:
-    """What came back for a job: its record, or why the worker running it died."""
-
-    job: Job
-    record: Optional[Dict[str, Any]] = None
-    crash: Optional[str] = None
-
-
-# -- what every worker runs -----------------------------------------------------------
-@contextmanager
-def thread_limits(n: int) -> Iterator[None]:
-    """Run with ``n`` torch intra-op threads and (with threadpoolctl installed) ``n`` BLAS threads."""
-    import torch
-
-    previous = torch.get_num_threads()
-    torch.set_num_threads(int(n))
-    limiter = None
-    try:
-        from threadpoolctl import threadpool_limits
-
-        limiter = threadpool_limits(int(n))
-    except Exception:  # threadpoolctl is optional; torch's count is what the agents use
-        limiter = None
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
-        if limiter is not None:
-            limiter.restore_original_limits()
-
-
-def execute(job: Job, executor: str, *, catch: bool = True) -> Dict[str, Any]:
-    """Run ``job`` here and return its record, stamped with ``executor`` and this host.
-
-    With ``catch`` (the default) an exception becomes an ``"error"`` record holding the
-    message, the stage it happened in (``make_env`` or ``run``) and the traceback.
-    """
-    from vilc_tasks.bench import runner
-
-    started = time.perf_counter()
-    stage = "make_env" if job.kind == ENTRY else "run"
-    try:
-        with thread_limits(job.cpus):
-            if job.kind == MODEL:
-                record = _learn_model(job)
-            else:
-                env = runner.make_task_env(job.task, job.profile, job.agent)
-                stage = "run"
-                try:
-                    record = _run_entry_on(job, env)
-                finally:
-                    env.close()
-    except Exception as exc:
-        if not catch:
-            raise
-        record = runner._status_record("error", job.agent, job.task, job.seed, job.profile,
-                                       error=f"{type(exc).__name__}: {exc}", stage=stage,
-                                       traceback=traceback.format_exc(limit=12),
-                                       wall_time_s=time.perf_counter() - started)
-    record.update(executor=executor, host=socket.gethostname(), cpus=job.cpus)
-    if job.kind == MODEL:
-        record["kind"] = MODEL
-    return record
-
-
-def _run_entry_on(job: Job, env: Any) -> Dict[str, Any]:
-    from vilc_tasks.agents.base import why_not_applicable
-    from vilc_tasks.bench import runner
-
-    reason = why_not_applicable(job.profile.agent_of(job.agent), env)
-    if reason is not None:
-        return runner._status_record("not_applicable", job.agent, job.task, job.seed, job.profile, reason=reason)
-    out = Path(job.out_dir)
-    return runner.run_entry(job.agent, job.task, job.seed, job.profile, env, record_trace=job.record_trace,
-                            model_dir=out / runner.MODEL_DIR, checkpoint_dir=out / runner.CHECKPOINT_DIR)
-
-
-def _learn_model(job: Job) -> Dict[str, Any]:
-    from vilc_tasks.bench import runner
-
-    started = time.perf_counter()
-    _, backend = runner.split_entry_task(job.task)
-    _, samples = runner.pretrained_agent(job.agent, job.seed, job.profile, Path(job.out_dir) / runner.MODEL_DIR,
-                                         backend)
-    record = runner._status_record("ok", job.agent, job.task, job.seed, job.profile, samples=samples,
-                                   wall_time_s=time.perf_counter() - started)
-    record["return_mean"] = float("nan")
-    return record
-
-
-def numba_cache_is_cold() -> bool:
-    """Whether ``NUMBA_CACHE_DIR`` holds no compiled kernels yet (each worker would compile them)."""
-    folder = os.environ.get("NUMBA_CACHE_DIR")
-    return bool(folder) and not any(Path(folder).rglob("*.nbi"))
-
-
-def warm_numba_cache(profile: Profile, tasks: List[str], log: Any) -> None:
-    """Compile the controllers' kernels once here (a reset and a step of each task) so that
-    parallel workers load them from ``NUMBA_CACHE_DIR`` instead of each compiling them."""
-    from vilc_tasks.bench import runner
-
-    started = time.perf_counter()
-    for task in tasks:
-        if runner.split_entry_task(task)[1] != runner.DEFAULT_BACKEND:
-            continue
-        try:
-            env = runner.make_task_env(task, profile)
-        except Exception:  # the entry itself records the error
-            continue
-        try:
-            env.reset(seed=0)
-            env.step(env.action_space.sample() * 0)
-        except Exception:
-            pass
-        finally:
-            env.close()
-    log(f"compiled the controller kernels into {os.environ.get('NUMBA_CACHE_DIR')} "
-        f"({time.perf_counter() - started:.0f} s)")
 
 
 def probe_storage(out_dir: str, token_name: str, token: str) -> Optional[str]:
@@ -215,7 +54,7 @@ def probe_storage(out_dir: str, token_name: str, token: str) -> Optional[str]:
         return f"{host} sees another {folder} than the driver (a local folder, not shared storage)"
     probe = folder / f".write-probe-{host}-{os.getpid()}"
     try:
-        for sub in ("models", "checkpoints"):
+        for sub in (MODEL_DIR, CHECKPOINT_DIR):
             (folder / sub).mkdir(parents=True, exist_ok=True)
         probe.write_text(host)
         probe.unlink()
@@ -485,7 +324,8 @@ class RayExecutor(Executor):
         probe = ray.remote(probe_storage)
         try:
             nodes = [n for n in ray.nodes() if n.get("Alive")]
-            refs = [probe.options(num_cpus=0, scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False))
+            refs = [probe.options(num_cpus=0,
+                                  scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False))
                     .remote(str(out_dir), token_name, token) for n in nodes]
             _, late = ray.wait(refs, num_returns=len(refs), timeout=self.probe_timeout_s)
             if late:
@@ -562,6 +402,5 @@ def describe(executor: Executor) -> str:
     return f"{executor.name} executor, {executor.capacity} CPU{'s' if executor.capacity != 1 else ''}"
 
 
-__all__ = ["ENTRY", "EXECUTORS", "MODEL", "Executor", "ExecutorError", "InProcessExecutor", "Job",
-           "LocalExecutor", "Outcome", "RayExecutor", "check_address", "execute", "make_executor",
-           "thread_limits", "describe"]
+__all__ = ["DEFAULT_MAX_RETRIES", "EXECUTORS", "Executor", "ExecutorError", "InProcessExecutor", "LocalExecutor",
+           "RayExecutor", "check_address", "describe", "make_executor", "probe_storage"]

@@ -3,14 +3,14 @@ the caller's pyplot backend alone).
 
 - ``plots/<task>.png`` (:func:`plot_traces`): stiffness (N/m), f_ext (N) and deviation (m)
   over the first evaluation episode of the lowest seed, one line per agent, one column per
-  adapted axis (the layout of the thesis's figs. 10.3 / 11.3).
+  adapted axis (stiffness, force and deviation rows over time).
 - ``plots/learning_<task>.png`` (:func:`plot_learning_curves`): per agent, the mean over
   seeds of its training curve with a band: the 95% bootstrap interval of the mean with three
-  seeds or more, the range over seeds with fewer. Return against samples (fine-tuning and
-  SAC evaluations, PETS training episodes), with dashed reference returns where the report
-  gives them (the return a fine-tuning is read against), and, beside it, episode cost
-  normalised by each seed's largest against the training episode (DEVILC, PILCO; thesis
-  fig. 10.7).
+  seeds or more, the range over seeds with fewer. Return against samples (fine-tuning
+  evaluations, an agent's evaluations during training, its training episodes), with dashed
+  reference returns where the report gives them (the return a fine-tuning is read against),
+  and, beside it, episode cost normalised by each seed's largest against the training episode
+  (the agents that learn in whole episodes).
 """
 from __future__ import annotations
 
@@ -19,9 +19,9 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from vilc_tasks.bench.summary import (  # noqa: F401  (LEARNING_CURVE_KEYS: also read from here)
-    LEARNING_CURVE_KEYS, episode_costs, latest_records, pointwise_ci, slug, task_label, training_curve,
-)
+from vilc_tasks.bench.records import latest_records
+from vilc_tasks.bench.statistics import pointwise_ci
+from vilc_tasks.bench.summary import episode_costs, slug, task_label, training_curve
 
 _AXES = ("x", "y", "z")
 #: fewest seeds for a bootstrap band; with fewer the band is the range over seeds
@@ -108,7 +108,7 @@ def plot_traces(records: Iterable[Mapping[str, Any]], plot_dir: Path) -> Dict[st
 
 def learning_curves(records: Iterable[Mapping[str, Any]]) -> Dict[str, Dict[str, np.ndarray]]:
     """Task -> agent -> (seeds, episodes) per-episode training cost normalised by each seed's
-    largest episode cost (thesis fig. 10.7); seeds with fewer episodes are cut to the shortest."""
+    largest episode cost; seeds with fewer episodes are cut to the shortest."""
     out: Dict[str, Dict[str, np.ndarray]] = {}
     for task, agents in episode_costs(records).items():
         for agent, (_, runs) in agents.items():

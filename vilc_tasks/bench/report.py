@@ -4,10 +4,14 @@ one README.
 - ``results.csv``: one row per evaluation episode (plus one per skipped or failed entry),
   every task metric as a ``metric:<name>`` column.
 - ``leaderboard.md``: the tables of :mod:`vilc_tasks.bench.tables` (scores against a fixed
-  reference per task, bootstrap intervals: :mod:`vilc_tasks.bench.summary`).
+  reference per task, bootstrap intervals: :mod:`vilc_tasks.bench.summary`), and those the
+  profile's :class:`~vilc_tasks.bench.profiles.ReportExtras` add.
 - ``plots/``: stiffness profiles and learning curves (:mod:`vilc_tasks.bench.plots`).
 - :func:`write_group_report`: every member profile's report in its folder and a combined
   ``README.md`` beside them, usable while members are still running.
+
+Reports read the results through :mod:`vilc_tasks.bench.records` only: they rebuild from any
+results file, with or without the code that ran it.
 """
 from __future__ import annotations
 
@@ -17,21 +21,41 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
-from vilc_tasks.bench.claims import claims_table
+from vilc_tasks.bench.aggregate import PROFILE_PLOT, PROFILE_PLOT_FILE, plot_performance_profiles
 from vilc_tasks.bench.plots import (  # noqa: F401  (re-exported)
-    LEARNING_CURVE_KEYS, learning_curves, plot_learning_curves, plot_task_traces, plot_traces, sample_curves,
+    learning_curves,
+    plot_learning_curves,
+    plot_task_traces,
+    plot_traces,
+    sample_curves,
 )
-from vilc_tasks.bench.profiles import PROFILES, Profile
-from vilc_tasks.bench.runner import (
-    DONE_STATUSES, RESULTS_FILE, current_records, entry_key, plan_entries, read_records, validate_profile,
+from vilc_tasks.bench.profiles import PROFILES, Profile, ReportExtras
+from vilc_tasks.bench.records import (  # noqa: F401  (latest_records: re-exported)
+    DONE_STATUSES,
+    RESULTS_FILE,
+    current_records,
+    entry_key,
+    latest_records,
+    pending_keys,
+    planned_keys,
+    read_records,
 )
+from vilc_tasks.bench.statistics import Estimate, bootstrap_ci, geometric_mean_ci, samples_to_match  # noqa: F401
 from vilc_tasks.bench.summary import (  # noqa: F401  (re-exported)
-    AgentSummary, Estimate, bootstrap_ci, geometric_mean_ci, latest_records, overall_scores, reference_agent,
-    samples_to_match, summarise, task_label, training_curve,
+    AgentSummary,
+    overall_scores,
+    reference_agent,
+    summarise,
+    task_label,
+    training_curve,
 )
 from vilc_tasks.bench.tables import (  # noqa: F401  (re-exported)
-    COST_RATIO_INTERVAL, FORCE_TRACKING_METRICS, force_tracking_table, headroom_table, leaderboard_markdown,
-    leaderboard_sections, match_targets, overall_table, transfer_table,
+    COST_RATIO_INTERVAL,
+    headroom_table,
+    leaderboard_markdown,
+    leaderboard_sections,
+    overall_table,
+    summary_tables,
 )
 
 CSV_FILE = "results.csv"
@@ -89,8 +113,11 @@ class Report:
 def pending_entries(profile: Profile, records: Iterable[Mapping[str, Any]]) -> List[Tuple[str, str, int]]:
     """The (agent, task, seed) entries of ``profile`` (task names resolved to their ids, as the
     records hold them) with no done record in ``records``."""
-    done = {entry_key(r) for r in latest_records(records) if r["status"] in DONE_STATUSES}
-    return [key for key in plan_entries(validate_profile(profile)) if key not in done]
+    return pending_keys(profile, records)
+
+
+def _extras(profile: Optional[Profile]) -> Optional[ReportExtras]:
+    return profile.report if profile is not None else None
 
 
 def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = True,
@@ -106,15 +133,24 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
     if not results.exists():
         raise FileNotFoundError(f"no results at {results}: run the benchmark first")
     records = current_records(read_records(results), profile)
+    extras = _extras(profile)
+    references = extras.plot_references if extras is not None else None
     plot_paths = plot_traces(records, out_dir / PLOT_DIR) if plots else {}
-    curve_paths = (plot_learning_curves(records, out_dir / PLOT_DIR, match_targets(summarise(records)))
+    curve_paths = (plot_learning_curves(records, out_dir / PLOT_DIR,
+                                        references(summarise(records)) if references is not None else None)
                    if plots else {})
+    if plots:
+        (out_dir / PLOT_DIR).mkdir(parents=True, exist_ok=True)
+        profiles = plot_performance_profiles(summarise(records), str(out_dir / PLOT_DIR / PROFILE_PLOT_FILE))
+        if profiles is not None:
+            plot_paths[PROFILE_PLOT] = Path(profiles)
     markdown = leaderboard_markdown(
         records,
         title=title or f"vilc-bench leaderboard: {out_dir.name}",
         plots={task: p.relative_to(out_dir).as_posix() for task, p in plot_paths.items()},
         learning_plots={task: p.relative_to(out_dir).as_posix() for task, p in curve_paths.items()},
         pending=pending_entries(profile, records) if profile is not None else (),
+        extras=extras,
     )
     plot_paths.update({f"learning:{task}": p for task, p in curve_paths.items()})
     md_path = out_dir / MARKDOWN_FILE
@@ -129,7 +165,7 @@ def _member_profile(member: Union[str, Profile]) -> Tuple[str, Optional[Profile]
 
 
 def _group_records(top_dir: Path, members: Sequence[Union[str, Profile]]) -> List[Dict[str, Any]]:
-    """Every current record (:func:`~vilc_tasks.bench.runner.current_records`) of the group's
+    """Every current record (:func:`~vilc_tasks.bench.records.current_records`) of the group's
     members' results files (those that exist)."""
     out: List[Dict[str, Any]] = []
     for member in members:
@@ -167,7 +203,7 @@ def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], ti
             lines += [profile.description + ".", ""]
         results = folder / RESULTS_FILE
         if not results.exists():
-            planned = f" ({len(plan_entries(profile))} entries planned)" if profile is not None else ""
+            planned = f" ({len(planned_keys(profile))} entries planned)" if profile is not None else ""
             lines += [f"Pending: no results yet in `{name}/{RESULTS_FILE}`{planned}.", ""]
             continue
         try:
@@ -180,13 +216,26 @@ def write_group_report(top_dir: Path, members: Sequence[Union[str, Profile]], ti
                 records, heading_level=3,
                 plots={k: v for k, v in rel.items() if not k.startswith("learning:")},
                 learning_plots={k.split(":", 1)[1]: v for k, v in rel.items() if k.startswith("learning:")},
-                pending=pending_entries(profile, records) if profile is not None else ())
+                pending=pending_entries(profile, records) if profile is not None else (), extras=_extras(profile))
         except Exception as exc:  # one broken member must not hide the others
             lines += [f"Report failed: {type(exc).__name__}: {exc}", ""]
-    lines += claims_table(_group_records(top_dir, members))
+    lines += _group_sections(top_dir, members)
     path = top_dir / GROUP_FILE
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
+
+
+def _group_sections(top_dir: Path, members: Sequence[Union[str, Profile]]) -> List[str]:
+    """What the members' :class:`~vilc_tasks.bench.profiles.ReportExtras` add to a group (each
+    once), from every current record of the group."""
+    sections: List[Any] = []
+    for member in members:
+        extras = _extras(_member_profile(member)[1])
+        sections += [s for s in (extras.group_sections if extras is not None else ()) if s not in sections]
+    if not sections:
+        return []
+    records = _group_records(top_dir, members)
+    return [line for section in sections for line in section(records)]
 
 
 README_START, README_END = "<!-- results:start -->", "<!-- results:end -->"
@@ -195,7 +244,8 @@ README_START, README_END = "<!-- results:start -->", "<!-- results:end -->"
 def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Profile]], *, link: str) -> Path:
     """Rewrite the block between ``README_START`` and ``README_END`` in ``readme`` from the
     group's results under ``top_dir``: per member, how many of its entries are recorded, its
-    overall score table and (where it has them) its headroom, force-tracking and transfer tables, with
+    overall score table and (where it has them) its headroom table and the tables its profile's
+    extras add (:func:`~vilc_tasks.bench.tables.summary_tables`), with
     a link (``link``: the group README's path as the readme sees it) to everything else.
 
     Raises:
@@ -213,16 +263,14 @@ def update_readme(readme: Path, top_dir: Path, members: Sequence[Union[str, Prof
         name, profile = _member_profile(member)
         results = top_dir / name / RESULTS_FILE
         records = current_records(read_records(results), profile) if results.exists() else []
-        planned = len(plan_entries(profile)) if profile is not None else 0
+        planned = len(planned_keys(profile)) if profile is not None else 0
         done = len({entry_key(r) for r in records if r["status"] in DONE_STATUSES})
         lines += [f"**{name}**: {done} of {planned} entries recorded.", ""]
         if not records:
             continue
-        tables = summarise(records)
-        body = overall_table(tables) + headroom_table(tables) + force_tracking_table(tables) + transfer_table(tables)
+        body = summary_tables(summarise(records), _extras(profile))
         lines += [f"###{line[1:]}" if line.startswith("## ") else line for line in body]  # below the README's own
-    lines += [f"###{line[1:]}" if line.startswith("## ") else line
-              for line in claims_table(_group_records(top_dir, members))]
+    lines += [f"###{line[1:]}" if line.startswith("## ") else line for line in _group_sections(top_dir, members)]
     lines.append(README_END)
     head, rest = text.split(README_START, 1)
     readme.write_text(head + "\n".join(lines) + rest.split(README_END, 1)[1], encoding="utf-8")

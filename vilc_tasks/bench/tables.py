@@ -5,12 +5,15 @@ Cells of a mean over seeds read ``mean [lo, hi]``: the 95% percentile-bootstrap 
 
 - overall: per task, each agent's cost relative to the task's reference (one row names the
   reference agent) and the geometric mean over tasks with a stratified-bootstrap interval;
-- force tracking (tasks reporting ``force_mse``), with the thesis's ch. 9 figures;
-- transfer and fine-tuning (thesis Table 11.2), with the thesis's figures;
+- headroom (tasks with the tuned constant and the oracle recorded);
+- the tables a profile's :class:`~vilc_tasks.bench.profiles.ReportExtras` add (a study's own);
 - backend parity (tasks run on more than one simulator);
 - one table per task: return, cost relative to the reference, the task's metrics, samples,
-  wall-clock time and seeds; where agents learn in episodes (DEVILC, PILCO), the cost of each
-  training episode against what the other agents' evaluation episodes cost.
+  wall-clock time and seeds; where agents learn in episodes, the cost of each training
+  episode against what the other agents' evaluation episodes cost.
+
+The cell formats (:func:`fmt_number`, :func:`fmt_estimate`, :func:`fmt_ratio`,
+:func:`fmt_ratio_estimate`) and :func:`markdown_table` are those of every table, a study's too.
 """
 from __future__ import annotations
 
@@ -18,30 +21,37 @@ import math
 from datetime import datetime, timezone
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
-from vilc_tasks.bench.runner import DEFAULT_BACKEND, RESULTS_FILE, split_entry_task
+from vilc_tasks.bench.aggregate import PROFILE_PLOT, aggregate_table
+from vilc_tasks.bench.profiles import ReportExtras
+from vilc_tasks.bench.records import RESULTS_FILE, latest_records
+from vilc_tasks.bench.statistics import Estimate, bootstrap_ci
 from vilc_tasks.bench.summary import (
-    FALLBACK_REFERENCE, MIN_HEADROOM, ORACLE, REFERENCE_AGENTS, SETTLED, TUNED_REFERENCE, AgentSummary, Estimate,
-    bootstrap_ci, curve_samples_to_match, episode_costs, latest_records, overall_scores, short_task_labels, summarise,
-    success_rate, task_headroom, task_label,
+    FALLBACK_REFERENCE,
+    MIN_HEADROOM,
+    ORACLE,
+    REFERENCE_AGENTS,
+    TUNED_REFERENCE,
+    AgentSummary,
+    episode_costs,
+    overall_scores,
+    short_task_labels,
+    success_rate,
+    summarise,
+    task_headroom,
+    task_label,
 )
-from vilc_tasks.bench.thesis import TABLE_11_2_UNIT, thesis_figure
+from vilc_tasks.bench.tasks import DEFAULT_BACKEND, split_entry_task
 
 #: Metrics listed first in a task's table when it reports them.
 PREFERRED_METRICS = ("success", "max_deviation_m", "mean_deviation_m", "final_error_m")
-#: columns of the force-tracking table (thesis ch. 9), for tasks reporting ``force_mse``
-FORCE_TRACKING_METRICS = ("force_mse", "force_mse_phase1", "force_mse_phase2", "time_to_steady_state_s", SETTLED,
-                          "overshoot_n", "steady_state_variance", "motion_rmse_m")
-#: metrics of the force-tracking table printed beside the thesis's figure
-_THESIS_METRICS = ("force_mse", "time_to_steady_state_s")
-#: the agent whose evaluated return a fine-tuning has to reach (thesis Table 11.2)
-MATCH_TARGET = "mpvic"
 # how the legends read the interval of "Cost / ref" (the claims resample the reference's seeds too)
 COST_RATIO_INTERVAL = ("its interval resamples the agent's seeds against the reference's mean, so it can differ "
                        "from the interval of a claim, which pairs the two sides by seed (a paired t-interval on "
                        "the per-seed log ratios)")
 
 
-def _num(x: Optional[float]) -> str:
+def fmt_number(x: Optional[float]) -> str:
+    """A number in a table cell: 3 significant digits under 1, 2 decimals under 100, else whole."""
     if x is None or not math.isfinite(x):
         return "n/a"
     a = abs(x)
@@ -52,30 +62,33 @@ def _num(x: Optional[float]) -> str:
     return f"{x:.3g}"
 
 
-def _est(e: Estimate, fmt=_num) -> str:
+def fmt_estimate(e: Estimate, fmt=fmt_number) -> str:
     """``mean [lo, hi]``; the mean alone with one seed; "n/a" without a value."""
     if not math.isfinite(e.mean):
         return "n/a"
     return f"{fmt(e.mean)} [{fmt(e.lo)}, {fmt(e.hi)}]" if e.has_interval else fmt(e.mean)
 
 
-def _ratio(x: float) -> str:
+def fmt_ratio(x: float) -> str:
     """Cost ratios share one format so 0.996 does not print as a bare "1"."""
     if x is None or not math.isfinite(x):
         return "-"
     return f"{x:.2f}" if abs(x) < 100 else f"{x:.0f}"
 
 
-def _ratio_est(e: Estimate) -> str:
-    return _est(e, _ratio) if math.isfinite(e.mean) else "-"
+def fmt_ratio_estimate(e: Estimate) -> str:
+    """A ratio's mean with its interval ("-" without a value)."""
+    return fmt_estimate(e, fmt_ratio) if math.isfinite(e.mean) else "-"
 
 
-def _metric_order(names: Iterable[str]) -> List[str]:
+def metric_order(names: Iterable[str]) -> List[str]:
+    """Metric names, the :data:`PREFERRED_METRICS` first."""
     names = set(names)
     return [m for m in PREFERRED_METRICS if m in names] + sorted(names - set(PREFERRED_METRICS))
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> List[str]:
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> List[str]:
+    """A Markdown table's lines (a ``|`` in a cell becomes ``/``)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(cell.replace("|", "/") for cell in row) + " |" for row in rows]
     return lines
@@ -102,10 +115,10 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
                 cells.append(_status_cell(s))
             else:
                 rate = success_rate(s)
-                cells.append(_ratio(s.cost_ratio.mean) + ("" if rate is None else f" ({100 * rate:.0f}%)"))
+                cells.append(fmt_ratio(s.cost_ratio.mean) + ("" if rate is None else f" ({100 * rate:.0f}%)"))
         scored = sum(1 for t in tasks if refs[t])
         name = f"{score.agent} (privileged)" if score.agent == ORACLE else score.agent
-        body.append([name] + cells + [_ratio_est(score.aggregate), f"{score.aggregate.n}/{scored}"])
+        body.append([name] + cells + [fmt_ratio_estimate(score.aggregate), f"{score.aggregate.n}/{scored}"])
     legend = ", ".join(f"{labels[t]} = {task_label(t)}" for t in tasks)
     return (["## Overall: cost relative to the reference", "",
              "Per task: the agent's mean episode cost over the reference's (1 = as good as the reference, "
@@ -116,7 +129,7 @@ def overall_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "resampled within each task). In brackets, where the task says whether an episode succeeded: the "
              "share of successful evaluation episodes (push completed, drawer opened, water poured, force "
              "settled). Tasks: " + legend + ".", ""]
-            + _table(["Agent"] + [labels[t] for t in tasks] + ["Geo. mean [95% CI]", "Tasks"], body) + [""])
+            + markdown_table(["Agent"] + [labels[t] for t in tasks] + ["Geo. mean [95% CI]", "Tasks"], body) + [""])
 
 
 def headroom_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
@@ -131,8 +144,9 @@ def headroom_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         tuned = next(s for s in tables[task] if s.agent == TUNED_REFERENCE)
         k = ", ".join(f"{v:.0f}" for v in tuned.stiffness) if tuned.stiffness else ""
         n = sum(len(e) for e in room.episodes.values())
-        body.append([task_label(task), k, _num(room.tuned_cost), _num(room.oracle_cost), _ratio_est(room.headroom),
-                     f"{n} ({len(room.episodes)} seeds)", "under 5%: cannot tell learners apart" if room.flat else ""])
+        body.append([task_label(task), k, fmt_number(room.tuned_cost), fmt_number(room.oracle_cost),
+                     fmt_ratio_estimate(room.headroom), f"{n} ({len(room.episodes)} seeds)",
+                     "under 5%: cannot tell learners apart" if room.flat else ""])
     agents = sorted({s.agent for task in rooms for s in tables[task]
                      if s.status == "ok" and s.headroom_scores and s.agent not in (TUNED_REFERENCE, ORACLE)})
     scores = []
@@ -140,7 +154,7 @@ def headroom_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
         cells = []
         for task in rooms:
             s = next((r for r in tables[task] if r.agent == agent), None)
-            cells.append(_ratio_est(s.headroom_score) if s is not None and s.headroom_scores else "")
+            cells.append(fmt_ratio_estimate(s.headroom_score) if s is not None and s.headroom_scores else "")
         scores.append([agent] + cells)
     return (["## Headroom: how much a variable stiffness can win, and how much of it each agent gets", "",
              "tuned: the constant stiffness per adapted axis (N/m, mean over seeds) of lowest cost on training "
@@ -150,141 +164,12 @@ def headroom_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
              "episodes. Headroom: 1 - C_oracle / C_tuned, mean over seeds [95% interval]; a lower bound of what "
              f"the task lets a variable stiffness win. Under {MIN_HEADROOM:.0%} a task cannot tell learners apart.",
              ""]
-            + _table(["Task", "tuned K (N/m)", "C tuned", "C oracle", "Headroom [95% CI]", "Episodes", ""], body)
+            + markdown_table(["Task", "tuned K (N/m)", "C tuned", "C oracle", "Headroom [95% CI]", "Episodes", ""],
+                             body)
             + ["", "Headroom score (C_tuned - C_agent) / (C_tuned - C_oracle), paired by seed on the oracle's "
                    "episodes, mean over seeds [95% interval]: 0 = the tuned constant, 1 = the oracle, < 0 worse "
                    "than the constant.", ""]
-            + _table(["Agent"] + [task_label(t) for t in rooms], scores) + [""])
-
-
-def _thesis_cell(quantity: str, task: str, agent: str, scale: float = 1.0) -> str:
-    fig = thesis_figure(quantity, task, agent)
-    return "" if fig is None else _num(fig.value / scale)
-
-
-def force_tracking_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
-    """Force MSE (N^2), time to steady state (s), overshoot (N), ... of every agent on every
-    force-tracking task, next to the thesis's figures; empty if there is no such task."""
-    header, body = ["Task", "Agent"], []
-    for m in FORCE_TRACKING_METRICS:
-        header += [m, f"{m} (thesis)"] if m in _THESIS_METRICS else [m]
-    for task, rows in tables.items():
-        for s in rows:
-            if s.status != "ok" or "force_mse" not in s.metrics:
-                continue
-            row = [task_label(task), s.agent]
-            for m in FORCE_TRACKING_METRICS:
-                row.append(_est(s.metrics[m]) if m in s.metrics else "")
-                if m in _THESIS_METRICS:
-                    row.append(_thesis_cell(m, task, s.agent))
-            body.append(row)
-    if not body:
-        return []
-    return (["## Force tracking", "", "Contact force error against f_d (thesis ch. 9): MSE in N^2 over the "
-             "episode and per phase, time to steady state (s, within 0.3 N to the end; an episode that never "
-             "settles counts at its end, 5 s on SweepForceTracking, so the figure is then a lower bound), settled "
-             "(share of the episodes that settle), overshoot (N), "
-             "steady-state variance (N^2), motion RMS error (m); 'thesis': the figure ch. 9 prints for the "
-             "same controller and gains (hand-set = adaptive; its PILCO policy chooses the gains from the state "
-             "at every step, as pilco-feedback does, and stands beside pilco's held gains too).", ""]
-            + _table(header, body) + [""])
-
-
-def _curve_targets(s: AgentSummary, matched: AgentSummary) -> List[float]:
-    """The return each of ``s``'s curves is read against: ``matched``'s mean return on the
-    evaluation episodes that curve was evaluated on, or its mean return over all its episodes
-    for a curve that records none (or none that ``matched`` has)."""
-    seeds = s.curve_reset_seeds or ((),) * len(s.curves)
-    targets = [matched.return_on(r) for r in seeds]
-    return [t if math.isfinite(t) else matched.return_mean for t in targets]
-
-
-def _extra_samples(s: AgentSummary, matched: AgentSummary) -> str:
-    """Extra env steps (in units of the thesis's Table 11.2) ``s`` needs to reach ``matched``'s
-    evaluated return: each seed's curve against ``matched``'s return on the episodes that curve
-    was evaluated on (its mean return for a curve that records none)."""
-    unit = TABLE_11_2_UNIT
-    target = matched.return_mean
-    if s.fine_tuned_from or (s.curves and not s.transferred):
-        match = curve_samples_to_match(s.curves, _curve_targets(s, matched))
-        if match is None:
-            return "no curve"
-        if match.reached == len(match.per_seed):
-            return _est(Estimate(*(v / unit for v in match.estimate[:3]), match.estimate.n))
-        if match.reached == 0:
-            return f"> budget ({_num(match.budget / unit)})"
-        return f"> {_num(match.lower_bound / unit)} ({match.reached}/{len(match.per_seed)} seeds)"
-    if s.transferred:
-        # On the transfer source the agent's own learning counts; elsewhere it used none.
-        spent = s.source_samples if s.trained_on == s.task else 0.0
-        return _num(spent / unit) if s.return_mean >= target else f"> {_num(spent / unit)}"
-    return ""
-
-
-def match_targets(tables: Mapping[str, Sequence[AgentSummary]]) -> Dict[str, Dict[str, float]]:
-    """Task -> {label: return} of :data:`MATCH_TARGET` on the tasks that have fine-tuning
-    curves: its mean return on the evaluation episodes those curves were evaluated on (the
-    return they are read against, averaged over the curves), for the learning-curve plots."""
-    out: Dict[str, Dict[str, float]] = {}
-    for task, rows in tables.items():
-        ok = [s for s in rows if s.status == "ok"]
-        matched = next((s for s in ok if s.agent == MATCH_TARGET), None)
-        tuned = [s for s in ok if s.fine_tuned_from and s.curves]
-        if matched is None or not tuned or not math.isfinite(matched.return_mean):
-            continue
-        targets = [t for s in tuned for t in _curve_targets(s, matched)]
-        out[task] = {f"{MATCH_TARGET} (evaluated, the curves' episodes)": float(sum(targets) / len(targets))}
-    return out
-
-
-def _fails(s: AgentSummary) -> bool:
-    """Whether an agent costs more than its task's reference on every seed's interval (the
-    interval of its cost ratio lies above 1): a target it sets says little about transfer."""
-    return s.cost_ratio.has_interval and s.cost_ratio.lo > 1.0
-
-
-def transfer_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
-    """Per task: each transferred agent's return (its transfer score) and each fine-tuning's
-    extra samples to reach :data:`MATCH_TARGET`'s evaluated return, next to the thesis's
-    Table 11.2; empty without transferred or fine-tuned agents."""
-    body = []
-    for task, rows in tables.items():
-        ok = [s for s in rows if s.status == "ok"]
-        shown = [s for s in ok if s.transferred or s.fine_tuned_from]
-        if not shown:
-            continue
-        matched = next((s for s in ok if s.agent == MATCH_TARGET), None)
-        for s in sorted(shown, key=lambda s: (bool(s.fine_tuned_from), s.agent)):
-            how = (f"fine-tuned from {s.fine_tuned_from}" if s.fine_tuned_from
-                   else "learnt here" if s.trained_on == task else f"from {task_label(s.trained_on)}")
-            extra = _extra_samples(s, matched) if matched is not None and math.isfinite(matched.return_mean) else "-"
-            if s.fine_tuned_from and matched is not None and _fails(matched):
-                extra += f" (target: {MATCH_TARGET} failing, {_ratio(matched.cost_ratio.mean)} of the reference's cost)"
-            thesis = _thesis_cell("extra_samples", task, s.agent)
-            if thesis and thesis != "0":  # the table's x1e5, and the x1e4 its prose implies
-                thesis = f"{thesis} (x1e4 read: {_thesis_cell('extra_samples', task, s.agent, scale=10.0)})"
-            body.append([task_label(task), s.agent, how, _est(s.ret), _ratio_est(s.cost_ratio), extra, thesis])
-    if not body:
-        return []
-    return (["## Transfer and fine-tuning", "",
-             "Transferred agents learnt once per seed on the source task and act on every task with no retraining "
-             "('learnt here' on the source itself): their return is the transfer score. A fine-tuning starts from "
-             "a transferred agent and trains further on the task, evaluating as it goes. Extra samples: the env "
-             f"steps (x{TABLE_11_2_UNIT:.0e}, the unit of thesis Table 11.2) until the agent's evaluated return "
-             f"reaches {MATCH_TARGET}'s on the task: the first point of each seed's fine-tuning curve from which it "
-             "stays at or above it (not its first crossing), "
-             f"mean over seeds [95% CI], each seed's curve (evaluated on the first few evaluation episodes of that "
-             f"seed) read against {MATCH_TARGET}'s return on those same episodes; '> budget' when no seed's does, "
-             "'> N (k/n seeds)' when k of n do (N counts the others at their budget); "
-             "for a transferred agent, the samples it "
-             "learnt with on the source, or 0 elsewhere, when it matches with no more. Where the target is "
-             f"{MATCH_TARGET} failing (its cost ratio's interval lies above 1), the cell says so: reaching it "
-             "says little about transfer. Table 11.2 says x1e5, "
-             "but its prose gives SAC 500 000 and PETS and MPVIC 100 000 samples on task a, a tenth of the "
-             "table's task-a column (50 and 10): read as x1e4, its figures are a tenth of those; both "
-             "readings are given.", ""]
-            + _table(["Task", "Agent", "Training", "Return", "Cost / ref", f"Extra samples to {MATCH_TARGET} (x1e5)",
-                      "Thesis (x1e5)"], body) + [""])
+            + markdown_table(["Agent"] + [task_label(t) for t in rooms], scores) + [""])
 
 
 def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
@@ -303,31 +188,31 @@ def parity_table(tables: Mapping[str, Sequence[AgentSummary]]) -> List[str]:
             if DEFAULT_BACKEND not in per or not any(b in per for b in others):
                 continue
             values = {"return": {b: s.return_mean for b, s in per.items()}}
-            for m in _metric_order({m for s in per.values() for m in s.metrics}):
+            for m in metric_order({m for s in per.values() for m in s.metrics}):
                 values[m] = {b: s.metrics[m][0] for b, s in per.items() if m in s.metrics}
             for m, vals in values.items():
                 if DEFAULT_BACKEND not in vals:
                     continue
-                row = [task_label(task_id), agent, m, _num(vals[DEFAULT_BACKEND])]
+                row = [task_label(task_id), agent, m, fmt_number(vals[DEFAULT_BACKEND])]
                 for b in others:
                     v = vals.get(b, math.nan)
                     r = vals[DEFAULT_BACKEND]
                     ratio = v / r if math.isfinite(v) and r not in (0.0,) and math.isfinite(r) else math.nan
-                    row += [_num(v), _num(ratio)]
+                    row += [fmt_number(v), fmt_number(ratio)]
                 body.append(row)
     if not body:
         return []
     header = ["Task", "Agent", "Metric", DEFAULT_BACKEND] + [c for b in others for c in (b, f"{b} / {DEFAULT_BACKEND}")]
     return (["## Backend parity", "", "The same agents with the same seeds on each simulator: mean over seeds of "
              "the return and of each task metric; the ratio is the other backend's value over robosuite's.", ""]
-            + _table(header, body) + [""])
+            + markdown_table(header, body) + [""])
 
 
 
 
 def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
     """One task's table (best cost ratio first) and the notes of skipped or failed agents."""
-    metric_names = _metric_order({m for r in rows for m in r.metrics})
+    metric_names = metric_order({m for r in rows for m in r.metrics})
     scored = any(s.headroom_scores for s in rows)
     header = (["Agent", "Return", "Cost / ref"] + (["Headroom score"] if scored else []) + ["Median cost"]
               + metric_names + ["Samples", "Wall (s)", "Seeds"])
@@ -339,16 +224,16 @@ def task_table(task: str, rows: Sequence[AgentSummary]) -> List[str]:
             notes.append(f"- {s.agent}: {label}: {s.note}")
             continue
         name = f"{s.agent} (privileged)" if s.agent == ORACLE else s.agent
-        body.append([name, _est(s.ret), _ratio_est(s.cost_ratio)]
-                    + ([_ratio_est(s.headroom_score) if s.headroom_scores else ""] if scored else [])
-                    + [_num(s.median_episode_cost)]
-                    + [_est(s.metrics[m]) if m in s.metrics else "" for m in metric_names]
-                    + [f"{s.samples:.0f}", _num(s.wall_time_s), str(len(s.seeds))])
+        body.append([name, fmt_estimate(s.ret), fmt_ratio_estimate(s.cost_ratio)]
+                    + ([fmt_ratio_estimate(s.headroom_score) if s.headroom_scores else ""] if scored else [])
+                    + [fmt_number(s.median_episode_cost)]
+                    + [fmt_estimate(s.metrics[m]) if m in s.metrics else "" for m in metric_names]
+                    + [f"{s.samples:.0f}", fmt_number(s.wall_time_s), str(len(s.seeds))])
         if s.note:
             notes.append(f"- {s.agent}: {s.note}")
     reference = next((s.reference for s in rows if s.reference), "")
     lines = [f"## {task}", "", f"Reference: {reference or 'none (no fixed-stiffness or hand-set baseline ran)'}.", ""]
-    lines += _table(header, body) + [""]
+    lines += markdown_table(header, body) + [""]
     return lines + (notes + [""] if notes else [])
 
 
@@ -359,8 +244,8 @@ _EPISODE_COST = {"episode_costs": ("summed cost", None), "episode_force_mse": ("
 
 def learning_episodes_table(task: str, records: Sequence[Mapping[str, Any]],
                             rows: Sequence[AgentSummary]) -> List[str]:
-    """The cost of every training episode of the agents that learn in episodes (DEVILC,
-    PILCO; thesis figs. 9.5 and 10.7), mean over seeds with its interval, above what each
+    """The cost of every training episode of the agents that learn in episodes (the train stats
+    of :data:`~vilc_tasks.bench.summary.LEARNING_CURVE_KEYS`), mean over seeds with its interval, above what each
     agent's evaluation episodes cost (the fixed baselines, the hand-set gains and the learnt
     policy itself). Empty if no agent on ``task`` learns in episodes."""
     learners = episode_costs(records).get(task, {})
@@ -370,29 +255,30 @@ def learning_episodes_table(task: str, records: Sequence[Mapping[str, Any]],
     key = learners[names[0]][0]
     meaning, metric = _EPISODE_COST[key]
     length = max(len(r) for _, runs in learners.values() for r in runs)
-    # the episodes every learner's seeds ran at random: DEVILC's episode_kinds, PILCO's episode_random
+    # the episodes every learner's seeds ran at random: train stats' episode_kinds, or episode_random
     kinds: Dict[int, str] = {}
     for rec in latest_records(records):
         if rec["task"] == task and rec["agent"] in learners and rec["status"] == "ok":
             stats = rec.get("train_stats") or {}
-            listed = stats.get("episode_kinds") or ["random" if r else "policy" for r in stats.get("episode_random", ())]
+            listed = (stats.get("episode_kinds")
+                      or ["random" if r else "policy" for r in stats.get("episode_random", ())])
             for i, kind in enumerate(listed):
                 kinds[i] = kind if kinds.get(i, kind) == kind else "mixed"
     body = []
     for i in range(length):
         label = f"{i + 1} (random)" if kinds.get(i) == "random" else str(i + 1)
-        body.append([label] + [_est(bootstrap_ci([r[i] for r in learners[a][1] if len(r) > i])) for a in names])
+        body.append([label] + [fmt_estimate(bootstrap_ci([r[i] for r in learners[a][1] if len(r) > i])) for a in names])
     for s in rows:
         if s.status != "ok" or (s.agent not in learners and s.samples > 0):
             continue
         value = s.metrics.get(metric) if metric else Estimate(-s.ret.mean, -s.ret.hi, -s.ret.lo, s.ret.n)
         if value is not None:  # a learnt policy's in its own column, a baseline's in every column
-            body.append([f"evaluated: {s.agent}"] + [_est(value) if s.agent == a or s.agent not in learners
+            body.append([f"evaluated: {s.agent}"] + [fmt_estimate(value) if s.agent == a or s.agent not in learners
                                                        else "" for a in names])
     seeds = {a: len(learners[a][1]) for a in names}
     return ([f"Training episodes: the {meaning} of each learning episode, mean over seeds; below, the {meaning} "
              "of an evaluation episode of each agent that did not learn here, and of the learnt policy.", ""]
-            + _table(["Episode"] + [f"{a} ({seeds[a]} seeds)" for a in names], body) + [""])
+            + markdown_table(["Episode"] + [f"{a} ({seeds[a]} seeds)" for a in names], body) + [""])
 
 
 def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
@@ -403,8 +289,8 @@ def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
     for agent, task, seed in pending:
         by_pair.setdefault((task, agent), []).append(int(seed))
     return ([f"## Pending ({len(pending)} entries)", ""]
-            + [f"- {task_label(task)}: {agent}, seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, sorted(seeds)))}"
-               for (task, agent), seeds in sorted(by_pair.items())] + [""])
+            + [f"- {task_label(task)}: {agent}, seed{'s' if len(seeds) > 1 else ''} "
+               f"{', '.join(map(str, sorted(seeds)))}" for (task, agent), seeds in sorted(by_pair.items())] + [""])
 
 
 def leaderboard_sections(
@@ -414,14 +300,16 @@ def leaderboard_sections(
     learning_plots: Optional[Mapping[str, str]] = None,
     pending: Sequence[Sequence[Any]] = (),
     heading_level: int = 2,
+    extras: Optional[ReportExtras] = None,
 ) -> List[str]:
     """The leaderboard's tables as Markdown lines (no title); ``plots`` and ``learning_plots``
-    map task id -> image path; ``heading_level`` sets the depth of the sections' headings."""
+    map task id -> image path; ``heading_level`` sets the depth of the sections' headings;
+    ``extras`` adds a profile's own tables (after the headroom table)."""
     tables = summarise(records)
     if not tables:
         lines = ["No results yet.", ""]
     else:
-        lines = overall_table(tables) + headroom_table(tables) + force_tracking_table(tables) + transfer_table(tables) + parity_table(tables)
+        lines = summary_tables(tables, extras, (plots or {}).get(PROFILE_PLOT)) + parity_table(tables)
         for task, rows in tables.items():
             lines += task_table(task, rows)
             if plots and task in plots:
@@ -432,6 +320,16 @@ def leaderboard_sections(
     lines += pending_lines(pending)
     extra = "#" * (heading_level - 2)
     return [extra + line if line.startswith("## ") else line for line in lines]
+
+
+def summary_tables(tables: Mapping[str, Sequence[AgentSummary]], extras: Optional[ReportExtras] = None,
+                   profile_plot: Optional[str] = None) -> List[str]:
+    """The tables across tasks: overall, headroom, the aggregate over the tasks with headroom
+    (with the performance profiles' image ``profile_plot``), and those ``extras`` add."""
+    lines = overall_table(tables) + headroom_table(tables) + aggregate_table(tables, profile_plot)
+    for section in extras.sections if extras is not None else ():
+        lines += section(tables)
+    return lines
 
 
 def code_line(records: Sequence[Mapping[str, Any]]) -> str:
@@ -455,10 +353,11 @@ def leaderboard_markdown(
     source: str = RESULTS_FILE,
     learning_plots: Optional[Mapping[str, str]] = None,
     pending: Sequence[Sequence[Any]] = (),
+    extras: Optional[ReportExtras] = None,
 ) -> str:
     """The Markdown leaderboard; ``plots`` and ``learning_plots`` map task id -> image path
     (stiffness profiles, learning curves) relative to the file; ``pending`` lists the
-    (agent, task, seed) entries still to run."""
+    (agent, task, seed) entries still to run; ``extras`` adds a profile's own tables."""
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         f"# {title}", "",
@@ -471,4 +370,4 @@ def leaderboard_markdown(
         "Wall: train + evaluation time per seed (s).", "",
     ]
     return "\n".join(lines + leaderboard_sections(records, plots=plots, learning_plots=learning_plots,
-                                                  pending=pending))
+                                                  pending=pending, extras=extras))

@@ -10,7 +10,6 @@ shipped JSON files under ``configs/`` also load by path through robosuite's
 """
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import Any, Dict
 
@@ -25,8 +24,6 @@ from vilc_tasks.controllers.config import (
 )
 from vilc_tasks.controllers.registry import CONTROLLERS, ControllerEntry, controller, controller_names
 
-#: controller name -> law type, read off :data:`CONTROLLERS` (prefer ``controller_names()``)
-CONFIG_NAMES: Dict[str, str] = {e.name: e.law_type for e in CONTROLLERS.values()}
 # robots robosuite ships whose gripper mounts the default parallel-jaw controller
 SINGLE_ARM_ROBOTS = ("Panda", "Sawyer", "UR5e", "IIWA", "Kinova3", "Jaco")
 
@@ -82,17 +79,8 @@ def load_config(name: str, robot: str = "Panda", **overrides: Any) -> Dict[str, 
     return {"type": raw["type"], "body_parts": {"right": part}}
 
 
-def __getattr__(name: str) -> Any:
-    # the former law type -> config class table, now read off CONTROLLERS
-    if name == "CONFIG_CLASSES":
-        warnings.warn("vilc_tasks.controllers.CONFIG_CLASSES is deprecated: use "
-                      "registry.controller_for_law(kind).config_class", DeprecationWarning, stacklevel=2)
-        return {e.law_type: e.config_class for e in CONTROLLERS.values()}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 __all__ = [
-    "CONFIG_DIR", "CONFIG_NAMES", "CONTROLLERS", "SINGLE_ARM_ROBOTS", "ConfigError", "ControllerEntry", "HFMCConfig", "LawConfig",
+    "CONFIG_DIR", "CONTROLLERS", "SINGLE_ARM_ROBOTS", "ConfigError", "ControllerEntry", "HFMCConfig", "LawConfig",
     "TankConfig", "VICConfig", "VICForceConfig", "check_robot", "config_path", "controller", "controller_names",
     "law_settings", "load_config",
 ]

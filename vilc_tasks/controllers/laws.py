@@ -17,7 +17,6 @@ configs in :data:`~vilc_tasks.controllers.registry.CONTROLLERS`.
 """
 from __future__ import annotations
 
-import warnings
 from typing import Any, Dict, Optional, Protocol, Tuple
 
 import numpy as np
@@ -523,12 +522,6 @@ class LawFacade:
         return self.ctrl.adaptive_law
 
     @property
-    def law(self) -> Any:
-        """Deprecated name of :attr:`adaptive_law` ("law" also names the whole control law)."""
-        warnings.warn("the arm's .law is now .adaptive_law", DeprecationWarning, stacklevel=2)
-        return self.ctrl.adaptive_law
-
-    @property
     def tank(self) -> Any:
         return self.ctrl.tank
 
@@ -552,16 +545,3 @@ class LawFacade:
     def set_stiffness(self, K: np.ndarray) -> None:
         """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
         self.ctrl.set_stiffness(K)
-
-
-def __getattr__(name: str) -> Any:
-    # the law table and its constructor moved to the controllers' one table
-    if name in ("LAWS", "make_law"):
-        from vilc_tasks.controllers import registry
-
-        warnings.warn(f"vilc_tasks.controllers.laws.{name} is deprecated: use vilc_tasks.controllers.registry "
-                      "(CONTROLLERS, make_law)", DeprecationWarning, stacklevel=2)
-        if name == "make_law":
-            return registry.make_law
-        return {e.law_type: (e.config_class, e.law_class) for e in registry.CONTROLLERS.values()}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -20,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-# the small-matrix kernels live in linalg; their names stay importable from here
-from vilc_tasks.controllers.linalg import cholesky, cholesky_solve, cross3, kernel, mm, mv  # noqa: F401
+from vilc_tasks.controllers.linalg import cholesky, cholesky_solve, cross3, kernel, mm, mv
 
 Array = Any  # numpy array or torch tensor
 

@@ -11,7 +11,7 @@ observations (``obs_mode="state"``: the agent's qpos and qvel, then our flat obs
 under ``extra/vilc``), ``reward_mode="dense"`` (= -C of :func:`vilc_tasks.specs.reward`) and
 the agent's action ``[our law's action, gripper (1, Panda with fingers)]``. The gymnasium
 interface of :class:`vilc_tasks.envs.VilcEnv` (``gym.make("vilc/<Task>-v0",
-backend="maniskill")``) uses :meth:`VilcManiSkillEnv.vilc_reset` / :meth:`vilc_step`.
+backend="maniskill")``) uses :meth:`ManiSkillTask.vilc_reset` / :meth:`vilc_step`.
 """
 from __future__ import annotations
 
@@ -28,11 +28,16 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 from vilc_tasks.checks import finite_action
 from vilc_tasks.controllers.config import ConfigError
 from vilc_tasks.controllers.laws import rng_words, set_rng_words
-from vilc_tasks.core import TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation
+from vilc_tasks.core import TaskCoreBase, TaskHooks, law_overrides
 from vilc_tasks.maniskill.robots import Panda, task_agent
 from vilc_tasks.maniskill.state import from_tensors, to_tensors, unflatten_state
-from vilc_tasks.specs.base import TaskSpec
-from vilc_tasks.specs.registry import SpecOf, register_task, variant_suffixes  # noqa: F401 (register_task for the task files)
+from vilc_tasks.specs.base import TABLE_TOP, TaskSpec
+from vilc_tasks.specs.registry import (  # noqa: F401 (register_task for the task files)
+    SpecOf,
+    register_task,
+    variant_suffixes,
+)
+
 
 def _get(obj: Any, path: str) -> Any:
     for name in path.split("."):
@@ -85,7 +90,7 @@ class ManiSkillTaskCore(TaskCoreBase):
     """:class:`~vilc_tasks.core.TaskCoreBase` on ManiSkill: the arm is our control mode's
     controller; external forces are applied at the end-effector every physics substep."""
 
-    def __init__(self, env: "VilcManiSkillEnv", spec: TaskSpec, alpha_Q: Optional[float],
+    def __init__(self, env: "ManiSkillTask", spec: TaskSpec, alpha_Q: Optional[float],
                  alpha_R: Optional[float], q_mode: Optional[str] = None) -> None:
         super().__init__(spec, alpha_Q, alpha_R, q_mode)
         self.env = env
@@ -95,6 +100,10 @@ class ManiSkillTaskCore(TaskCoreBase):
         ctrl = self.env.agent.controller
         return ctrl.controllers["arm"] if hasattr(ctrl, "controllers") else ctrl
 
+    def substeps_in(self, seconds: float) -> int:
+        """The number of physics substeps (``sim_freq``) lasting ``seconds``."""
+        return int(round(seconds * self.env.sim_freq))
+
     def substep(self) -> None:
         """Physics substep without an env step (the law runs, the external force acts)."""
         env = self.env
@@ -102,31 +111,12 @@ class ManiSkillTaskCore(TaskCoreBase):
         env.apply_external_force_now()
         env.scene.step()
 
-    def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
-        """Level the tool, move it stiffly towards ``target`` (m, world; default: stay) for
-        ``seconds`` and take the pose reached as home (as on robosuite)."""
-        arm = self.arm
-        start = arm.state.pos
-        end = start if target is None else np.asarray(target, dtype=float)
-        arm.set_reference(start, level_orientation(arm.state.rot, yaw))
-        vic = hasattr(arm.ctrl, "stiffness")
-        if vic:
-            saved = arm.stiffness.copy()
-            arm.set_stiffness(arm.k_max)
-        n = int(round(seconds * self.env.sim_freq))
-        for i in range(n):
-            arm.set_reference(start + min(1.0, 2.0 * i / n) * (end - start))
-            self.substep()
-        if vic:
-            arm.set_stiffness(saved)
-        self.take_home()
-
     def apply_external_force(self, force: np.ndarray) -> None:
         """Set the external force (N, world) acting as a pure force at the end-effector point from now on."""
         self.external_force = np.asarray(force, dtype=float).copy()
 
 
-class VilcManiSkillEnv(TaskHooks, BaseEnv):
+class ManiSkillTask(TaskHooks, BaseEnv):
     """Base of our ManiSkill tasks. A task is registered with ``@register_task(<Task>Params)``
     (which registers ``VILC-<Task>-v1`` and its controller variants with ManiSkill), sets
     ``AGENT`` (agent class), builds its scene (``_load_objects``, ``_init_objects``) and fills in
@@ -263,6 +253,11 @@ class VilcManiSkillEnv(TaskHooks, BaseEnv):
             self.core.seed(int(seed if np.isscalar(seed) else seed[0]))
         if options and "reset_to_env_states" in options:
             return self._reset_to_state(seed, options)
+        if seed is not None:
+            # A seeded reset rebuilds the scene: PhysX keeps contact data of the last episode
+            # across a plain reset, and the second episode from one seed then left the first's
+            # path at the first contact (Push and DrawerOpening, ~5 N at step 6). About 0.2 s.
+            options = {**(options or {}), "reconfigure": True}
         obs, info = super().reset(seed=seed, options=options)
         parts = getattr(self.agent.controller, "controllers", {})
         if "gripper" in parts:  # the gripper's drive target would otherwise persist from the last episode

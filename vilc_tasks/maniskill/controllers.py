@@ -27,9 +27,9 @@ from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
 from vilc_tasks.controllers.laws import ArmStateBase, LawFacade, Snapshot, optional_entry, optional_value
+from vilc_tasks.controllers.linalg import kernel, mm, mv
 from vilc_tasks.controllers.registry import make_law
 from vilc_tasks.controllers.sensing import GRAVITY, external_wrench
-from vilc_tasks.controllers.linalg import kernel, mm, mv
 from vilc_tasks.controllers.vic import task_space_inertia
 from vilc_tasks.maniskill.state import from_tensors, to_tensors
 

@@ -24,7 +24,7 @@ State: the agents add our controller's state (law, readings, cached model, torqu
 ``get_controller_state()`` under the part's uid, which ManiSkill's ``env.get_state_dict()``
 stores as ``"controller"``; ``set_controller_state()`` restores it. ManiSkill 3.0.1's
 ``BaseEnv.set_state_dict`` does not call it: our tasks do
-(:meth:`vilc_tasks.maniskill.base.VilcManiSkillEnv.set_state_dict`); in ManiSkill's own tasks
+(:meth:`vilc_tasks.maniskill.base.ManiSkillTask.set_state_dict`); in ManiSkill's own tasks
 call ``env.agent.set_controller_state(state["controller"])`` after ``env.set_state_dict(state)``.
 The controller's observation (``get_proprioception``) is unchanged.
 """

@@ -1,9 +1,9 @@
 """Shared pieces of the robosuite tasks, used by composition (each task subclasses
 robosuite's ``ManipulationEnv`` directly, one level deep).
 
-:class:`TaskCore` owns the task's spec, cost weights and random generator and
+:class:`RobosuiteTaskCore` owns the task's spec, cost weights and random generator and
 knows how to read the VIC state, apply external forces at the end-effector and
-assemble the flat observation.
+assemble the flat observation; :class:`RobosuiteTask` is the task side every task mixes in.
 """
 from __future__ import annotations
 
@@ -15,12 +15,10 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.observables import Observable, sensor
 
 from vilc_tasks.controllers import SINGLE_ARM_ROBOTS, check_robot, load_config
-from vilc_tasks.core import (  # noqa: F401 (TABLE_TOP re-exported)
-    TABLE_TOP, TaskCoreBase, TaskHooks, law_overrides, level_orientation, scale_weights)
+from vilc_tasks.core import TaskCoreBase, TaskHooks, law_overrides, scale_weights
 from vilc_tasks.robosuite.controllers import HeldSubstep, apply_point_force
-from vilc_tasks.specs.base import TaskSpec, check_kwargs
+from vilc_tasks.specs.base import TABLE_TOP, TaskSpec, check_kwargs
 from vilc_tasks.specs.registry import SpecOf, register_task  # noqa: F401 (register_task for the task files)
-
 
 #: robosuite keyword arguments every task accepts and forwards unchanged
 ROBOSUITE_KWARGS = (
@@ -87,7 +85,7 @@ def setup_task(
     task_kwargs: Sequence[str] = (),
 ) -> Dict[str, Any]:
     """Validate a task's extra keyword arguments and robot, store robosuite's task-level settings
-    (:data:`TASK_LEVEL_DEFAULTS`) on ``env``, attach its :class:`TaskCore` as ``env.core`` and
+    (:data:`TASK_LEVEL_DEFAULTS`) on ``env``, attach its :class:`RobosuiteTaskCore` as ``env.core`` and
     return the keyword arguments for ``ManipulationEnv.__init__``. ``task_kwargs`` (the task's
     own keyword arguments, already taken) are named among the valid ones in the error."""
     own = {k: kwargs.pop(k, v) for k, v in VILC_TASK_KWARGS.items()}
@@ -100,8 +98,8 @@ def setup_task(
     env.reward_scale = settings["reward_scale"]
     env.reward_shaping = True
     env.use_object_obs = bool(settings["use_object_obs"])
-    env.core = TaskCore(env, spec, alpha_Q, alpha_R, q_mode=own["q_mode"], controller=controller,
-                        controller_overrides=controller_overrides, robot=robot, reward_scale=env.reward_scale)
+    env.core = RobosuiteTaskCore(env, spec, alpha_Q, alpha_R, q_mode=own["q_mode"], controller=controller,
+                                 controller_overrides=controller_overrides, robot=robot, reward_scale=env.reward_scale)
     return dict(
         robots=robots, controller_configs=controller_configs or env.core.controller_config,
         gripper_types=gripper_types, control_freq=control_freq, horizon=horizon or spec.horizon,
@@ -121,9 +119,9 @@ def table_model(env: Any, objects: Sequence[Any] = (), friction: float = 1.0) ->
                             mujoco_objects=list(objects))
 
 
-class VilcTask(TaskHooks):
+class RobosuiteTask(TaskHooks):
     """The robosuite-side task every task shares; mixed in before ``ManipulationEnv``
-    (``@register_task(PushParams) class Push(PushTaskMixin, VilcTask, ManipulationEnv)``).
+    (``@register_task(PushParams) class Push(PushTaskMixin, RobosuiteTask, ManipulationEnv)``).
 
     A task sets ``GRIPPER_TYPES`` and ``GRIPPER_COMMAND``, builds its scene (``_load_model``,
     ``_setup_references``) and fills in the hooks of :class:`~vilc_tasks.core.TaskHooks`; this
@@ -261,9 +259,9 @@ class VilcTask(TaskHooks):
         return self.sim.render(camera_name="frontview", width=480, height=360)[::-1]
 
 
-class TaskCore(TaskCoreBase):
-    """:class:`~vilc_tasks.core.TaskCoreBase` on robosuite: the arm part, the pre-episode
-    settle, external forces through ``xfrc_applied`` and the gripper command.
+class RobosuiteTaskCore(TaskCoreBase):
+    """:class:`~vilc_tasks.core.TaskCoreBase` on robosuite: the arm part, the physics substep
+    of the pre-episode settle, external forces through ``xfrc_applied`` and the gripper command.
 
     Args:
         env: the robosuite environment that owns this core.
@@ -309,27 +307,18 @@ class TaskCore(TaskCoreBase):
     def arm(self) -> Any:
         return self.env.robots[0].part_controllers["right"]
 
-    def settle(self, seconds: float = 0.6, target: Optional[np.ndarray] = None, yaw: float = 0.0) -> None:
-        """Level the tool, move it stiffly towards ``target`` (m, world; default: stay) for
-        ``seconds`` and take the pose reached as home; ``yaw`` (rad) turns the tool about the
-        vertical. Runs before t = 0 of the episode."""
-        arm = self.arm
-        start = arm.state.pos
-        end = start if target is None else np.asarray(target, dtype=float)
-        arm.set_reference(start, level_orientation(arm.state.rot, yaw))
-        saved = arm.stiffness.copy()
-        arm.set_stiffness(arm.k_max)
+    def substeps_in(self, seconds: float) -> int:
+        """The number of MuJoCo steps (``model_timestep``) lasting ``seconds``."""
+        return int(round(seconds / self.env.model_timestep))
+
+    def substep(self) -> None:
+        """One MuJoCo step outside an env step: the robot's controllers run on a held action (the
+        law keeps its reference and gains: ``set_goal`` is not called), the applied force acts."""
         env = self.env
         robot = env.robots[0]
-        hold = np.zeros(robot.action_dim)  # stiffness action ignored: set_goal is not called here
-        n = int(round(seconds / env.model_timestep))
-        for i in range(n):
-            arm.set_reference(start + min(1.0, 2.0 * i / n) * (end - start))
-            env.sim.step1()
-            robot.control(hold, policy_step=False)
-            env.sim.step2()
-        arm.set_stiffness(saved)
-        self.take_home()
+        env.sim.step1()
+        robot.control(np.zeros(robot.action_dim), policy_step=False)
+        env.sim.step2()
 
     def apply_external_force(self, force: np.ndarray) -> None:
         """Apply ``force`` (N, world) as a pure force at the end-effector point (no torque about it)."""

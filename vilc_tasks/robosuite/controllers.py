@@ -9,7 +9,6 @@ and writes torques.
 """
 from __future__ import annotations
 
-import warnings
 from typing import Any, Dict
 
 import mujoco
@@ -294,14 +293,6 @@ def part_class(kind: str) -> type:
     """robosuite's arm part class of law type ``kind`` ("VIC", "VIC_FORCE", "HFMC"), as the
     controllers' table (:data:`~vilc_tasks.controllers.registry.CONTROLLERS`) declares it."""
     return controller_for_law(kind).robosuite_part_class()
-
-
-def __getattr__(name: str) -> Any:
-    if name == "PART_CONTROLLERS":
-        warnings.warn("vilc_tasks.robosuite.controllers.PART_CONTROLLERS is deprecated: use part_class(kind)",
-                      DeprecationWarning, stacklevel=2)
-        return {kind: part_class(kind) for kind in law_types()}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @register_composite_controller

@@ -39,7 +39,12 @@ from typing import Any, Dict, Mapping, Sequence, Tuple
 import numpy as np
 
 from vilc_tasks.controllers.config import AXES, ConfigError
-from vilc_tasks.controllers.vic import action_to_log_range, action_to_stiffness, log_range_to_action, stiffness_to_action
+from vilc_tasks.controllers.vic import (
+    action_to_log_range,
+    action_to_stiffness,
+    log_range_to_action,
+    stiffness_to_action,
+)
 
 Array = Any
 
@@ -52,6 +57,8 @@ F_EXT_TIMINGS = ("ended", "ahead")
 Q_MODES = ("constant", "linear")
 #: slope of ``q_mode="linear"`` (1/m): Q (1 + LINEAR_Q_SLOPE ||ds_pos||), Q doubles at 1 cm (module docstring)
 LINEAR_Q_SLOPE = 100.0
+#: height of the table surface in every task (m, world frame, both backends)
+TABLE_TOP = 0.8
 
 
 @dataclass(frozen=True)

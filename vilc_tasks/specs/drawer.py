@@ -1,7 +1,7 @@
 """Backend-neutral logic of DrawerOpening: parameters, the pull reference, success, observation, metrics.
 
 Both backends (:class:`vilc_tasks.robosuite.tasks.DrawerOpening`,
-:class:`vilc_tasks.maniskill.tasks.drawer_opening.DrawerOpeningEnv`) mix in
+:class:`vilc_tasks.maniskill.tasks.drawer_opening.DrawerOpening`) mix in
 :class:`DrawerTaskMixin` and keep only the simulator reads (:meth:`DrawerTaskMixin.opening`)
 and the scene building. No simulator is imported here.
 """

@@ -1,7 +1,7 @@
 """Backend-neutral part of Push: spec, parameters, the push reference, the cube's error and success,
 observation, metrics.
 
-Both backends (:class:`vilc_tasks.robosuite.tasks.Push`, :class:`vilc_tasks.maniskill.tasks.push.PushEnv`)
+Both backends (:class:`vilc_tasks.robosuite.tasks.Push`, :class:`vilc_tasks.maniskill.tasks.push.Push`)
 mix in :class:`PushTaskMixin` and keep the simulator reads (:meth:`PushTaskMixin.cube_pos`)
 and the scene building. No simulator is imported here.
 """
@@ -12,8 +12,7 @@ from typing import Any, Dict, Tuple
 
 import numpy as np
 
-from vilc_tasks.core import TABLE_TOP
-from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.base import TABLE_TOP, CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
 PUSH = TaskSpec(name="Push", adapted_dofs=("x", "y"), fixed_stiffness=(20.0, 20.0, 1000.0), horizon=40,

@@ -2,7 +2,7 @@
 the per-substep log and the force-tracking metrics.
 
 Both backends (:class:`vilc_tasks.robosuite.tasks.SweepForceTracking`,
-:class:`vilc_tasks.maniskill.tasks.sweep_force_tracking.SweepForceTrackingEnv`) mix in
+:class:`vilc_tasks.maniskill.tasks.sweep_force_tracking.SweepForceTracking`) mix in
 :class:`SweepTaskMixin` and keep only the simulator reads and the scene building. No
 simulator is imported here.
 """

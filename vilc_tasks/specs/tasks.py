@@ -2,53 +2,47 @@
 
 Every module of :mod:`vilc_tasks.specs` other than ``base``, ``registry`` and this one declares
 one or more tasks (a :class:`~vilc_tasks.specs.registry.TaskParams` subclass with its
-``TaskSpec``); the names here are filled in when first read, so importing this module loads no
-task module.
+``TaskSpec``); importing this module imports them all, so the tables below hold every task.
 """
 from __future__ import annotations
 
 import importlib
 import pkgutil
-from typing import Any, Dict
+from pathlib import Path
+from typing import Dict
 
+from vilc_tasks.specs.base import TaskSpec
+from vilc_tasks.specs.cartesian_compliance import CARTESIAN_COMPLIANCE
+from vilc_tasks.specs.drawer import DRAWER_OPENING
+from vilc_tasks.specs.falling_object import FALLING_OBJECT
+from vilc_tasks.specs.push import PUSH
 from vilc_tasks.specs.registry import task_params
+from vilc_tasks.specs.sweep import SWEEP_HFMC, SWEEP_VIC_FORCE
+from vilc_tasks.specs.water import WATER_FILLING, WATER_POURING
 
 _NOT_TASKS = ("base", "registry", "tasks")
-#: the spec constants, by name, and the task module that holds each
-_CONSTANTS = {
-    "CARTESIAN_COMPLIANCE": "cartesian_compliance", "FALLING_OBJECT": "falling_object", "PUSH": "push",
-    "DRAWER_OPENING": "drawer", "WATER_FILLING": "water", "WATER_POURING": "water",
-    "SWEEP_VIC_FORCE": "sweep", "SWEEP_HFMC": "sweep",
-}
+_PACKAGE = __name__.rpartition(".")[0]
+
+# a task module not named above declares its tasks all the same
+for _module in pkgutil.iter_modules([str(Path(__file__).parent)]):
+    if _module.name not in _NOT_TASKS:
+        importlib.import_module(f"{_PACKAGE}.{_module.name}")
 
 
-def load_task_modules() -> None:
-    """Import every task module of this package (each declares its tasks)."""
-    import vilc_tasks.specs as package
-
-    for module in pkgutil.iter_modules(package.__path__):
-        if module.name not in _NOT_TASKS:
-            importlib.import_module(f"{package.__name__}.{module.name}")
-
-
-def specs() -> Dict[str, Any]:
+def specs() -> Dict[str, TaskSpec]:
     """Task name -> default spec of every declared task, alphabetical."""
-    load_task_modules()
     return {name: params.SPEC for name, params in task_params().items()}
 
 
-def spec_variants() -> Dict[str, Dict[str, Any]]:
+def spec_variants() -> Dict[str, Dict[str, TaskSpec]]:
     """Task name -> (controller -> spec) of the tasks with a controller choice."""
-    load_task_modules()
     return {name: dict(params.VARIANTS) for name, params in task_params().items() if params.VARIANTS}
 
 
-def __getattr__(name: str) -> Any:
-    # SPECS, SPEC_VARIANTS and the spec constants, read when first asked for
-    if name == "SPECS":
-        return specs()
-    if name == "SPEC_VARIANTS":
-        return spec_variants()
-    if name in _CONSTANTS:
-        return getattr(importlib.import_module(f"vilc_tasks.specs.{_CONSTANTS[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: task name -> default spec of every task of this package, alphabetical
+SPECS = specs()
+#: task name -> (controller -> spec) of the tasks with a controller choice
+SPEC_VARIANTS = spec_variants()
+
+__all__ = ["CARTESIAN_COMPLIANCE", "DRAWER_OPENING", "FALLING_OBJECT", "PUSH", "SPECS", "SPEC_VARIANTS", "SWEEP_HFMC",
+           "SWEEP_VIC_FORCE", "WATER_FILLING", "WATER_POURING", "spec_variants", "specs"]

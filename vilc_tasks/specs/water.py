@@ -14,8 +14,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
-from vilc_tasks.core import TABLE_TOP
-from vilc_tasks.specs.base import CostWeights, TaskSpec
+from vilc_tasks.specs.base import TABLE_TOP, CostWeights, TaskSpec
 from vilc_tasks.specs.registry import TaskParams
 
 WATER_FILLING = TaskSpec(name="WaterFilling", adapted_dofs=("z",), fixed_stiffness=(1000.0, 1000.0, 20.0), horizon=60,

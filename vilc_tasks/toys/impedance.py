@@ -15,7 +15,6 @@ instead of minutes.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from typing import Any, Dict, Optional, Sequence, Tuple
 
@@ -66,7 +65,8 @@ class ExternalForce:
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise ValueError(f"external force must be 3 finite numbers (N, world x/y/z), got {self.force!r}")
         object.__setattr__(self, "force", tuple(float(f) for f in force))
-        scalars = ("t_on", "t_off", "frequency", "train_force", "train_goal") + (() if self.period is None else ("period",))
+        scalars = ("t_on", "t_off", "frequency", "train_force", "train_goal")
+        scalars += () if self.period is None else ("period",)
         bad = [n for n in scalars if not (np.isfinite(getattr(self, n)) and getattr(self, n) >= 0)]
         if bad:
             raise ValueError(f"external force parameters {bad} must be finite and >= 0")
@@ -121,7 +121,7 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
     Args:
         dofs: adapted axes, a non-empty subset of ("x", "y", "z") in that order.
         force_profile: an :class:`ExternalForce`, or a kind name (then ``profile_options`` are
-            its fields); ``push=`` is its former, deprecated name.
+            its fields).
         horizon: episode length (steps of ``1 / control_freq`` s).
         mass: apparent mass (kg).
         k_min, k_max: adapted stiffness bounds (N/m).
@@ -158,23 +158,23 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         dofs = tuple(dofs)
         if not dofs or any(d not in AXES for d in dofs) or list(dofs) != sorted(set(dofs), key=AXES.index):
             raise ValueError(f"dofs must be a non-empty ordered subset of {AXES}, got {dofs}")
-        if "push" in profile_options:  # the former name of force_profile
-            warnings.warn("ImpedanceToy(push=...) is deprecated: use force_profile=...", DeprecationWarning, stacklevel=2)
-            force_profile = profile_options.pop("push")
         if isinstance(force_profile, ExternalForce):
             if profile_options:
-                raise ValueError(f"force profile options {sorted(profile_options)} given with an ExternalForce instance")
+                raise ValueError(f"force profile options {sorted(profile_options)} given with an "
+                                 "ExternalForce instance")
         elif isinstance(force_profile, str):
             force_profile = ExternalForce(kind=force_profile, **profile_options)
         else:
-            raise ValueError(f"force_profile must be an ExternalForce or one of {list(FORCE_KINDS)}, got {force_profile!r}")
+            raise ValueError(f"force_profile must be an ExternalForce or one of {list(FORCE_KINDS)}, "
+                             f"got {force_profile!r}")
         if f_ext_timing not in F_EXT_TIMINGS:
             raise ValueError(f"unknown f_ext_timing {f_ext_timing!r}; valid ones are {list(F_EXT_TIMINGS)}")
         self.f_ext_timing = f_ext_timing
         if not (isinstance(horizon, int) and horizon > 0):
             raise ValueError(f"horizon must be a positive number of steps, got {horizon!r}")
         if not (np.isfinite(mass) and mass > 0 and control_freq > 0 and substeps >= 1):
-            raise ValueError(f"need mass > 0 kg, control_freq > 0 Hz, substeps >= 1; got {mass}, {control_freq}, {substeps}")
+            raise ValueError(f"need mass > 0 kg, control_freq > 0 Hz, substeps >= 1; "
+                             f"got {mass}, {control_freq}, {substeps}")
         fixed = np.asarray(fixed_stiffness, dtype=float)
         if fixed.shape != (3,) or not np.all(np.isfinite(fixed)) or np.any(fixed <= 0):
             raise ValueError(f"fixed_stiffness must be 3 positive N/m values, got {fixed_stiffness!r}")
@@ -277,15 +277,3 @@ class ImpedanceToy(SpecEnvContract, gym.Env):
         f, goal = self._sensed()
         return {"stiffness": self._K.copy(), "f_ext": f, "goal_pos": goal,
                 "deviation": float(np.linalg.norm(goal - self._pos))}
-
-
-_FORMER_NAMES = {"Push": "ExternalForce", "PUSH_KINDS": "FORCE_KINDS"}
-
-
-def __getattr__(name: str) -> Any:
-    """The former names ``Push`` and ``PUSH_KINDS``, with a DeprecationWarning."""
-    if name in _FORMER_NAMES:
-        new = _FORMER_NAMES[name]
-        warnings.warn(f"vilc_tasks.toys.impedance.{name} is deprecated: use {new}", DeprecationWarning, stacklevel=2)
-        return globals()[new]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

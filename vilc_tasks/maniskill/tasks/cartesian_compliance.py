@@ -1,12 +1,12 @@
 """CartesianCompliance on ManiSkill: hold a pose while external forces push the end-effector."""
 from __future__ import annotations
 
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import ManiSkillTask, register_task
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
 
 @register_task(CartesianComplianceParams)
-class CartesianComplianceEnv(CartesianComplianceMixin, VilcManiSkillEnv):
+class CartesianCompliance(CartesianComplianceMixin, ManiSkillTask):
     """**Task card - CartesianCompliance** (thesis ch. 11, task a; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.CartesianCompliance`):

@@ -7,9 +7,10 @@ import numpy as np
 import sapien
 import torch
 
-from vilc_tasks.core import TABLE_TOP
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
+from vilc_tasks.maniskill.base import ManiSkillTask, register_task
+from vilc_tasks.specs.base import TABLE_TOP
 from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
+
 #: the drawer of ``drawer.xml``: slider origin above the cabinet origin (m), travel (m), mass
 #: (kg), principal inertia (kg m^2), slide armature (kg)
 SLIDER_Z = 0.08
@@ -51,7 +52,7 @@ def _color(rgba: Any) -> sapien.render.RenderMaterial:
 
 
 @register_task(DrawerOpeningParams)
-class DrawerOpeningEnv(DrawerTaskMixin, VilcManiSkillEnv):
+class DrawerOpening(DrawerTaskMixin, ManiSkillTask):
     """**Task card - DrawerOpening** (thesis ch. 11 task e; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.DrawerOpening`): the closed

@@ -7,15 +7,15 @@ import numpy as np
 import sapien
 import torch
 
+from vilc_tasks.maniskill.base import ManiSkillTask, register_task
 from vilc_tasks.maniskill.robots import PandaCup
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
 from vilc_tasks.specs.falling_object import BALL_RADIUS, FallingObjectMixin, FallingObjectParams
 
 BALL_FRICTION = 0.8
 
 
 @register_task(FallingObjectParams)
-class FallingObjectEnv(FallingObjectMixin, VilcManiSkillEnv):
+class FallingObject(FallingObjectMixin, ManiSkillTask):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.FallingObject`): the Panda

@@ -7,11 +7,16 @@ import numpy as np
 import sapien
 import torch
 
-from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
+from vilc_tasks.maniskill.base import ManiSkillTask, build_box, register_task
 from vilc_tasks.maniskill.robots import Panda
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, build_box, register_task
-from vilc_tasks.specs.push import (  # noqa: F401 (SUCCESS_RADIUS re-exported)
-    CUBE_HALF, CUBE_START, SUCCESS_RADIUS, PushParams, PushTaskMixin, push_heading)
+from vilc_tasks.specs.push import (
+    CUBE_HALF,
+    CUBE_START,
+    PushParams,
+    PushTaskMixin,
+    push_heading,
+)
+
 #: Where the closed fingers start, behind the cube face they push (m). ManiSkill's Panda fingers
 #: (``panda_v2.urdf``) are flat in front from 9.5 mm below the TCP to 28.6 mm above it and
 #: 8.8 mm deep along the push, and 11 mm deep from 24 mm above the TCP. With the TCP at
@@ -24,7 +29,7 @@ PARK = (0.6, 0.6, CUBE_HALF)  # m: on the ground beside the table while the grip
 
 
 @register_task(PushParams)
-class PushEnv(PushTaskMixin, VilcManiSkillEnv):
+class Push(PushTaskMixin, ManiSkillTask):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.Push`): ManiSkill's Panda

@@ -8,10 +8,13 @@ import sapien
 import torch
 from mani_skill.utils.structs.types import SceneConfig
 
+from vilc_tasks.maniskill.base import ManiSkillTask, register_task
 from vilc_tasks.maniskill.robots import PandaSweepTip
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
-from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
-    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
+from vilc_tasks.specs.sweep import (
+    SweepForceTrackingParams,
+    SweepTaskMixin,
+)
+
 #: the spring-mounted plate (``spring_surface.xml``): half sizes (m), mass (kg), principal inertia
 #: (kg m^2), joint range of the vertical slide (m, positive up), stand half sizes (visual only)
 PLATE_HALF = (0.15, 0.15, 0.005)
@@ -34,7 +37,7 @@ _NO_TABLE_BIT = 27
 
 
 @register_task(SweepForceTrackingParams)
-class SweepForceTrackingEnv(SweepTaskMixin, VilcManiSkillEnv):
+class SweepForceTracking(SweepTaskMixin, ManiSkillTask):
     """**Task card - SweepForceTracking** (thesis ch. 9; ManiSkill / SAPIEN)
 
     The robosuite task's twin (:class:`vilc_tasks.robosuite.tasks.SweepForceTracking`): the

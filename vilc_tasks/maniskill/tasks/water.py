@@ -30,14 +30,23 @@ import numpy as np
 import sapien
 from mani_skill.utils.structs.types import SceneConfig
 
-from vilc_tasks.core import TABLE_TOP  # noqa: F401 (re-exported)
+from vilc_tasks.maniskill.base import ManiSkillTask, register_task
 from vilc_tasks.maniskill.robots import PandaCup
-from vilc_tasks.maniskill.base import VilcManiSkillEnv, register_task
-from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
-    FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
-    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,
-    WaterTaskMixin, check_spout_height, cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box,
-    tilt_rotation)
+from vilc_tasks.specs.water import (
+    WATER_BIT,
+    CupGeometry,
+    ParticleWaterBase,
+    WaterAccounting,
+    WaterFillingMixin,
+    WaterFillingParams,
+    WaterPouringMixin,
+    WaterPouringParams,
+    WaterTaskMixin,
+    check_spout_height,
+    cup_dimensions,
+    target_cup_parts,
+    target_inner_box,
+)
 
 #: physics rate of the water tasks (Hz); the cup's sag under the water matches W / K at it
 SIM_FREQ_WATER = 200
@@ -168,7 +177,7 @@ class HeldCup(CupGeometry):
         super().__init__(*cup_dimensions(floor_pos, floor_size, wall_pos, wall_size, site_z))
 
 
-class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
+class _WaterTask(WaterTaskMixin, ManiSkillTask):
     """What both water tasks share: the cup agent, the PhysX settings, the water and its metrics."""
 
     AGENT = PandaCup
@@ -203,7 +212,7 @@ class _WaterEnv(WaterTaskMixin, VilcManiSkillEnv):
 
 
 @register_task(WaterFillingParams)
-class WaterFillingEnv(WaterFillingMixin, _WaterEnv):
+class WaterFilling(WaterFillingMixin, _WaterTask):
     """**Task card - WaterFilling** (thesis ch. 10 task c; ManiSkill / SAPIEN)
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterFilling`.
@@ -290,7 +299,7 @@ class TargetCup:
 
 
 @register_task(WaterPouringParams)
-class WaterPouringEnv(WaterPouringMixin, _WaterEnv):
+class WaterPouring(WaterPouringMixin, _WaterTask):
     """**Task card - WaterPouring** (thesis ch. 10 task d; ManiSkill / SAPIEN)
 
     The twin of :class:`vilc_tasks.robosuite.tasks.water.WaterPouring`.

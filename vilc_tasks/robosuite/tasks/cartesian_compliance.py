@@ -3,12 +3,12 @@ from __future__ import annotations
 
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
-from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
 from vilc_tasks.specs.cartesian_compliance import CartesianComplianceMixin, CartesianComplianceParams
 
 
 @register_task(CartesianComplianceParams)
-class CartesianCompliance(CartesianComplianceMixin, VilcTask, ManipulationEnv):
+class CartesianCompliance(CartesianComplianceMixin, RobosuiteTask, ManipulationEnv):
     """**Task card - CartesianCompliance** (thesis ch. 11, task a)
 
     **Overview**: a Panda arm under force-based VIC holds its end-effector at a
@@ -35,7 +35,7 @@ class CartesianCompliance(CartesianComplianceMixin, VilcTask, ManipulationEnv):
     **Episode**: 10 s at 10 Hz (100 steps). **Metrics**: deviation (m), max/mean deviation,
     mean stiffness (N/m). No success criterion: this is a regulation task.
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

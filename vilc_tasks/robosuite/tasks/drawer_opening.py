@@ -4,13 +4,14 @@ from __future__ import annotations
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
 from vilc_tasks.robosuite.mjcf import DrawerObject
-from vilc_tasks.robosuite.base import TABLE_TOP, VilcTask, register_task, table_model
+from vilc_tasks.specs.base import TABLE_TOP
 from vilc_tasks.specs.drawer import APPROACH_OFFSET, CABINET_X, INSIDE_OFFSET, DrawerOpeningParams, DrawerTaskMixin
 
 
 @register_task(DrawerOpeningParams)
-class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
+class DrawerOpening(DrawerTaskMixin, RobosuiteTask, ManipulationEnv):
     """**Task card - DrawerOpening** (thesis ch. 11 task e, real robot only in the thesis)
 
     **Overview**: the closed Panda fingers hang inside a U-shaped drawer handle. At
@@ -30,7 +31,7 @@ class DrawerOpening(DrawerTaskMixin, VilcTask, ManipulationEnv):
 
     **Measured figures**: docs/measurements.md (DrawerOpening).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

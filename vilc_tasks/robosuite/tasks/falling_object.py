@@ -5,13 +5,16 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BallObject
 
-from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
-from vilc_tasks.specs.falling_object import (  # noqa: F401 (BALL_RADIUS, VARIANTS re-exported)
-    BALL_RADIUS, VARIANTS, FallingObjectMixin, FallingObjectParams)
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
+from vilc_tasks.specs.falling_object import (
+    BALL_RADIUS,
+    FallingObjectMixin,
+    FallingObjectParams,
+)
 
 
 @register_task(FallingObjectParams)
-class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
+class FallingObject(FallingObjectMixin, RobosuiteTask, ManipulationEnv):
     """**Task card - FallingObject** (thesis ch. 10 task a, ch. 11 task b)
 
     **Overview**: the arm carries a cup (``CupGripper``) and is compliant at rest
@@ -35,7 +38,7 @@ class FallingObject(FallingObjectMixin, VilcTask, ManipulationEnv):
 
     **Measured figures**: docs/measurements.md (FallingObject).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

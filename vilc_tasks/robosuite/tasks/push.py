@@ -5,15 +5,21 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import BoxObject
 
-from vilc_tasks.robosuite.base import TABLE_TOP, VilcTask, register_task, table_model
-from vilc_tasks.specs.push import (  # noqa: F401 (CUBE_HALF, SUCCESS_RADIUS re-exported)
-    CUBE_HALF, CUBE_START, SUCCESS_RADIUS, PushParams, PushTaskMixin, push_heading)
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
+from vilc_tasks.specs.base import TABLE_TOP
+from vilc_tasks.specs.push import (
+    CUBE_HALF,
+    CUBE_START,
+    PushParams,
+    PushTaskMixin,
+    push_heading,
+)
 
 PARK = (0.6, 0.6, TABLE_TOP + CUBE_HALF)  # m, world: the cube waits here while the gripper moves into place
 
 
 @register_task(PushParams)
-class Push(PushTaskMixin, VilcTask, ManipulationEnv):
+class Push(PushTaskMixin, RobosuiteTask, ManipulationEnv):
     """**Task card - Push** (thesis ch. 10 task b, ch. 11 task c)
 
     **Overview**: the closed Panda gripper rests against a 5 cm cube (turned 45 deg so
@@ -33,7 +39,7 @@ class Push(PushTaskMixin, VilcTask, ManipulationEnv):
     **Success**: the cube's centre ends within 1 cm of its target. **Metrics**: cube
     distance to target (m), success, deviation of the end-effector from its reference.
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

@@ -7,10 +7,12 @@ import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.mjcf_utils import new_element
 
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
 from vilc_tasks.robosuite.mjcf import SpringSurfaceObject
-from vilc_tasks.robosuite.base import VilcTask, register_task, table_model
-from vilc_tasks.specs.sweep import (  # noqa: F401 (CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, steady_state_time re-exported)
-    CONTROLLERS, PARAM_MODES, SWEEP_GAMMA_P, SweepForceTrackingParams, SweepTaskMixin, steady_state_time)
+from vilc_tasks.specs.sweep import (
+    SweepForceTrackingParams,
+    SweepTaskMixin,
+)
 
 #: contact of the tip with the plate: MuJoCo's default critically damped soft contact (time constant
 #: 0.02 s), much stiffer than the spring; stiffer settings made the light plate chatter while sliding
@@ -18,7 +20,7 @@ TIP_SOLREF = (0.02, 1.0)
 
 
 @register_task(SweepForceTrackingParams)
-class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
+class SweepForceTracking(SweepTaskMixin, RobosuiteTask, ManipulationEnv):
     """**Task card - SweepForceTracking** (thesis ch. 9)
 
     **Overview**: the Panda carries a rod with a 15 mm spherical tip (``SweepTipGripper``)
@@ -64,7 +66,7 @@ class SweepForceTracking(SweepTaskMixin, VilcTask, ManipulationEnv):
 
     **Measured figures**: docs/measurements.md (SweepForceTracking).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

@@ -16,11 +16,21 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import find_elements
 
-from vilc_tasks.robosuite.base import TABLE_TOP, VilcTask, register_task, table_model  # noqa: F401 (TABLE_TOP re-exported)
-from vilc_tasks.specs.water import (  # noqa: F401 (shared names re-exported)
-    FLOOR_DEPTH, MOVE_TIME, PARK_ORIGIN, POUR_ORI_STIFFNESS, SUCCESS_FRACTION, WALL, WATER_BIT, CupGeometry,
-    ParticleWaterBase, WaterAccounting, WaterFillingMixin, WaterFillingParams, WaterPouringMixin, WaterPouringParams,
-    check_spout_height, cup_dimensions, in_box, smooth_ramp, target_cup_parts, target_inner_box, tilt_rotation)
+from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
+from vilc_tasks.specs.water import (
+    WATER_BIT,
+    CupGeometry,
+    ParticleWaterBase,
+    WaterAccounting,
+    WaterFillingMixin,
+    WaterFillingParams,
+    WaterPouringMixin,
+    WaterPouringParams,
+    check_spout_height,
+    cup_dimensions,
+    target_cup_parts,
+    target_inner_box,
+)
 
 #: MuJoCo options for a stable sphere pile (values as ``<option>`` attributes)
 SOLVER_OPTIONS = {
@@ -136,7 +146,7 @@ class HeldCup(CupGeometry):
 
 class HeldWaterScene:
     """What both robosuite water tasks share: the cup gripper, the particles in the table scene
-    (``_load_task_objects`` adds a task's own) and the held cup's geometry; put it before ``VilcTask``."""
+    (``_load_task_objects`` adds a task's own) and the held cup's geometry; put it before ``RobosuiteTask``."""
 
     GRIPPER_TYPES = "CupGripper"
     PARTICLES = ParticleWater
@@ -161,7 +171,7 @@ class HeldWaterScene:
 
 
 @register_task(WaterFillingParams)
-class WaterFilling(WaterFillingMixin, HeldWaterScene, VilcTask, ManipulationEnv):
+class WaterFilling(WaterFillingMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c)
 
     **Overview**: the arm holds an empty cup (``CupGripper``, inner 0.118 m square, rim 0.079 m
@@ -189,7 +199,7 @@ class WaterFilling(WaterFillingMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     **Speed**: the spheres set the cost (``benchmarks/particles.py`` measures it against the
     particle count); measured figures: docs/measurements.md (WaterFilling and WaterPouring).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the
@@ -216,7 +226,7 @@ def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET
 
 
 @register_task(WaterPouringParams)
-class WaterPouring(WaterPouringMixin, HeldWaterScene, VilcTask, ManipulationEnv):
+class WaterPouring(WaterPouringMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d)
 
     **Overview**: the arm holds a cup (``CupGripper``) full of water (``n_particles`` spheres,
@@ -248,7 +258,7 @@ class WaterPouring(WaterPouringMixin, HeldWaterScene, VilcTask, ManipulationEnv)
     ``settle_time`` (``benchmarks/particles.py`` measures both against the particle count);
     measured figures: docs/measurements.md (WaterFilling and WaterPouring).
 
-    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.VilcTask`): ``robots`` is one of
+    **robosuite conventions** (see :class:`~vilc_tasks.robosuite.base.RobosuiteTask`): ``robots`` is one of
     Panda, Sawyer, UR5e, IIWA, Kinova3, Jaco; ``seed`` fixes the model, resets and steps;
     ``reward_scale`` s > 0 multiplies the reward (None: unscaled); the reward is dense only
     (``reward_shaping=False`` raises ``ValueError``); ``use_object_obs`` (default True) adds the

@@ -5,7 +5,7 @@ A claim says that a method does better (lower) than a baseline on one task and o
 quantity: a task metric (``force_mse``, N^2; ``time_to_steady_state_s``, s) or the episode
 cost (= -return). Ours is the ratio of the method to the baseline paired by seed (both ran
 the seed's evaluation episodes): the geometric mean of the per-seed ratios, with a 95% paired
-t-interval on their logs (:func:`~vilc_tasks.bench.summary.paired_ratio_ci`, whose coverage at
+t-interval on their logs (:func:`~vilc_tasks.bench.statistics.paired_ratio_ci`, whose coverage at
 3 and 5 seeds ``tests/unit/test_statistics.py`` measures):
 
 - **holds**: the whole interval lies below 1;
@@ -31,11 +31,18 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 from scipy.stats import t as t_dist
 
+from vilc_tasks.bench.records import latest_records
+from vilc_tasks.bench.statistics import paired_ratio_ci
 from vilc_tasks.bench.summary import (
-    TUNED_REFERENCE, control_periods, latest_records, paired_ratio_ci, reference_agent, seed_metric, success_rate,
-    summarise, task_label,
+    TUNED_REFERENCE,
+    control_periods,
+    reference_agent,
+    seed_metric,
+    success_rate,
+    summarise,
+    task_label,
 )
-from vilc_tasks.bench.thesis import HFMC_TASK, VIC_FORCE_TASK
+from vilc_tasks.study.figures import HFMC_TASK, VIC_FORCE_TASK
 
 #: the baseline name that stands for the task's reference: the better of the fixed-stiffness
 #: baselines that ran (compliant at K_min, stiff at K_max), not the best K of a sweep
@@ -142,16 +149,16 @@ CLAIMS: Tuple[Claim, ...] = (
           quote="the learned VILC continuously increases the robot stiffness increases while water is added to the "
                 "cup allowing only a small deviation of only 3mm from the desired pose",
           relation="at most", bound=3.0),
-    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC costs less than {_LEARNER[l]} on task a, where both learnt",
-            CH11_A, COST, "mpvic", l, experiment="ch11", quote=_FIG116_LEFT) for l in ("sac", "pets")),
-    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC performs like {_LEARNER[l]} retrained on task b",
-            CH11_B, COST, "mpvic", f"{l}-finetune", experiment="ch11", quote=_FIG116_LEFT, relation="similar")
-      for l in ("sac", "pets")),
-    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"{_LEARNER[l]} retrained on task c costs less than MPVIC",
-            CH11_C, COST, f"{l}-finetune", "mpvic", experiment="ch11", quote=_FIG116_LEFT) for l in ("sac", "pets")),
-    *(Claim("ch. 11.4.2 (Fig. 11.6 right)", f"transferred MPVIC costs less than {_LEARNER[l]} transferred from task a",
-            task, COST, "mpvic", l, experiment="ch11", quote=_FIG116_RIGHT)
-      for l in ("sac", "pets") for task in (CH11_B, CH11_C)),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC costs less than {_LEARNER[rl]} on task a, where both learnt",
+            CH11_A, COST, "mpvic", rl, experiment="ch11", quote=_FIG116_LEFT) for rl in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC performs like {_LEARNER[rl]} retrained on task b",
+            CH11_B, COST, "mpvic", f"{rl}-finetune", experiment="ch11", quote=_FIG116_LEFT, relation="similar")
+      for rl in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"{_LEARNER[rl]} retrained on task c costs less than MPVIC",
+            CH11_C, COST, f"{rl}-finetune", "mpvic", experiment="ch11", quote=_FIG116_LEFT) for rl in ("sac", "pets")),
+    *(Claim("ch. 11.4.2 (Fig. 11.6 right)", f"transferred MPVIC costs less than {_LEARNER[rl]} transferred from task a",
+            task, COST, "mpvic", rl, experiment="ch11", quote=_FIG116_RIGHT)
+      for rl in ("sac", "pets") for task in (CH11_B, CH11_C)),
     *(Claim("ch. 11.5", "PETS transferred from task a costs less than SAC transferred from task a", task, COST,
             "pets", "sac", experiment="ch11", quote=_PETS_TRANSFER) for task in (CH11_B, CH11_C)),
 )
@@ -168,8 +175,8 @@ FINDINGS: Tuple[Claim, ...] = (
           experiment="ch11"),
     *(Claim("benchmark", f"MPVIC, transferred with no retraining, {_BEATS_FIXED}", task, COST, "mpvic", REFERENCE,
             experiment="ch11") for task in CH11_TRANSFER_TASKS),
-    *(Claim("benchmark", f"transferred MPVIC costs less than {_LEARNER[l]} transferred from task a",
-            "vilc/DrawerOpening-v0", COST, "mpvic", l, experiment="ch11") for l in ("sac", "pets")),
+    *(Claim("benchmark", f"transferred MPVIC costs less than {_LEARNER[rl]} transferred from task a",
+            "vilc/DrawerOpening-v0", COST, "mpvic", rl, experiment="ch11") for rl in ("sac", "pets")),
 )
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
-from vilc_tasks.bench.runner import split_entry_task
+from vilc_tasks.bench.tasks import split_entry_task
 
 #: ch. 9's two force-tracking tasks: the VIC force-tracking controller and HFMC
 VIC_FORCE_TASK = "vilc/SweepForceTracking-v0"

@@ -1,0 +1,119 @@
+"""One leaderboard entry: build the agent of an :class:`~vilc_tasks.bench.plans.EntryPlan`,
+train it (or bind a transferred one, or fine-tune it), evaluate it, and make its "ok" record.
+
+Each entry builds its own env and agent and seeds itself, so it shares no state with other
+entries and runs anywhere (:mod:`vilc_tasks.bench.executors`) with the same record.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, Mapping, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from vilc_tasks.agents.registry import agent_class
+from vilc_tasks.bench.episodes import run_episode
+from vilc_tasks.bench.plans import EntryPlan
+from vilc_tasks.bench.records import RECORD_SCHEMA, code_version, now
+from vilc_tasks.bench.tasks import build_env, entry_task
+from vilc_tasks.bench.transfer import checkpoint_path, fine_tune, pretrained_agent, remove_path, slug
+from vilc_tasks.checks import jsonable
+
+
+def entry_env(plan: EntryPlan) -> gym.Env:
+    """The entry's env: its task on its backend with its keyword arguments, seen through
+    CommonStiffness where its label's plan says so."""
+    return build_env(plan.task_id, plan.backend, plan.env_kwargs, plan.agent.common)
+
+
+def run_entry(
+    plan: EntryPlan,
+    env: gym.Env,
+    *,
+    on_episode: Optional[Callable[[], None]] = None,
+    model_dir: Optional[Path] = None,
+    checkpoint_dir: Optional[Path] = None,
+) -> Dict[str, Any]:
+    """Train and evaluate the entry ``plan`` on ``env``; returns its "ok" record.
+
+    A transfer agent is learnt on the transfer source (see
+    :func:`~vilc_tasks.bench.transfer.pretrained_agent`, files under ``model_dir``) and only
+    bound to ``env``; a fine-tuning trains such a file further
+    (:func:`~vilc_tasks.bench.transfer.fine_tune`). With the profile's ``checkpoints`` and a
+    ``checkpoint_dir``, an agent whose class declares ``checkpoints`` trains with one there
+    (resuming an interrupted entry), deleted at the end.
+    """
+    started = time.perf_counter()
+    a = plan.agent
+    cls = agent_class(a.agent)
+    trained_on, source_samples, checkpoint = plan.task, 0, None
+    if a.source is not None:
+        if model_dir is None:
+            raise ValueError(f"transfer agent {a.source.label!r} needs a model_dir for its learnt files")
+        agent, source_samples = pretrained_agent(a.source, plan.seed, model_dir, plan.backend)
+        trained_on = entry_task(a.source.task, plan.backend)
+    else:
+        checkpoint = checkpoint_path(a.label, plan.task, plan.seed, cls, plan.checkpoints, checkpoint_dir)
+        agent = cls(**a.options)
+        if checkpoint is not None:
+            agent.use_checkpoint(checkpoint)
+    if a.finetune is not None:
+        folder = checkpoint_dir / slug(f"{a.label}-{plan.task}-seed{plan.seed}") if checkpoint_dir is not None else None
+        agent, train_stats = fine_tune(agent, env, plan, folder)
+    elif a.source is not None:
+        train_stats = agent.bind(env, plan.seed)
+    else:
+        train_stats = agent.train(env, a.budget, plan.seed)
+    remove_path(checkpoint)  # the entry is done: its record replaces the checkpoint
+    if not isinstance(train_stats, Mapping) or "samples" not in train_stats:
+        raise TypeError(f"{type(agent).__name__}.train() must return a dict with 'samples', got {train_stats!r}")
+    samples = int(train_stats["samples"])
+    trained = time.perf_counter()
+    episodes, trace = [], None
+    for i, reset_seed in enumerate(plan.eval_seeds):
+        episode, ep_trace = run_episode(
+            agent, env, reset_seed, max_steps=plan.max_episode_steps, record_trace=plan.record_trace and i == 0
+        )
+        episodes.append(episode)
+        trace = trace or ep_trace
+        if on_episode is not None:
+            on_episode()
+    finished = time.perf_counter()
+    metric_names = sorted({k for ep in episodes for k in ep["metrics"]})
+    return {
+        "schema": RECORD_SCHEMA,
+        "status": "ok",
+        "profile": plan.profile,
+        "agent": a.label,
+        "task": plan.task,
+        "backend": plan.backend,
+        "seed": plan.seed,
+        "agent_kwargs": dict(a.options),
+        "env_kwargs": dict(plan.env_kwargs),
+        "budget": a.train_budget,
+        "samples": samples,
+        "trained_on": trained_on,
+        "transferred": a.transferred,
+        "fine_tuned_from": a.finetune.source if a.finetune is not None else None,
+        "common_stiffness": a.common,
+        "source_samples": source_samples,
+        "train_stats": jsonable({k: v for k, v in train_stats.items() if k != "samples"}),
+        "adapted_dofs": list(agent.binding.adapted_dofs) if agent.binding else [],
+        "episodes": episodes,
+        "return_mean": float(np.mean([ep["return"] for ep in episodes])),
+        "mean_cost_mean": float(np.mean([ep["mean_cost"] for ep in episodes])),
+        "metrics": {m: float(np.mean([ep["metrics"][m] for ep in episodes if m in ep["metrics"]]))
+                    for m in metric_names},
+        "train_time_s": trained - started,
+        "eval_time_s": finished - trained,
+        "wall_time_s": finished - started,
+        "trace": trace,
+        "protocol": plan.protocol,
+        "code": code_version(),
+        "finished_at": now(),
+    }
+
+
+__all__ = ["entry_env", "run_entry"]
