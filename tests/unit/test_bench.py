@@ -10,7 +10,7 @@ import sys
 import types
 from importlib import metadata
 from pathlib import Path
-from typing import Any, List
+from typing import Any, Dict, List
 
 import numpy as np
 import pytest
@@ -666,22 +666,77 @@ def test_rerun_reproduces_a_recorded_entry_and_names_missing_ones(tmp_path) -> N
 
 
 def test_readme_block_is_generated_from_the_results_and_nothing_else(tmp_path) -> None:
+    from vilc_tasks.bench.headline import HEADLINE_HEADER
     from vilc_tasks.bench.report import README_END, README_START, update_readme
 
     profile = toy_profile(name="toy-a", agents=("stiff", "compliant"), seeds=(0,))
     run_benchmark(profile, tmp_path / "group" / "toy-a", progress=False, log=lambda m: None)
     readme = tmp_path / "README.md"
     readme.write_text(f"# Project\n\nintro\n\n{README_START}\nstale numbers\n{README_END}\n\n## After\n")
-    update_readme(readme, tmp_path / "group", [profile, toy_profile(name="toy-b")], link="group/README.md")
+    # as planned now, toy-a also has a learner that has not run yet
+    planned = dataclasses.replace(profile, agents=("stiff", "compliant", "pilco"))
+    update_readme(readme, tmp_path / "group", [planned, toy_profile(name="toy-b")], link="group/README.md")
     text = readme.read_text()
     assert text.startswith("# Project\n\nintro\n\n") and text.endswith("\n\n## After\n")
-    assert "stale numbers" not in text and "**toy-a**: 2 of 2 entries recorded." in text
-    assert "**toy-b**: 0 of 8 entries recorded." in text
     block = text.split(README_START)[1].split(README_END)[0]
-    assert "| stiff | 1.00 (100%) |" in block and "\n## " not in block  # headings sit below the README's
+    assert "stale numbers" not in text and "Entries recorded: toy-a 2 of 3, toy-b 0 of 8." in block
+    assert "| " + " | ".join(HEADLINE_HEADER) + " |" in block
+    # the toy has no tuned constant and no oracle: no headroom, the best fixed baseline is the
+    # reference, the baselines are no learners, and the planned learner is pending
+    assert "| toy-a | ToySpring | none (reference: stiff) | cost / stiff: pilco pending |" in block
+    assert "[the full leaderboard](group/README.md)" in block
+    assert "\n#" not in block and "| stiff |" not in block  # no headings, no overall table: the headline only
+    assert len(block.strip().splitlines()) <= 10
     (tmp_path / "plain.md").write_text("no markers")
     with pytest.raises(ValueError, match="results:start"):
         update_readme(tmp_path / "plain.md", tmp_path / "group", [profile], link="x")
+
+
+def _headroom_record(agent: str, task: str, seed: int, costs: List[float], samples: int = 0) -> Dict[str, Any]:
+    episodes = [{"reset_seed": 1_000_000 + 1000 * seed + i, "return": -c, "length": 40} for i, c in enumerate(costs)]
+    return {"status": "ok", "agent": agent, "task": task, "seed": seed, "return_mean": -float(np.mean(costs)),
+            "mean_cost_mean": float(np.mean(costs)) / 40, "metrics": {}, "samples": samples, "wall_time_s": 1.0,
+            "episodes": episodes, "train_stats": {}}
+
+
+def test_readme_headline_gives_each_task_its_headroom_and_the_learners_scores(tmp_path) -> None:
+    from vilc_tasks.bench.report import README_END, README_START, update_readme
+
+    push, drawer = "vilc/Push-v0", "vilc/DrawerOpening-v0"
+    records = []
+    for seed in (0, 1):  # the oracle ran the first 2 of 4 episodes per seed
+        records.append(_headroom_record("tuned", push, seed, [10.0, 12.0, 30.0, 30.0], samples=100))
+        records.append(_headroom_record("oracle", push, seed, [6.0, 8.0], samples=100))
+        records.append(_headroom_record("stiff", push, seed, [13.0, 15.0, 31.0, 31.0]))
+        records.append(_headroom_record("mpvic", push, seed, [8.0, 10.0 + seed * 2, 5.0, 5.0], samples=500))
+        records.append(_headroom_record("tuned", drawer, seed, [20.0, 20.0], samples=100))  # no oracle yet
+        records.append(_headroom_record("mpvic", drawer, seed, [30.0 + 10 * seed, 30.0 + 10 * seed], samples=500))
+    folder = tmp_path / "group" / "custom"
+    folder.mkdir(parents=True)
+    (folder / RESULTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "headroom.md").write_text("# Headroom\n")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# r\n{README_START}\n{README_END}\n")
+    update_readme(readme, tmp_path / "group", ["custom"], link="group/README.md")
+    block = readme.read_text().split(README_START)[1].split(README_END)[0]
+    # headroom 1 - 7 / 11 on both seeds; mpvic's score (11 - 9) / 4 = 0.5 and (11 - 10) / 4 = 0.25,
+    # as the leaderboard's headroom table has them (tests/unit/test_tuned_oracle.py); stiff is no learner
+    assert "| custom | Push | 0.36 [0.36, 0.36], 2 seeds | mpvic 0.38 [0.25, 0.50] |" in block
+    assert "| custom | DrawerOpening | no oracle yet | cost / tuned: mpvic 1.75 [1.50, 2.00] |" in block
+    assert "[headroom](docs/headroom.md)" in block and "docs/leaderboard.md" not in block  # the pages that exist
+    assert len(block.strip().splitlines()) <= 10
+
+
+def test_the_project_readme_is_a_landing_page_with_the_generated_headline() -> None:
+    from vilc_tasks.bench.headline import HEADLINE_HEADER
+    from vilc_tasks.bench.report import README_END, README_START
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 250  # the rest lives in docs/
+    block = text.split(README_START)[1].split(README_END)[0]
+    assert "| " + " | ".join(HEADLINE_HEADER) + " |" in block and "\n#" not in block
+    assert len(block.strip().splitlines()) <= 40
 
 
 def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_path, capsys) -> None:
@@ -695,7 +750,10 @@ def test_cli_group_report_lists_pending_experiments_and_fills_the_readme(tmp_pat
     page = (top / "README.md").read_text()
     for name in GROUPS["reference"]:
         assert f"## {name}" in page and f"Pending: no results yet in `{name}/results.jsonl`" in page
-    assert "**reference-ch11**: 0 of 190 entries recorded." in readme.read_text()
+    block = readme.read_text()
+    assert "Entries recorded: reference-ch9 0 of 30, reference-ch10 0 of 120, reference-ch11 0 of 190." in block
+    assert "`vilc-bench --profile reference --report-only --readme README.md`" in block
+    assert len(block.splitlines()) <= 10  # no results: no table
     assert main(["--profile", "quick", "--readme", str(readme), "--report-only"]) == 2
     assert "--readme needs a group profile" in capsys.readouterr().err
     assert main(["--profile", "reference", "--out", str(top), "--rerun", "stiff", "Push", "0"]) == 2

@@ -64,7 +64,7 @@ def trained(trained_seeds):
 
 def test_learns_to_beat_the_best_fixed_stiffness(trained_seeds):
     """Median over the seeds; measured (seeds 0-4, ATEN_CPU_CAPABILITY avx2 / avx512 / default):
-    see the README's "Learning tests" note."""
+    see docs/testing.md, "Learning tests hold on any x86-64 CPU"."""
     env = trained_seeds[0][0]
     grid = np.geomspace(env.action_low[0], env.action_high[0], 25)
     best_fixed = min(_episode(env, lambda o, k=k: env.stiffness_to_action(np.array([k])))[0] for k in grid)

@@ -89,7 +89,7 @@ def test_episode_mode_holds_the_first_action():
 
 def test_pilco_learns_force_regulation(trained_seeds):
     """Median over the seeds of the learnt policy's force MSE against the hand-set adaptive law
-    and against the random episodes (the README's "Learning tests" note has the measured ratios)."""
+    and against the random episodes (docs/testing.md has the measured ratios)."""
     env = trained_seeds[0][1]
     adaptive = AdaptiveLawAgent()
     adaptive.train(env, budget=1, seed=0)

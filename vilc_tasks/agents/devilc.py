@@ -59,6 +59,7 @@ from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.cmaes import CMAES, CMAConfig
 from vilc_tasks.agents.gp import ExactGP, GPConfig
 from vilc_tasks.agents.rollout import BUDGET_UNITS, TrainingBudget, check_budget_unit
+from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 
 __all__ = ["DevilcAgent", "DevilcConfig", "policy_forward", "policy_size", "rollout_costs"]
 
@@ -88,6 +89,8 @@ class DevilcConfig:
         budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps, the agent
             protocol's default; the last episode is cut where they run out) or ``"episodes"``
             (exactly that many whole episodes, the random ones included, as the thesis counts).
+        tensorboard_log: folder of TensorBoard event files of ``train`` (see
+            :meth:`DevilcAgent.train`); None (default): no logging. It changes no result.
     """
 
     n_random_episodes: int = 2
@@ -103,9 +106,11 @@ class DevilcConfig:
     warm_start: bool = True
     final_search: bool = True
     budget_unit: str = "steps"
+    tensorboard_log: Optional[str] = None
 
     def __post_init__(self) -> None:
         check_budget_unit(self.budget_unit)
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         ints = (("n_random_episodes", 1, False), ("hidden", 1, False), ("mc_samples", 1, False),
                 ("gp_iterations", 0, False), ("gp_max_points", 2, True), ("cma_popsize", 2, True),
                 ("cma_restarts", 0, False), ("cma_max_iter", 1, False), ("search_evals", 1, False))
@@ -227,6 +232,7 @@ class DevilcAgent(Agent):
         self.in_offset: Optional[np.ndarray] = None
         self.in_scale: Optional[np.ndarray] = None
         self.gp: Optional[ExactGP] = None
+        self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
 
     @property
     def budget_unit(self) -> str:
@@ -269,6 +275,7 @@ class DevilcAgent(Agent):
         return a[0].numpy().astype(np.float32)
 
     # -- training ---------------------------------------------------------------------------
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Random-stiffness episodes, then alternate GP fit / policy search / one episode.
 
@@ -280,6 +287,11 @@ class DevilcAgent(Agent):
             ``predicted_costs`` (the GP's estimate of each searched policy's
             cost), ``search_seconds``, ``fit_seconds``, ``search_evaluations``,
             ``search_generations`` and ``gp_points`` per search.
+
+        With ``tensorboard_log`` it logs, at the env steps so far: ``train/episode_return`` of
+        every episode (minus its summed cost), at every fit ``gp/neg_log_marginal_likelihood``
+        (per data point, summed over the 2n outputs, standardised units) and after every
+        policy search ``policy/predicted_cost`` (the GP's estimate of the found policy's cost).
         """
         cfg = self.config
         spend = TrainingBudget(budget, cfg.budget_unit)
@@ -309,6 +321,7 @@ class DevilcAgent(Agent):
             stats["samples"], stats["episodes"] = spend.steps, spend.episodes
             stats["episode_costs"].append(episode.cost)
             stats["episode_kinds"].append("policy" if len(episodes) > cfg.n_random_episodes else "random")
+            self._log.episode_return(-episode.cost, spend.steps)
         if cfg.final_search or self.theta is None:
             self._learn(episodes, step_cost, rng, torch_gen, stats)
         return stats
@@ -358,6 +371,7 @@ class DevilcAgent(Agent):
                                    seed=int(rng.integers(2**31)))).fit(torch.as_tensor(X), torch.as_tensor(Y))
         stats["fit_seconds"].append(time.perf_counter() - t0)
         stats["gp_points"].append(int(self.gp.X_train.shape[0]))
+        self._log.scalar("gp/neg_log_marginal_likelihood", self.gp.train_nll, len(X))
         if self.in_offset is None:
             self.in_offset = X[:, : 3 * n].mean(0)
             self.in_scale = np.where(X[:, : 3 * n].std(0) > 1e-9, X[:, : 3 * n].std(0), 1.0)
@@ -391,6 +405,7 @@ class DevilcAgent(Agent):
         stats["search_evaluations"].append(result.evaluations)
         stats["search_generations"].append(result.generations)
         stats["predicted_costs"].append(result.f)
+        self._log.scalar("policy/predicted_cost", result.f, len(X))
         self.theta = result.x.astype(np.float64)
 
     # -- persistence -------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from vilc_tasks.agents.binding import EnvBinding
 from vilc_tasks.agents.optim import CEM, ICEM, CEMConfig, ICEMConfig
 from vilc_tasks.agents.penn import PENN, FitConfig, PENNConfig
 from vilc_tasks.agents.rollout import Dynamics, ModelDynamics, RewardFn, rollout_objective
+from vilc_tasks.agents.training_log import TrainingLog, check_log_folder
 from vilc_tasks.specs.base import CostWeights, TaskSpec, reward
 
 #: the MPC planners by name (:attr:`MPCConfig.planner`)
@@ -62,6 +63,9 @@ class MPCConfig:
             ``population`` is then its first iteration's, shrinking by ``population_decay``).
         noise_beta, population_decay, keep_elites: iCEM's options (:class:`ICEMConfig`);
             unused by "cem".
+        tensorboard_log: folder of TensorBoard event files of ``train``
+            (:mod:`~vilc_tasks.agents.training_log`: episode returns, model losses, planner
+            statistics); None (default): no logging. It changes no result.
     """
 
     horizon: int = 5
@@ -84,8 +88,10 @@ class MPCConfig:
     noise_beta: float = 2.0
     population_decay: float = 1.25
     keep_elites: float = 0.3
+    tensorboard_log: Optional[str] = None
 
     def __post_init__(self) -> None:
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r}; valid planners are {sorted(PLANNERS)}")
         self.hidden = tuple(int(h) for h in self.hidden)
@@ -230,6 +236,15 @@ class ModelBasedAgent(Agent):
 
     Subclasses implement :meth:`_layout` (model input features and predicted entries)
     and may override :meth:`_model_dims`.
+
+    With ``tensorboard_log`` a ``train`` logs, at the transitions of its data so far:
+    ``train/episode_return`` of every training episode; ``model/train_loss`` (the PENN's
+    Gaussian NLL on its training split, normalised units) and ``model/holdout_loss`` (its
+    mean squared error on the held-out split, normalised units; where there is one) at every
+    fit; and for every planned episode ``planner/evaluations_per_step`` (action sequences the
+    planner scored per step) and ``planner/best_objective`` (the mean over its steps of the
+    objective of the planner's best sequence: the predicted return over the horizon, plus the
+    disagreement bonus while exploring).
     """
 
     Config: ClassVar[type] = MPCConfig
@@ -246,6 +261,8 @@ class ModelBasedAgent(Agent):
         self._fitted_at: Optional[int] = None  # transitions of the last fit (refit_due)
         self._fit_log = {"fits": 0, "fit_seconds": 0.0}
         self._force_estimate: Optional[Tuple[np.ndarray, np.ndarray]] = None  # running mean, variance
+        self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
+        self._plans, self._planned_value = 0, 0.0  # plans made and the sum of their best objectives
 
     # -- what the model sees (per subclass) ---------------------------------------------
     def _model_dims(self) -> Tuple[int, int]:
@@ -286,7 +303,8 @@ class ModelBasedAgent(Agent):
     def _inputs(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         featurize, _ = self._layout()
         with torch.no_grad():
-            return featurize(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(actions, dtype=torch.float32)).numpy()
+            return featurize(torch.as_tensor(obs, dtype=torch.float32),
+                             torch.as_tensor(actions, dtype=torch.float32)).numpy()
 
     # -- model and planner ----------------------------------------------------------------
     def _new_model(self, seed: int) -> PENN:
@@ -322,6 +340,8 @@ class ModelBasedAgent(Agent):
         self._fitted_at = len(obs)
         self._fit_log["fits"] += 1
         self._fit_log["fit_seconds"] += time.perf_counter() - started
+        self._log.scalar("model/train_loss", fit["train_nll"], len(obs))
+        self._log.finite_scalar("model/holdout_loss", fit["holdout_mse"], len(obs))
         return fit
 
     def _start_fits(self, fitted_at: Optional[int] = None) -> None:
@@ -337,6 +357,23 @@ class ModelBasedAgent(Agent):
     def _fit_stats(self) -> Dict[str, Any]:
         """What the fits of the last ``train`` cost: their number and seconds."""
         return {"fits": self._fit_log["fits"], "fit_seconds": round(self._fit_log["fit_seconds"], 3)}
+
+    def _planner_counters(self) -> Tuple[int, int, float]:
+        """(sequences evaluated, plans made, sum of their best objectives) so far, for
+        :meth:`_log_episode` to log an episode's planning from."""
+        return (self._cem.evaluations if self._cem is not None else 0), self._plans, self._planned_value
+
+    def _log_episode(self, episode_return: float, steps: int,
+                     planned_since: Optional[Tuple[int, int, float]] = None) -> None:
+        """Log a training episode that ended at ``steps`` transitions: its return and, for a planned
+        one (``planned_since``: :meth:`_planner_counters` at its start), the planner's statistics."""
+        self._log.episode_return(episode_return, steps)
+        if planned_since is None:
+            return
+        evaluations, plans, value = (now - then for now, then in zip(self._planner_counters(), planned_since))
+        if plans > 0:
+            self._log.scalars({"planner/evaluations_per_step": evaluations / plans,
+                               "planner/best_objective": value / plans}, steps)
 
     def _start_planner(self, seed: int) -> None:
         n = self._action_dim()
@@ -384,6 +421,8 @@ class ModelBasedAgent(Agent):
 
         with torch.inference_mode():
             plan = self._cem.plan(objective)
+        self._plans += 1
+        self._planned_value += self._cem.last_best_value
         return plan[0].numpy().astype(np.float32)
 
     def _action_dim(self) -> int:

@@ -56,6 +56,7 @@ from vilc_tasks.agents.checkpoint import read_checkpoint, run_identity, write_ch
 from vilc_tasks.agents.model_based import ModelBasedAgent, MPCConfig, collect_episode, task_reward_fn
 from vilc_tasks.agents.penn import PENN
 from vilc_tasks.agents.rollout import AnalyticDynamics, ensemble_disagreement
+from vilc_tasks.agents.training_log import logs_training
 from vilc_tasks.controllers.point_mass import impedance_step
 from vilc_tasks.controllers.vic import action_to_stiffness
 
@@ -138,7 +139,8 @@ class _ImpedanceFeatures:
         """(x_goal - x [m], dx/dt [m/s], f_ext [N], ln K [K in N/m]): (..., 12)."""
         o = obs
         return torch.cat(
-            [o[..., self.goal] - o[..., self.pos], o[..., self.vel], o[..., self.f], torch.log(self.stiffness(action))], -1
+            [o[..., self.goal] - o[..., self.pos], o[..., self.vel], o[..., self.f], torch.log(self.stiffness(action))],
+            -1,
         )
 
 
@@ -275,8 +277,13 @@ class MPVICAgent(ModelBasedAgent):
         self.set_dynamics(analytic_impedance_dynamics(binding, self.fixed_stiffness, mass, substeps))
         self.reset()
 
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
-        """Algorithm 6 within ``budget`` env steps; with a pre-trained model, bind only (0 samples)."""
+        """Algorithm 6 within ``budget`` env steps; with a pre-trained model, bind only (0 samples).
+
+        With ``tensorboard_log`` it logs what :class:`~vilc_tasks.agents.model_based.ModelBasedAgent`
+        names, and ``planner/disagreement_weight`` (eps) of every exploring episode.
+        """
         if self.config.model_path is not None:
             return self.bind(env, seed)
         self._bind_task(env, seed)
@@ -298,6 +305,7 @@ class MPVICAgent(ModelBasedAgent):
             if model is not None:
                 self.set_model(model)
         while samples < budget:
+            planned = None
             if episode < cfg.random_episodes:
                 policy = lambda obs: rng.uniform(-1, 1, n).astype(np.float32)  # noqa: E731
             else:
@@ -316,10 +324,14 @@ class MPVICAgent(ModelBasedAgent):
                 self._disagreement_weight = eps
                 self.reset()
                 policy = lambda obs: self._plan(np.asarray(obs, float), cfg.explore_particles)  # noqa: E731
-            o, a, nx, _ = collect_episode(env, policy, budget - samples, seed + episode)
+                planned = self._planner_counters()
+            o, a, nx, ret = collect_episode(env, policy, budget - samples, seed + episode)
             data.append((o, a, nx))
             samples += len(o)
             episode += 1
+            self._log_episode(ret, samples, planned)
+            if planned is not None:
+                self._log.scalar("planner/disagreement_weight", self._disagreement_weight, samples)
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "samples": samples, "episode": episode, "eps": eps_history,
                                         "rho_max": rho_max, "rng": rng.bit_generator.state,

@@ -89,6 +89,9 @@ class CEM:
         #: action sequences evaluated by the objective since construction (each costs the
         #: objective's model rollouts: the planner's work)
         self.evaluations = 0
+        #: the objective of the best sequence of the last :meth:`plan` (CEM: of its last
+        #: iteration; iCEM: of all its iterations, the sequence it returns); NaN before any
+        self.last_best_value = math.nan
 
     def reset(self) -> None:
         """Forget the previous plan (start of an episode)."""
@@ -137,7 +140,8 @@ class CEM:
         init = None
         if self._plan is not None:
             init = torch.cat([self._plan[1:], self._plan[-1:]], dim=0)
-        self._plan, _ = self.optimize(objective, init)
+        self._plan, info = self.optimize(objective, init)
+        self.last_best_value = info["best_value"]
         return self._plan
 
 
@@ -280,4 +284,5 @@ class ICEM(CEM):
                 kept = torch.cat([self._kept[:, 1:], self._kept[:, -1:]], dim=1)
         best, info = self.optimize(objective, init, kept)
         self._plan, self._kept = info["mean"], info["elites"][:self.config.kept()]
+        self.last_best_value = info["best_value"]
         return best

@@ -32,6 +32,7 @@ import numpy as np
 
 from vilc_tasks.agents.base import Agent, EnvBinding, env_name
 from vilc_tasks.agents.cmaes import CMAES
+from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 from vilc_tasks.agents.tuned import TunedConfig, replay, search_constant, search_episodes
 
 __all__ = ["OracleAgent", "OracleConfig"]
@@ -47,14 +48,19 @@ class OracleConfig:
         sigma0: CMA-ES's initial step size, in units of log stiffness (> 0).
         tuned: options of the tuned-constant search that gives the starting point
             (:class:`~vilc_tasks.agents.tuned.TunedConfig`).
+        tensorboard_log: folder of TensorBoard event files of ``train``: the return of every
+            episode of the tuned search (``train/episode_return``, at the env steps so far);
+            None (default): no logging. It changes no result.
     """
 
     knot_period: float = 1.0
     max_evals: int = 120
     sigma0: float = 0.2
     tuned: Mapping[str, Any] = field(default_factory=dict)
+    tensorboard_log: Optional[str] = None
 
     def __post_init__(self) -> None:
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         if not (isinstance(self.knot_period, (int, float)) and math.isfinite(self.knot_period)
                 and self.knot_period > 0):
             raise ValueError(f"knot_period must be a positive number of seconds, got {self.knot_period!r}")
@@ -82,6 +88,7 @@ class OracleAgent(Agent):
         self._schedule: Optional[np.ndarray] = None
         self._step = 0
         self._fresh = False  # a schedule planned for the coming episode
+        self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
 
     @classmethod
     def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:
@@ -92,10 +99,11 @@ class OracleAgent(Agent):
             return f"it schedules translational stiffness only, but the task adapts {list(other)}"
         return None
 
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Search the tuned constant (the schedule's starting point) on training episodes."""
         binding = self._bind(env)
-        stiffness, stats = search_constant(env, binding, TunedConfig(**self.config.tuned), seed)
+        stiffness, stats = search_constant(env, binding, TunedConfig(**self.config.tuned), seed, self._log)
         self._tuned_action = binding.stiffness_to_action(stiffness).astype(np.float64)
         return stats
 
@@ -125,7 +133,8 @@ class OracleAgent(Agent):
         binding = self.binding
         diffs = binding.differences(EnvBinding.from_env(env))
         if diffs:
-            raise ValueError(f"agent 'oracle' was trained on other dimensions than {env_name(env)}: " + "; ".join(diffs))
+            raise ValueError(f"agent 'oracle' was trained on other dimensions than {env_name(env)}: "
+                             + "; ".join(diffs))
         constant = start.astype(np.float32)
         base_return, forces, rewards = replay(env, reset_seed, lambda _t, _obs: constant)
         again, _, rewards_again = replay(env, reset_seed, lambda _t, _obs: constant)

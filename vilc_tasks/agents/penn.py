@@ -176,7 +176,8 @@ class PENN(nn.Module):
 
     def _check_input(self, x: torch.Tensor) -> None:
         shape = tuple(x.shape)
-        ok = (len(shape) == 2 or (len(shape) == 3 and shape[0] == self.ensemble_size)) and shape[-1] == self.config.in_dim
+        ok = ((len(shape) == 2 or (len(shape) == 3 and shape[0] == self.ensemble_size))
+              and shape[-1] == self.config.in_dim)
         if not ok:
             raise ValueError(
                 f"PENN input must be (N, {self.config.in_dim}) or ({self.ensemble_size}, N, {self.config.in_dim}), "

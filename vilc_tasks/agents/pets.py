@@ -56,6 +56,7 @@ from vilc_tasks.agents.model_based import (  # noqa: F401
     task_spec_of,
 )
 from vilc_tasks.agents.rollout import RewardFn
+from vilc_tasks.agents.training_log import logs_training
 from vilc_tasks.wrappers import CommonStiffness
 
 HELD_PARTS: Tuple[str, ...] = ("f_ext", "goal_pos")
@@ -230,6 +231,7 @@ class PETSAgent(ModelBasedAgent):
         self.set_model(source.model)
         return [source._data] if source._data is not None else []
 
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Random episodes, then alternate model fit and CEM-MPC episodes; at most ``budget`` steps.
 
@@ -241,6 +243,10 @@ class PETSAgent(ModelBasedAgent):
         fraction since the last fit (a fine-tuning's file model counts as fitted on the file's
         transitions); the fit after the last episode always runs. The result counts the fits
         and their seconds (``fits``, ``fit_seconds``).
+
+        With ``tensorboard_log`` it logs what :class:`ModelBasedAgent` names, at the transitions
+        so far (a fine-tuning's count from the file's transitions, so that chunks of a
+        fine-tuning continue one curve).
         """
         reason = self.why_not_applicable(env)
         if reason is not None:
@@ -259,7 +265,8 @@ class PETSAgent(ModelBasedAgent):
         self._start_fits(prior_samples or None)
         if ckpt is not None and ckpt.exists():
             meta, data, model = read_checkpoint(ckpt, run)
-            returns, ends, samples, episode = list(meta["returns"]), list(meta["ends"]), meta["samples"], meta["episode"]
+            returns, ends = list(meta["returns"]), list(meta["ends"])
+            samples, episode = meta["samples"], meta["episode"]
             rng.bit_generator.state = meta["rng"]
             self._start_fits(meta.get("fitted_at", prior_samples or None))
             self._fit_log.update(meta.get("fit_log", {}))  # the fits before the checkpoint count too
@@ -267,6 +274,7 @@ class PETSAgent(ModelBasedAgent):
                 self.set_model(model)
         n = self._action_dim()
         while samples < budget:
+            planned = None
             if not fine_tune and episode < self.config.random_episodes:
                 policy = lambda obs: self._to_env_action(rng.uniform(-1, 1, n).astype(np.float32))  # noqa: E731
             else:
@@ -274,6 +282,7 @@ class PETSAgent(ModelBasedAgent):
                     self._fit_if_due(prior + data, seed + episode)
                 self.reset()
                 policy = lambda obs: self._to_env_action(self._plan(np.asarray(obs, float)))  # noqa: E731
+                planned = self._planner_counters()
             o, a, nx, ret = collect_episode(env, policy, budget - samples, seed + episode)
             if self._generic:  # the model sees normalised actions
                 a = 2.0 * (a - self._generic[1]) / (self._generic[2] - self._generic[1]) - 1.0
@@ -282,6 +291,7 @@ class PETSAgent(ModelBasedAgent):
             samples += len(o)
             ends.append(samples)
             episode += 1
+            self._log_episode(ret, prior_samples + samples, planned)
             if ckpt is not None:
                 write_checkpoint(ckpt, {**run, "returns": returns, "ends": ends, "samples": samples,
                                          "episode": episode, "rng": rng.bit_generator.state,

@@ -56,6 +56,7 @@ from vilc_tasks.agents.moment_matching import (
     squashed,
 )
 from vilc_tasks.agents.rollout import BUDGET_UNITS, TrainingBudget, check_budget_unit
+from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 
 __all__ = ["PILCOAgent", "PILCOConfig", "rollout_cost", "rollout_cost_and_grad_time"]
 
@@ -94,6 +95,8 @@ class PILCOConfig:
             ``"step"`` (state feedback: gains chosen at every step; needs an env that accepts
             them every step) or None (follow the env's ``param_mode``).
         budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps) or ``"episodes"``.
+        tensorboard_log: folder of TensorBoard event files of ``train`` (see
+            :meth:`PILCOAgent.train`); None (default): no logging. It changes no result.
     """
 
     policy: str = "rbf"
@@ -112,9 +115,11 @@ class PILCOConfig:
     keep_best: bool = True
     param_mode: Optional[str] = None
     budget_unit: str = "steps"
+    tensorboard_log: Optional[str] = None
 
     def __post_init__(self) -> None:
         check_budget_unit(self.budget_unit)
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         if self.param_mode is not None and self.param_mode not in PARAM_MODES:
             raise ValueError(f"param_mode must be None (follow the env) or one of {list(PARAM_MODES)}, "
                              f"got {self.param_mode!r}")
@@ -155,7 +160,8 @@ def _policy_moments(policy: str, params: Mapping[str, Tensor], state_mean: Tenso
         mz = (m - state_mean) / state_std
         Sz = S / (state_std.unsqueeze(-1) * state_std.unsqueeze(-2))
         if policy == "rbf":
-            out = rbf_policy_moments(mz, Sz, params["centres"], params["weights"], torch.exp(params["log_lengthscales"]))
+            out = rbf_policy_moments(mz, Sz, params["centres"], params["weights"],
+                                     torch.exp(params["log_lengthscales"]))
         else:
             out = linear_policy_moments(mz, Sz, params["W"], params["b"])
         return Moments(out.mean, out.cov, out.cross * state_std.unsqueeze(-1))  # Cov[x, .] = diag(std) Cov[z, .]
@@ -271,6 +277,7 @@ class _Episode:
     phases: np.ndarray  # (T,), phase at the start of each step
     target: float  # desired force (N)
     force_mse: float
+    reward: float  # the env's summed reward
 
 
 class PILCOAgent(Agent):
@@ -292,6 +299,7 @@ class PILCOAgent(Agent):
         self.hold_action = False
         self.contact_phase: Optional[float] = None  # phase value of contact establishment (two_models)
         self._held: Optional[np.ndarray] = None  # the episode's gains when the agent holds them itself
+        self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
 
     @property
     def budget_unit(self) -> str:
@@ -347,6 +355,7 @@ class PILCOAgent(Agent):
         return (wanted or env_mode or "step") == "episode"
 
     # -- training -------------------------------------------------------------------------------
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Random episodes, then model fit / policy search / one episode until the budget is spent.
 
@@ -358,6 +367,12 @@ class PILCOAgent(Agent):
             ``predicted_cost`` (the optimised rollout cost before each learnt episode),
             ``model_points`` (per fit, the data points of each dynamics model) and
             ``hold_action`` (whether the gains were held per episode).
+
+        With ``tensorboard_log`` it logs, at the env steps so far: ``train/episode_return`` of
+        every episode, ``train/episode_force_mse`` (N^2), at every fit
+        ``gp/neg_log_marginal_likelihood`` (per data point, summed over the outputs, standardised
+        units; with two models ``..._contact`` and ``..._sweep``) and after every policy search
+        ``policy/predicted_cost`` (the optimised rollout cost).
         """
         cfg = self.config
         spend = TrainingBudget(budget, cfg.budget_unit)
@@ -384,6 +399,8 @@ class PILCOAgent(Agent):
             stats["samples"], stats["episodes"] = spend.steps, spend.episodes
             stats["episode_force_mse"].append(episode.force_mse)
             stats["episode_random"].append(random_phase)
+            self._log.episode_return(episode.reward, spend.steps)
+            self._log.scalar("train/episode_force_mse", episode.force_mse, spend.steps)
             if not random_phase and (best is None or episode.force_mse < best[0]):
                 best = (episode.force_mse, copy.deepcopy(self.policy_params))
         if len(episodes) <= cfg.random_episodes:
@@ -399,7 +416,7 @@ class PILCOAgent(Agent):
         lay = binding.obs_layout
         obs, info = env.reset(seed=seed)
         self.reset()
-        states, actions, phases, sq_err = [self._state(obs)], [], [], []
+        states, actions, phases, sq_err, total = [self._state(obs)], [], [], [], 0.0
         target = self._target_from(obs)
         held_random: Optional[np.ndarray] = None
         for _ in range(max_steps):
@@ -411,7 +428,8 @@ class PILCOAgent(Agent):
             else:
                 a = self.act(obs, info)
             phases.append(float(obs[lay["phase"][0]]) if "phase" in lay else 0.0)
-            obs, _, terminated, truncated, info = env.step(a)
+            obs, reward, terminated, truncated, info = env.step(a)
+            total += float(reward)
             # The parameters in effect are read back, so a held (episode-wise) action is recorded as applied.
             applied = binding.stiffness_to_action(binding.obs_part(obs, "force_gains")) if "force_gains" in lay else a
             actions.append(np.asarray(applied, dtype=np.float64))
@@ -421,7 +439,7 @@ class PILCOAgent(Agent):
                 break
         metrics = info.get("episode_metrics", {}) if isinstance(info, Mapping) else {}
         force_mse = float(metrics.get("force_mse", np.mean(sq_err)))
-        return _Episode(np.array(states), np.array(actions), np.array(phases), target, force_mse)
+        return _Episode(np.array(states), np.array(actions), np.array(phases), target, force_mse, total)
 
     def _target_from(self, obs: np.ndarray) -> float:
         if self.config.target_force is not None:
@@ -456,6 +474,9 @@ class PILCOAgent(Agent):
             if contact.sum() >= 2 and sweep.sum() >= 2:
                 groups = [contact, sweep]
         self.models = [ExactGP(gp_config).fit(torch.as_tensor(X[g]), torch.as_tensor(Y[g])) for g in groups]
+        names = [""] if len(self.models) == 1 else ["_contact", "_sweep"]
+        for gp, name in zip(self.models, names):
+            self._log.scalar(f"gp/neg_log_marginal_likelihood{name}", gp.train_nll, len(X))
         # The phase of each rollout step follows the latest episode (held after its end).
         last = episodes[-1].phases
         horizon = cfg.horizon or len(last)
@@ -510,6 +531,7 @@ class PILCOAgent(Agent):
             if math.isfinite(final) and final < best_cost:
                 best_params, best_cost = {k: v.detach().clone() for k, v in params.items()}, final
         self.policy_params = best_params
+        self._log.scalar("policy/predicted_cost", best_cost, sum(len(e.actions) for e in episodes))
         return best_cost
 
     # -- persistence ------------------------------------------------------------------------------
@@ -524,7 +546,8 @@ class PILCOAgent(Agent):
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
         cfg, binding = self.config, self.binding
         F = binding.action_dim
-        shapes: Dict[str, Tuple[int, ...]] = {f"policy_{k}": s for k, s in _policy_shapes(cfg.policy, cfg.n_basis, F).items()}
+        shapes: Dict[str, Tuple[int, ...]] = {f"policy_{k}": s
+                                              for k, s in _policy_shapes(cfg.policy, cfg.n_basis, F).items()}
         shapes.update(state_mean=(STATE_DIM,), state_std=(STATE_DIM,), target=(1,), hold_action=())
         n_models = len({k.split("_", 1)[0] for k in arrays if k.startswith("gp")})
         for i in range(n_models):

@@ -52,6 +52,7 @@ import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import TensorBoardOutputFormat
 from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -60,6 +61,7 @@ from tqdm.auto import tqdm
 
 from vilc_tasks.agents.base import A, Agent, EnvBinding, PathLike
 from vilc_tasks.agents.binding import env_name
+from vilc_tasks.agents.training_log import EPISODE_RETURN, check_log_folder
 
 __all__ = ["SACAgent", "SACConfig"]
 
@@ -92,7 +94,10 @@ class SACConfig:
         eval_freq: env steps between evaluations of the deterministic policy; 0 = none.
         n_eval_episodes: episodes per evaluation.
         tensorboard_log: folder for TensorBoard event files (needs the ``tensorboard``
-            package); ``None`` = no TensorBoard logging.
+            package): stable-baselines3's own (losses, entropy coefficient, ...) in its run
+            folder ``sac_<i>`` below it, with ``train/episode_return`` (the return of every
+            finished training episode, at the env steps so far) added; ``None`` = no
+            TensorBoard logging. It changes no result.
         progress_bar: show a tqdm progress bar over the budget while training.
         device: torch device of the networks ("cpu", "cuda", "cuda:0", ...).
         torch_threads: torch intra-op threads while training, fixed so that a seed
@@ -169,8 +174,7 @@ class SACConfig:
             raise ValueError(f"init_from must be the path of a saved SAC agent file or None, got {self.init_from!r}")
         if self.init_from is not None:
             self.init_from = os.fspath(self.init_from)
-        if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
-            raise ValueError(f"tensorboard_log must be a folder path or None, got {self.tensorboard_log!r}")
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         try:
             torch.device(self.device)
         except (RuntimeError, TypeError):
@@ -282,7 +286,8 @@ def _read_sac_checkpoint(folder: Path, run: Dict[str, Any]) -> Optional[Dict[str
     try:
         meta = json.loads(meta_path.read_text())
     except ValueError as e:
-        raise ValueError(f"{meta_path} is not a readable SAC checkpoint ({e}); delete the folder to start over") from None
+        raise ValueError(f"{meta_path} is not a readable SAC checkpoint ({e}); "
+                         "delete the folder to start over") from None
     wrong = {k: (meta.get(k), v) for k, v in run.items() if meta.get(k) != v}
     if wrong:
         raise ValueError(f"checkpoint {folder} belongs to another run: {wrong} (found, expected); "
@@ -307,6 +312,29 @@ def _load_policy(model: SAC, actor: Mapping[str, torch.Tensor], critic: Optional
         with torch.no_grad():
             model.log_ent_coef.copy_(torch.as_tensor(np.asarray(log_ent_coef).reshape(model.log_ent_coef.shape),
                                                      device=device))
+
+
+class _EpisodeReturns(BaseCallback):
+    """The return (sum of rewards) of every finished training episode, of each env process, into
+    the TensorBoard run stable-baselines3 writes (:data:`EPISODE_RETURN`, at the env steps so far)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._writer: Any = None
+        self._returns = np.zeros(0)
+
+    def _on_training_start(self) -> None:
+        self._writer = next((f.writer for f in self.logger.output_formats
+                             if isinstance(f, TensorBoardOutputFormat)), None)
+        self._returns = np.zeros(self.training_env.num_envs)
+
+    def _on_step(self) -> bool:
+        self._returns += np.asarray(self.locals["rewards"], dtype=np.float64)
+        for i in np.flatnonzero(self.locals["dones"]):
+            if self._writer is not None:
+                self._writer.add_scalar(EPISODE_RETURN, float(self._returns[i]), int(self.num_timesteps))
+            self._returns[i] = 0.0
+        return True
 
 
 class _ProgressBar(BaseCallback):
@@ -452,8 +480,12 @@ class SACAgent(Agent):
                     if evaluator is not None:
                         evaluator.records = list(resume["eval"])
                 if budget > done:
-                    model.learn(total_timesteps=budget - done, tb_log_name="sac", reset_num_timesteps=not resume,
-                                callback=self._callbacks(evaluator, ckpt, run, budget - done))
+                    try:
+                        model.learn(total_timesteps=budget - done, tb_log_name="sac", reset_num_timesteps=not resume,
+                                    callback=self._callbacks(evaluator, ckpt, run, budget - done))
+                    finally:
+                        if cfg.tensorboard_log is not None and hasattr(model, "logger"):
+                            model.logger.close()  # write out and close the event file
         finally:
             if eval_env is not None:
                 eval_env.close()
@@ -507,6 +539,8 @@ class SACAgent(Agent):
         callbacks: List[BaseCallback] = [] if evaluator is None else [evaluator]
         if ckpt is not None:
             callbacks.append(_Checkpointer(ckpt, cfg.checkpoint_freq, run, evaluator))
+        if cfg.tensorboard_log is not None:
+            callbacks.append(_EpisodeReturns())
         if cfg.progress_bar:
             callbacks.append(_ProgressBar(steps))
         return CallbackList(callbacks)
@@ -580,7 +614,8 @@ class SACAgent(Agent):
         low, high = _action_bounds(env.action_space)
         space = source._actor.action_space
         if low.shape == space.low.shape and not (np.array_equal(low, space.low) and np.array_equal(high, space.high)):
-            diffs.append(f"action bounds [{space.low.tolist()}, {space.high.tolist()}] vs [{low.tolist()}, {high.tolist()}]")
+            diffs.append(f"action bounds [{space.low.tolist()}, {space.high.tolist()}] vs "
+                         f"[{low.tolist()}, {high.tolist()}]")
         if diffs:
             raise ValueError(f"cannot fine-tune {where} on {env_name(env)}: other dimensions (saved vs env): "
                              + "; ".join(diffs))
@@ -660,7 +695,8 @@ class SACAgent(Agent):
         data = {k[len(_DATA_PREFIX):]: np.asarray(v) for k, v in arrays.items() if k.startswith(_DATA_PREFIX)}
         if data:  # written with save_data: the replay buffer's transitions
             n_data = len(data.get("rewards", ()))
-            expected.update({_DATA_PREFIX + k: shape for k, shape in _data_shapes(n_data, self.binding.obs_dim, n).items()})
+            expected.update({_DATA_PREFIX + k: shape
+                             for k, shape in _data_shapes(n_data, self.binding.obs_dim, n).items()})
         self._expect_arrays(arrays, expected)
         if not all(np.all(np.isfinite(arrays[k])) for k in list(shapes) + list(critic_shapes)):
             raise ValueError("saved actor or critic weights contain NaN or inf")
@@ -691,7 +727,8 @@ class SACAgent(Agent):
 
     @classmethod
     def load(cls: Type[A], path: PathLike, env: Optional[gym.Env] = None) -> A:
-        """Restore a saved SAC agent (``train`` then fine-tunes it); with ``env`` (vilc or plain), refuse other dimensions or bounds.
+        """Restore a saved SAC agent (``train`` then fine-tunes it); with ``env`` (vilc or plain),
+        refuse other dimensions or bounds.
 
         Raises:
             FileNotFoundError: if ``path`` does not exist.

@@ -30,6 +30,7 @@ import numpy as np
 
 from vilc_tasks.agents.base import Agent, EnvBinding
 from vilc_tasks.agents.baselines import FixedStiffnessAgent
+from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 
 __all__ = ["TunedConfig", "TunedStiffnessAgent", "replay", "search_constant", "search_episodes", "search_seeds"]
 
@@ -79,6 +80,9 @@ class TunedConfig:
         refine_axis: golden-section evaluations per axis (>= 0).
         search_episodes: training episodes per candidate (>= 1); their reset seeds are
             :func:`search_seeds`, apart from every evaluation seed.
+        tensorboard_log: folder of TensorBoard event files of ``train``: the return of every
+            search episode (``train/episode_return``, at the env steps so far); None (default):
+            no logging. It changes no result (``oracle`` takes its own).
     """
 
     k_range: Optional[Tuple[float, float]] = None
@@ -87,8 +91,10 @@ class TunedConfig:
     per_axis: bool = True
     refine_axis: int = 3
     search_episodes: int = 2
+    tensorboard_log: Optional[str] = None
 
     def __post_init__(self) -> None:
+        self.tensorboard_log = check_log_folder(self.tensorboard_log)
         if self.k_range is not None:
             try:
                 low, high = (float(k) for k in self.k_range)
@@ -140,9 +146,10 @@ def _golden(cost: Callable[[float], float], a: float, b: float, evaluations: int
             fd = cost(d)
 
 
-def search_constant(env: gym.Env, binding: EnvBinding, config: TunedConfig, seed: int
-                    ) -> Tuple[np.ndarray, Dict[str, Any]]:
-    """The constant stiffness (n,) in N/m of lowest mean training-episode cost, and the search's log.
+def search_constant(env: gym.Env, binding: EnvBinding, config: TunedConfig, seed: int,
+                    log: Optional[TrainingLog] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """The constant stiffness (n,) in N/m of lowest mean training-episode cost, and the search's log;
+    ``log`` (if given) takes the return of every episode played.
 
     Returns:
         ``(stiffness, stats)`` with stats ``samples`` (env steps run), ``search`` (every
@@ -167,6 +174,8 @@ def search_constant(env: gym.Env, binding: EnvBinding, config: TunedConfig, seed
                 ret, forces, _ = replay(env, s, lambda _t, _obs: action)
                 costs.append(-ret)
                 steps += len(forces)
+                if log is not None:
+                    log.episode_return(ret, steps)
             tried[key] = float(np.mean(costs))
         return tried[key]
 
@@ -222,11 +231,13 @@ class TunedStiffnessAgent(FixedStiffnessAgent):
         Agent.__init__(self, config, **options)
         self._action: Optional[np.ndarray] = None
         self._stiffness: Optional[np.ndarray] = None
+        self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
 
+    @logs_training
     def train(self, env: gym.Env, budget: int, seed: int) -> Dict[str, Any]:
         """Search the constant on training episodes of ``env`` (seeds :func:`search_seeds` of ``seed``)."""
         binding = self._bind(env)
-        stiffness, stats = search_constant(env, binding, self.config, seed)
+        stiffness, stats = search_constant(env, binding, self.config, seed, self._log)
         if budget and stats["samples"] > budget:
             raise ValueError(f"agent 'tuned': the search needs {stats['samples']} env steps, more than the budget "
                              f"{budget}: lower grid, refine, refine_axis or search_episodes, or give budget 0")

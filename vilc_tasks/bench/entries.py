@@ -6,13 +6,15 @@ entries and runs anywhere (:mod:`vilc_tasks.bench.executors`) with the same reco
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional
+from typing import Any, Callable, Dict, Mapping, Optional, Type
 
 import gymnasium as gym
 import numpy as np
 
+from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.registry import agent_class
 from vilc_tasks.bench.episodes import run_episode
 from vilc_tasks.bench.plans import EntryPlan
@@ -26,6 +28,17 @@ def entry_env(plan: EntryPlan) -> gym.Env:
     """The entry's env: its task on its backend with its keyword arguments, seen through
     CommonStiffness where its label's plan says so."""
     return build_env(plan.task_id, plan.backend, plan.env_kwargs, plan.agent.common)
+
+
+def tensorboard_folder(plan: EntryPlan, agent: Type[Agent]) -> Optional[str]:
+    """The folder of the TensorBoard logs of the entry ``plan``'s training,
+    ``<plan.tensorboard>/<profile>/<label>-<task>-seed<seed>``, or None: no logs asked for
+    (:func:`~vilc_tasks.bench.plans.tensorboard_logs`), or an ``agent`` class that does not learn
+    (:attr:`~vilc_tasks.agents.base.Agent.learns`) or takes no ``tensorboard_log`` option."""
+    takes_it = any(f.name == "tensorboard_log" for f in dataclasses.fields(agent.Config))
+    if plan.tensorboard is None or not agent.learns or not takes_it:
+        return None
+    return str(Path(plan.tensorboard) / slug(plan.profile) / f"{slug(plan.label)}-{slug(plan.task)}-seed{plan.seed}")
 
 
 def run_entry(
@@ -43,11 +56,15 @@ def run_entry(
     bound to ``env``; a fine-tuning trains such a file further
     (:func:`~vilc_tasks.bench.transfer.fine_tune`). With the profile's ``checkpoints`` and a
     ``checkpoint_dir``, an agent whose class declares ``checkpoints`` trains with one there
-    (resuming an interrupted entry), deleted at the end.
+    (resuming an interrupted entry), deleted at the end. With the plan's ``tensorboard`` folder
+    a learning agent trains (or fine-tunes) with ``tensorboard_log`` at
+    :func:`tensorboard_folder`; the record is the same.
     """
     started = time.perf_counter()
     a = plan.agent
     cls = agent_class(a.agent)
+    logs = tensorboard_folder(plan, cls)
+    logged = {} if logs is None else {"tensorboard_log": logs}
     trained_on, source_samples, checkpoint = plan.task, 0, None
     if a.source is not None:
         if model_dir is None:
@@ -56,12 +73,14 @@ def run_entry(
         trained_on = entry_task(a.source.task, plan.backend)
     else:
         checkpoint = checkpoint_path(a.label, plan.task, plan.seed, cls, plan.checkpoints, checkpoint_dir)
-        agent = cls(**a.options)
+        agent = cls(**{**a.options, **logged})
         if checkpoint is not None:
             agent.use_checkpoint(checkpoint)
     if a.finetune is not None:
         folder = checkpoint_dir / slug(f"{a.label}-{plan.task}-seed{plan.seed}") if checkpoint_dir is not None else None
-        agent, train_stats = fine_tune(agent, env, plan, folder)
+        # each chunk's agent is built from the plan's options: those with the logging folder
+        tuned = dataclasses.replace(plan, agent=dataclasses.replace(a, options={**a.options, **logged}))
+        agent, train_stats = fine_tune(agent, env, tuned, folder)
     elif a.source is not None:
         train_stats = agent.bind(env, plan.seed)
     else:
@@ -116,4 +135,4 @@ def run_entry(
     }
 
 
-__all__ = ["entry_env", "run_entry"]
+__all__ = ["entry_env", "run_entry", "tensorboard_folder"]

@@ -8,12 +8,19 @@ entry into an :class:`EntryPlan` (its env's keyword arguments, evaluation seeds 
 protocol its record must carry), and :func:`model_plan` a transfer agent's learning on the
 transfer source into a :class:`ModelPlan`. The plans are frozen and picklable: they are what an
 executor's worker runs.
+
+Within :func:`tensorboard_logs` (``vilc-bench --tensorboard DIR``) the entry plans made also
+carry the folder of their TensorBoard logs, which is part of no protocol.
 """
 from __future__ import annotations
 
 import dataclasses
+import os
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Any, Dict, List, Optional, Tuple
+from pathlib import Path
+from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
 from vilc_tasks.agents.registry import agent_class, make_agent
 from vilc_tasks.bench.profiles import FineTune, Profile
@@ -22,6 +29,23 @@ from vilc_tasks.checks import jsonable
 from vilc_tasks.errors import UnknownNameError
 
 EntryKey = Tuple[str, str, int]
+
+#: the folder below which the entry plans made now put their TensorBoard logs (tensorboard_logs)
+_TENSORBOARD: ContextVar[Optional[str]] = ContextVar("vilc_bench_tensorboard", default=None)
+
+
+@contextmanager
+def tensorboard_logs(folder: Optional[Union[str, os.PathLike]]) -> Iterator[None]:
+    """Within the block, every entry plan made (:func:`entry_plan`) carries ``folder`` (made
+    absolute) as the top of its TensorBoard logs (:attr:`EntryPlan.tensorboard`): a learning
+    agent's entry then trains with ``tensorboard_log`` at
+    ``<folder>/<profile>/<label>-<task>-seed<seed>``. None: no logs. The folder is part of no
+    protocol, so the records are those of a run without it."""
+    token = _TENSORBOARD.set(None if folder is None else os.fspath(Path(folder).resolve()))
+    try:
+        yield
+    finally:
+        _TENSORBOARD.reset(token)
 
 
 def validate_profile(profile: Profile) -> Profile:
@@ -147,6 +171,8 @@ class EntryPlan:
         max_episode_steps: cap on an evaluation episode (env steps).
         checkpoints: whether the profile keeps training checkpoints.
         record_trace: record the per-step trace of the first evaluation episode.
+        tensorboard: the folder below which its training writes TensorBoard logs (absolute;
+            :func:`tensorboard_logs`), or None; part of no protocol.
     """
 
     profile: str
@@ -159,6 +185,7 @@ class EntryPlan:
     max_episode_steps: int
     checkpoints: bool
     record_trace: bool = False
+    tensorboard: Optional[str] = None
 
     @property
     def label(self) -> str:
@@ -242,13 +269,14 @@ def agent_plan(profile: Profile, label: str) -> AgentPlan:
 def entry_plan(profile: Profile, label: str, task: str, seed: int, *, record_trace: bool = False,
                agent: Optional[AgentPlan] = None) -> EntryPlan:
     """The entry (``label``, ``task``, ``seed``) of ``profile`` (``agent``: the label's plan, if
-    resolved already); ``task`` as recorded (:func:`~vilc_tasks.bench.tasks.entry_task`)."""
+    resolved already); ``task`` as recorded (:func:`~vilc_tasks.bench.tasks.entry_task`); with the
+    folder of :func:`tensorboard_logs`, if one is set."""
     agent = agent if agent is not None else agent_plan(profile, label)
     tune = agent.finetune
     curve = profile.eval_seeds(seed)[: tune.curve_episodes] if tune is not None else ()
     return EntryPlan(profile.name, agent, task, int(seed), profile.task_kwargs(label, split_entry_task(task)[0]),
                      profile.eval_seeds(seed, label), tuple(curve), profile.max_episode_steps, profile.checkpoints,
-                     record_trace)
+                     record_trace, _TENSORBOARD.get())
 
 
 def model_plan(profile: Profile, source: SourcePlan, seed: int, backend: str) -> ModelPlan:
@@ -257,4 +285,4 @@ def model_plan(profile: Profile, source: SourcePlan, seed: int, backend: str) ->
 
 
 __all__ = ["AgentPlan", "EntryKey", "EntryPlan", "ModelPlan", "SourcePlan", "agent_plan", "entry_keys", "entry_plan",
-           "model_plan", "source_plan", "validate_profile"]
+           "model_plan", "source_plan", "tensorboard_logs", "validate_profile"]

@@ -136,7 +136,7 @@ _FIG116_RIGHT = ("Figure 11.6-right illustrates the transferability of our deep 
 _PETS_TRANSFER = "PETS shows better task transferability compared to model-free RL"
 _LEARNER = {"sac": "SAC", "pets": "PETS"}
 
-#: the thesis's claims, each with its sentence, in the order the README lists them. Where the
+#: the thesis's claims, each with its sentence, in the order the leaderboard lists them. Where the
 #: thesis compares retrained SAC and PETS on tasks b and c (Fig. 11.6 left), ours are the
 #: fine-tuned entries (``sac-finetune``, ``pets-finetune``).
 CLAIMS: Tuple[Claim, ...] = (
