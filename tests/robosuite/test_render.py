@@ -58,3 +58,22 @@ def test_bad_input_is_named(env, tmp_path):
         plain.close()
     with pytest.raises(ValueError, match="every must be an int"):
         episode_frames(env, make_agent("stiff"), every=0)
+
+
+def test_vilc_bench_video_writes_each_entrys_first_episode_and_leaves_the_record_alone(tmp_path):
+    import json
+
+    from vilc_tasks.bench.cli import main
+
+    def run(out, *extra):
+        argv = ["--tasks", "Push", "--agents", "stiff", "--seeds", "0", "--episodes", "1", "--out", str(out),
+                "--no-progress", "--no-plots", *extra]
+        assert main(argv) == 0
+        return json.loads((out / "results.jsonl").read_text().splitlines()[0])
+
+    with_video = run(tmp_path / "a", "--video", str(tmp_path / "videos"))
+    without = run(tmp_path / "b")
+    assert with_video["episodes"] == without["episodes"] and with_video["protocol"] == without["protocol"]
+    (video,) = (tmp_path / "videos").rglob("*.mp4")
+    assert "stiff" in video.name and "Push" in video.name and video.stat().st_size < 1_000_000
+    assert len(imageio.mimread(video, memtest=False)) == with_video["episodes"][0]["length"] + 1

@@ -73,9 +73,9 @@ def plugin(monkeypatch):
     ]
     real = metadata.entry_points
 
-    def entry_points(**kwargs):
-        eps = list(real(**kwargs))
-        return eps + extra if kwargs.get("group") == group else eps
+    def entry_points(**kwargs):  # other callers (e.g. fsspec, loaded with tensorboard) get the real answer
+        eps = real(**kwargs)
+        return list(eps) + extra if kwargs.get("group") == group else eps
 
     monkeypatch.setattr(registry.metadata, "entry_points", entry_points)
     monkeypatch.setattr(registry, "_discovered", False)

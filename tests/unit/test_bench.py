@@ -384,9 +384,9 @@ def memo_agent_installed():
     entry = metadata.EntryPoint("memo_test", "vilc_bench_test_agents:MemoAgent", registry.ENTRY_POINT_GROUP)
     real = metadata.entry_points
 
-    def entry_points(**kwargs):
-        eps = list(real(**kwargs))
-        return eps + [entry] if kwargs.get("group") == registry.ENTRY_POINT_GROUP else eps
+    def entry_points(**kwargs):  # other callers (e.g. fsspec, loaded with tensorboard) get the real answer
+        eps = real(**kwargs)
+        return list(eps) + [entry] if kwargs.get("group") == registry.ENTRY_POINT_GROUP else eps
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setitem(sys.modules, "vilc_bench_test_agents", module)

@@ -3,6 +3,7 @@ what each learner logs, that logging changes no learnt result, and that it chang
 from __future__ import annotations
 
 import importlib.util
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Tuple, Type
@@ -23,10 +24,11 @@ from vilc_tasks.agents.registry import agent_class, agent_names
 from vilc_tasks.agents.sac import SACAgent
 from vilc_tasks.agents.training_log import EPISODE_RETURN, TrainingLog
 from vilc_tasks.agents.tuned import TunedStiffnessAgent
-from vilc_tasks.bench import Profile, read_records, run_benchmark
+from vilc_tasks.bench import Profile, run_benchmark
 from vilc_tasks.bench.cli import build_parser
 from vilc_tasks.bench.entries import tensorboard_folder
 from vilc_tasks.bench.plans import entry_plan, tensorboard_logs, validate_profile
+from vilc_tasks.bench.profiles import FineTune
 from vilc_tasks.bench.records import RESULTS_FILE
 from vilc_tasks.toys.contact import ForceContactToyEnv
 from vilc_tasks.toys.impedance import ImpedanceToy
@@ -54,14 +56,15 @@ def pulse_toy() -> ImpedanceToy:
 
 
 def scalars(folder: Path) -> Dict[str, List[Tuple[int, float]]]:
-    """Every scalar tag of the event files below ``folder`` -> its (step, value) pairs, in order."""
+    """Every scalar tag of the event files below ``folder`` -> its (step, value) pairs by step
+    (a fine-tuning's chunks write one file each, named by time and process, so file order says nothing)."""
     out: Dict[str, List[Tuple[int, float]]] = {}
-    for events in sorted(folder.rglob("events.out.tfevents*")):
+    for events in folder.rglob("events.out.tfevents*"):
         acc = EventAccumulator(str(events), size_guidance={"scalars": 0})
         acc.Reload()
         for tag in acc.Tags()["scalars"]:
             out.setdefault(tag, []).extend((e.step, e.value) for e in acc.Scalars(tag))
-    return out
+    return {tag: sorted(pairs, key=lambda pair: pair[0]) for tag, pairs in out.items()}
 
 
 def without_timings(value: Any) -> Any:
@@ -162,6 +165,15 @@ def test_a_train_of_nothing_leaves_no_file(tmp_path: Path) -> None:
 
 
 # -- vilc-bench --tensorboard ---------------------------------------------------------------------
+def records_of(out: Path) -> List[Dict[str, Any]]:
+    """The records of the output folder ``out`` without their timings, the folder's path written
+    ``<out>`` (a transfer agent's stats name its file there)."""
+    volatile = {"train_time_s", "eval_time_s", "wall_time_s", "finished_at"}
+    lines = (out / RESULTS_FILE).read_text().replace(str(out), "<out>").splitlines()
+    return [{k: without_timings(v) for k, v in json.loads(line).items() if k not in volatile}
+            for line in lines if line.strip()]
+
+
 def toy_profile() -> Profile:
     return Profile(name="tb", description="logs", tasks=(TOY_ID,), agents=("stiff", "tuned", "sac"), seeds=(0,),
                    eval_episodes=1, train_budget=0, agent_budgets={"sac": 40},
@@ -195,12 +207,36 @@ def test_a_run_with_logs_writes_each_learners_logs_and_the_same_records(tmp_path
     run_benchmark(toy_profile(), tmp_path / "plain", **quiet)
     with tensorboard_logs(tmp_path / "tb"):
         run_benchmark(toy_profile(), tmp_path / "logged", **quiet)
-    volatile = {"train_time_s", "eval_time_s", "wall_time_s", "finished_at"}
-    records = [{k: v for k, v in r.items() if k not in volatile}
-               for out in ("plain", "logged") for r in read_records(tmp_path / out / RESULTS_FILE)]
-    assert len(records) == 6 and records[:3] == records[3:]
+    plain = records_of(tmp_path / "plain")
+    assert len(plain) == 3 and records_of(tmp_path / "logged") == plain
     runs = tmp_path / "tb" / "tb"
     assert sorted(p.name for p in runs.iterdir()) == ["sac-vilc_test_ToySpring-v0-seed0",
                                                       "tuned-vilc_test_ToySpring-v0-seed0"]
     for run in runs.iterdir():
         assert scalars(run)[EPISODE_RETURN]
+
+
+def test_a_fine_tuning_logs_every_chunk_on_one_curve_and_the_same_records(tmp_path: Path) -> None:
+    """PETS learnt on one toy task (not logged: the transfer source's learning), bound to another
+    and fine-tuned there in two chunks: the chunks' episodes continue one curve."""
+    source, target = "vilc_test/ImpedanceToy-v0", "vilc_test/ImpedanceToyCalm-v0"
+    for task, force in ((source, "step"), (target, "none")):
+        if task not in gym.registry:
+            gym.register(task, entry_point="vilc_tasks.toys.impedance:ImpedanceToy",
+                         kwargs={"dofs": ("z",), "force_profile": force, "horizon": 20})
+    profile = Profile(name="tbft", description="fine-tuning logs", tasks=(source, target),
+                      agents=("pets", "pets-finetune"), seeds=(0,), eval_episodes=1, train_budget=0,
+                      agent_budgets={"pets": 40}, agent_kwargs={"pets": dict(SMALL_MPC)},
+                      transfer_source=source, transfer_agents=("pets",),
+                      finetune={"pets-finetune": FineTune("pets", 40, 20, curve_episodes=1)})
+    quiet = dict(progress=False, log=lambda m: None)
+    run_benchmark(profile, tmp_path / "plain", **quiet)
+    with tensorboard_logs(tmp_path / "tb"):
+        run_benchmark(profile, tmp_path / "logged", **quiet)
+    plain = records_of(tmp_path / "plain")
+    assert len(plain) == 3 and records_of(tmp_path / "logged") == plain
+    runs = tmp_path / "tb" / "tbft"
+    assert [p.name for p in runs.iterdir()] == ["pets-finetune-vilc_test_ImpedanceToyCalm-v0-seed0"]
+    logs = scalars(runs / "pets-finetune-vilc_test_ImpedanceToyCalm-v0-seed0")
+    assert [step for step, _ in logs[EPISODE_RETURN]] == [20, 40]
+    assert [step for step, _ in logs["model/train_loss"]] == [20, 40]  # each chunk's final fit

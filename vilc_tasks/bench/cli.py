@@ -14,6 +14,7 @@ Examples::
     vilc-bench --profile reference               # the three experiments -> leaderboard/reference/
     vilc-bench --profile reference --rerun stiff Push 0   # one recorded entry again, and how far it lands
     vilc-bench --profile quick --tensorboard tb  # also TensorBoard logs of every learner's training
+    vilc-bench --profile quick --video videos    # also an MP4 of each entry's first evaluation episode
 
 The profiles and groups are those of the installed catalogs (:data:`~vilc_tasks.bench.profiles.PROFILES`:
 the study's, :mod:`vilc_tasks.study.profiles`, and any other distribution's).
@@ -31,7 +32,7 @@ from vilc_tasks.bench.driver import rerun_entry, run_benchmark
 from vilc_tasks.bench.estimate import estimate, format_estimate, format_progress
 from vilc_tasks.bench.estimate import progress as run_progress
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError, check_address
-from vilc_tasks.bench.plans import tensorboard_logs
+from vilc_tasks.bench.plans import tensorboard_logs, videos
 from vilc_tasks.bench.profiles import GROUPS, PROFILES, Profile, get_profile
 from vilc_tasks.bench.records import MODEL_DIR, RESULTS_FILE, read_records
 from vilc_tasks.bench.report import update_readme, write_group_report, write_report
@@ -98,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tensorboard", type=Path, metavar="DIR",
                         help="write TensorBoard logs of every learning agent's training (episode returns, model "
                              "losses, ...) to DIR/<profile>/<agent>-<task>-seed<seed>; the records do not change")
+    parser.add_argument("--video", type=Path, metavar="DIR",
+                        help="write an MP4 of each entry's first evaluation episode, replayed with the trained agent "
+                             "and the stiffness drawn in, to DIR/<profile>/<agent>-<task>-seed<seed>.mp4 (robosuite: "
+                             "offscreen EGL; ManiSkill: SAPIEN); the records do not change")
     parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG stiffness-profile plots")
@@ -174,7 +179,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 _print_estimate(profile, out_dir, args.jobs or 1, progress=not args.no_progress)
                 continue
             if not args.report_only:
-                with tensorboard_logs(args.tensorboard):
+                with tensorboard_logs(args.tensorboard), videos(args.video):
                     summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
                                             progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
                                             address=args.address, max_retries=args.retries)
@@ -219,7 +224,7 @@ def _rerun(args: argparse.Namespace) -> int:
         name = fits[0]
         top = args.out or (Path("leaderboard") / args.profile if args.profile in GROUPS else Path("results") / name)
         out_dir = top / name if args.profile in GROUPS else top
-        with tensorboard_logs(args.tensorboard):
+        with tensorboard_logs(args.tensorboard), videos(args.video):
             result = rerun_entry(get_profile(name), out_dir, agent, task_id, _seeds([seed])[0])
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f"vilc-bench: error: {exc}", file=sys.stderr)

@@ -22,6 +22,7 @@ from vilc_tasks.bench.records import RECORD_SCHEMA, code_version, now
 from vilc_tasks.bench.tasks import build_env, entry_task
 from vilc_tasks.bench.transfer import checkpoint_path, fine_tune, pretrained_agent, remove_path, slug
 from vilc_tasks.checks import jsonable
+from vilc_tasks.render import render_episode
 
 
 def entry_env(plan: EntryPlan) -> gym.Env:
@@ -39,6 +40,28 @@ def tensorboard_folder(plan: EntryPlan, agent: Type[Agent]) -> Optional[str]:
     if plan.tensorboard is None or not agent.learns or not takes_it:
         return None
     return str(Path(plan.tensorboard) / slug(plan.profile) / f"{slug(plan.label)}-{slug(plan.task)}-seed{plan.seed}")
+
+
+def video_path(plan: EntryPlan) -> Optional[Path]:
+    """Where the entry ``plan`` writes the video of its first evaluation episode
+    (``<plan.video>/<profile>/<label>-<task>-seed<seed>.mp4``), or None (no videos asked for)."""
+    if plan.video is None:
+        return None
+    return Path(plan.video) / slug(plan.profile) / f"{slug(plan.label)}-{slug(plan.task)}-seed{plan.seed}.mp4"
+
+
+def write_video(plan: EntryPlan, agent: Agent) -> Optional[Path]:
+    """Replay the entry's first evaluation episode with ``agent`` on a rendering twin of its
+    env (robosuite: offscreen EGL; ManiSkill: SAPIEN) and write it at :func:`video_path`, the
+    stiffness drawn in; None where no video is asked for."""
+    path = video_path(plan)
+    if path is None or not plan.eval_seeds:
+        return None
+    env = build_env(plan.task_id, plan.backend, {**plan.env_kwargs, "render_mode": "rgb_array"}, plan.agent.common)
+    try:
+        return render_episode(env, agent, path, seed=plan.eval_seeds[0], max_steps=plan.max_episode_steps)
+    finally:
+        env.close()
 
 
 def run_entry(
@@ -100,6 +123,7 @@ def run_entry(
         if on_episode is not None:
             on_episode()
     finished = time.perf_counter()
+    write_video(plan, agent)
     metric_names = sorted({k for ep in episodes for k in ep["metrics"]})
     return {
         "schema": RECORD_SCHEMA,
@@ -135,4 +159,4 @@ def run_entry(
     }
 
 
-__all__ = ["entry_env", "run_entry", "tensorboard_folder"]
+__all__ = ["entry_env", "run_entry", "tensorboard_folder", "video_path", "write_video"]

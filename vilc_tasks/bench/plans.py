@@ -10,7 +10,8 @@ transfer source into a :class:`ModelPlan`. The plans are frozen and picklable: t
 executor's worker runs.
 
 Within :func:`tensorboard_logs` (``vilc-bench --tensorboard DIR``) the entry plans made also
-carry the folder of their TensorBoard logs, which is part of no protocol.
+carry the folder of their TensorBoard logs, and within :func:`videos` (``vilc-bench --video
+DIR``) the folder of the video of their first evaluation episode; neither is part of a protocol.
 """
 from __future__ import annotations
 
@@ -34,6 +35,29 @@ EntryKey = Tuple[str, str, int]
 _TENSORBOARD: ContextVar[Optional[str]] = ContextVar("vilc_bench_tensorboard", default=None)
 
 
+#: the folder below which the entry plans made now write a video of their first evaluation episode (videos)
+_VIDEOS: ContextVar[Optional[str]] = ContextVar("vilc_bench_videos", default=None)
+
+
+@contextmanager
+def _folder_set(var: ContextVar, folder: Optional[Union[str, os.PathLike]]) -> Iterator[None]:
+    token = var.set(None if folder is None else os.fspath(Path(folder).resolve()))
+    try:
+        yield
+    finally:
+        var.reset(token)
+
+
+@contextmanager
+def videos(folder: Optional[Union[str, os.PathLike]]) -> Iterator[None]:
+    """Within the block, every entry plan made (:func:`entry_plan`) carries ``folder`` (made
+    absolute, :attr:`EntryPlan.video`): the entry then writes its first evaluation episode,
+    replayed with the trained agent on the simulator's renderer, as
+    ``<folder>/<profile>/<label>-<task>-seed<seed>.mp4``. None: no videos. Part of no protocol."""
+    with _folder_set(_VIDEOS, folder):
+        yield
+
+
 @contextmanager
 def tensorboard_logs(folder: Optional[Union[str, os.PathLike]]) -> Iterator[None]:
     """Within the block, every entry plan made (:func:`entry_plan`) carries ``folder`` (made
@@ -41,11 +65,8 @@ def tensorboard_logs(folder: Optional[Union[str, os.PathLike]]) -> Iterator[None
     agent's entry then trains with ``tensorboard_log`` at
     ``<folder>/<profile>/<label>-<task>-seed<seed>``. None: no logs. The folder is part of no
     protocol, so the records are those of a run without it."""
-    token = _TENSORBOARD.set(None if folder is None else os.fspath(Path(folder).resolve()))
-    try:
+    with _folder_set(_TENSORBOARD, folder):
         yield
-    finally:
-        _TENSORBOARD.reset(token)
 
 
 def validate_profile(profile: Profile) -> Profile:
@@ -173,6 +194,8 @@ class EntryPlan:
         record_trace: record the per-step trace of the first evaluation episode.
         tensorboard: the folder below which its training writes TensorBoard logs (absolute;
             :func:`tensorboard_logs`), or None; part of no protocol.
+        video: the folder below which it writes a video of its first evaluation episode
+            (absolute; :func:`videos`), or None; part of no protocol.
     """
 
     profile: str
@@ -186,6 +209,7 @@ class EntryPlan:
     checkpoints: bool
     record_trace: bool = False
     tensorboard: Optional[str] = None
+    video: Optional[str] = None
 
     @property
     def label(self) -> str:
@@ -276,7 +300,7 @@ def entry_plan(profile: Profile, label: str, task: str, seed: int, *, record_tra
     curve = profile.eval_seeds(seed)[: tune.curve_episodes] if tune is not None else ()
     return EntryPlan(profile.name, agent, task, int(seed), profile.task_kwargs(label, split_entry_task(task)[0]),
                      profile.eval_seeds(seed, label), tuple(curve), profile.max_episode_steps, profile.checkpoints,
-                     record_trace, _TENSORBOARD.get())
+                     record_trace, _TENSORBOARD.get(), _VIDEOS.get())
 
 
 def model_plan(profile: Profile, source: SourcePlan, seed: int, backend: str) -> ModelPlan:
@@ -285,4 +309,4 @@ def model_plan(profile: Profile, source: SourcePlan, seed: int, backend: str) ->
 
 
 __all__ = ["AgentPlan", "EntryKey", "EntryPlan", "ModelPlan", "SourcePlan", "agent_plan", "entry_keys", "entry_plan",
-           "model_plan", "source_plan", "tensorboard_logs", "validate_profile"]
+           "model_plan", "source_plan", "tensorboard_logs", "validate_profile", "videos"]
