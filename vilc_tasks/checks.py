@@ -2,6 +2,8 @@
 
 - :func:`check_known_keys`: options or config keys must be known; the error,
   :class:`UnknownOptionError`, names the unknown ones and the valid ones.
+- :func:`build_config`: a config dataclass from an instance, a mapping or keyword options,
+  unknown keys refused by :func:`check_known_keys`.
 - :func:`finite_action`: an action has the expected shape and no NaN or inf.
 - :func:`jsonable`: nested containers of numpy values as plain JSON types.
 
@@ -9,7 +11,8 @@ Only the standard library and numpy are imported here, so any module may use it.
 """
 from __future__ import annotations
 
-from typing import Any, Collection, Iterable, Mapping, Tuple, Union
+import dataclasses
+from typing import Any, Collection, Iterable, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
@@ -36,6 +39,26 @@ def check_known_keys(owner: str, given: Iterable[str], valid: Collection[str], w
     if unknown:
         choices = f"valid {what}s are {list(valid)}" if valid else f"it takes no {what}s"
         raise UnknownOptionError(f"{owner}: unknown {what}(s) {unknown}; {choices}")
+
+
+def build_config(owner: str, config_cls: type, config: Any = None,
+                 options: Optional[Mapping[str, Any]] = None) -> Any:
+    """An instance of the dataclass ``config_cls`` from ``config`` (an instance, a mapping or None)
+    with ``options`` (keyword values) on top.
+
+    Raises :class:`UnknownOptionError` (naming ``owner`` and the valid fields) for a key that is
+    not a field, ``TypeError`` for a ``config`` of another type.
+    """
+    options = dict(options or {})
+    if config is None:
+        config = {}
+    if isinstance(config, Mapping):
+        options = {**config, **options}
+        config = None
+    elif not isinstance(config, config_cls):
+        raise TypeError(f"{owner} config must be a {config_cls.__name__} or a mapping, got {type(config).__name__}")
+    check_known_keys(owner, options, [f.name for f in dataclasses.fields(config_cls)])
+    return config_cls(**options) if config is None else dataclasses.replace(config, **options)
 
 
 def finite_action(action: Any, shape: Union[int, Tuple[int, ...]], what: str = "action",
@@ -77,4 +100,4 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-__all__ = ["ConfigError", "UnknownOptionError", "check_known_keys", "finite_action", "jsonable"]
+__all__ = ["ConfigError", "UnknownOptionError", "build_config", "check_known_keys", "finite_action", "jsonable"]

@@ -18,6 +18,7 @@ from typing import Any, Dict, Optional, Protocol, Tuple, runtime_checkable
 import numpy as np
 
 from vilc_tasks.checks import finite_action
+from vilc_tasks.forwarding import Forwarded
 from vilc_tasks.specs.base import CostWeights, TaskSpec, action_to_values, reward, values_to_action
 
 
@@ -94,25 +95,11 @@ class ForceGainBackend(TaskBackend, Protocol):
 class SpecEnvContract:
     """Mixin: the vilc env contract read off ``self.task_spec`` (see the module docstring)."""
 
-    @property
-    def obs_layout(self) -> Dict[str, slice]:
-        """Observation part name -> slice of the flat float32 observation."""
-        return self.task_spec.obs_layout
-
-    @property
-    def adapted_dofs(self) -> Tuple[str, ...]:
-        """Names of the action entries: adapted axes, or force-controller gains."""
-        return self.task_spec.adapted_dofs
-
-    @property
-    def action_kind(self) -> str:
-        """``"stiffness"`` (action = adapted K) or ``"force_gains"`` (action = force-controller gains)."""
-        return self.task_spec.action_kind
-
-    @property
-    def action_map(self) -> str:
-        """``"linear"`` or ``"log"``: how [-1, 1] maps onto [action_low, action_high]."""
-        return self.task_spec.action_map
+    obs_layout = Forwarded("task_spec", "Observation part name -> slice of the flat float32 observation.")
+    adapted_dofs = Forwarded("task_spec", "Names of the action entries: adapted axes, or force-controller gains.")
+    action_kind = Forwarded("task_spec", '``"stiffness"`` (action = adapted K) or ``"force_gains"`` '
+                            "(action = force-controller gains).")
+    action_map = Forwarded("task_spec", '``"linear"`` or ``"log"``: how [-1, 1] maps onto [action_low, action_high].')
 
     #: what ``f_ext`` and ``goal_pos`` of an observation describe (see ``specs.base.F_EXT_TIMINGS``):
     #: the control step that just ended, as a wrist sensor reads it, on every simulator task

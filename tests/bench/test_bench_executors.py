@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import TASKS, assert_same_record, by_key, tiny_profile, transfer_profile
+from bench_setup import TASKS, assert_same_record, by_key, tiny_profile, transfer_profile
 
 from vilc_tasks.bench.driver import run_benchmark
 from vilc_tasks.bench.executors import LocalExecutor
@@ -55,7 +55,7 @@ def test_in_process_jobs_2_and_ray_give_identical_records(reference, tmp_path) -
 DRIVER = """
 import sys
 sys.path.insert(0, {here!r})
-from conftest import tiny_profile
+from bench_setup import tiny_profile
 from vilc_tasks.bench.driver import run_benchmark
 run_benchmark(tiny_profile(agents={agents!r}), sys.argv[1], jobs=2, progress=False)
 """

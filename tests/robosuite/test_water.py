@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from vilc_tasks.controllers.vic import stiffness_to_action
-from vilc_tasks.robosuite.tasks.water import WATER_BIT, WaterFilling, WaterPouring
+from vilc_tasks.robosuite.tasks.water import WaterFilling, WaterPouring
+from vilc_tasks.specs.water import WATER_BIT
 
 G = 9.81
 

@@ -66,3 +66,20 @@ def test_filling_succeeds_when_the_cup_keeps_most_of_the_water_that_landed():
     spilt = dict(counts, n_in_cup=30, n_spilled=70)
     assert kept_water(spilt)["success"] == 0.0 and kept_water(spilt)["fraction_kept"] < SUCCESS_FRACTION
     assert kept_water(dict(counts, n_in_cup=0, n_spilled=0)) == {"fraction_kept": 0.0, "success": 0.0}
+
+
+@pytest.mark.parametrize("cls, field, bad", [
+    ("water.WaterFillingParams", "flow_rate", 0.0), ("water.WaterFillingParams", "pour_start", -0.1),
+    ("water.WaterPouringParams", "tilt_duration", float("nan")), ("water.WaterPouringParams", "settle_time", -1.0),
+    ("drawer.DrawerOpeningParams", "damping", float("inf")), ("push.PushParams", "table_friction", "0.4 N"),
+    ("sweep.SweepForceTrackingParams", "desired_force", 0.0), ("sweep.SweepForceTrackingParams", "friction", -0.2),
+])
+def test_task_params_name_the_number_out_of_range(cls, field, bad):
+    import importlib
+
+    module, name = cls.split(".")
+    params = getattr(importlib.import_module(f"vilc_tasks.specs.{module}"), name)
+    with pytest.raises(ValueError, match=f"{name}.{field} must be a finite number"):
+        params(**{field: bad})
+    ok = params()
+    assert isinstance(getattr(ok, field), float)  # the checked values are stored as floats

@@ -43,7 +43,10 @@ import numpy as np
 from vilc_tasks.agents.binding import TRANSLATIONAL_AXES, EnvBinding, env_name
 from vilc_tasks.agents.files import FILE_FORMAT, FILE_FORMAT_VERSION, PathLike, read_agent_file, write_agent_file
 from vilc_tasks.agents.registry import agent_class
-from vilc_tasks.checks import check_known_keys, jsonable
+from vilc_tasks.checks import build_config, jsonable
+
+#: units of a training budget: env steps (the agent protocol's default) or whole episodes
+BUDGET_UNITS = ("steps", "episodes")
 
 A = TypeVar("A", bound="Agent")
 _env_name = env_name  # former private name, still imported by agents outside this package
@@ -280,6 +283,15 @@ class Agent(ABC):
             )
         return obs
 
+    def _saved_action(self, arrays: Mapping[str, np.ndarray], key: str, dtype: Any) -> np.ndarray:
+        """The normalised action saved as ``arrays[key]``, the file's only array, as ``dtype``;
+        ``ValueError`` unless it has the action's shape and lies in [-1, 1]."""
+        self._expect_arrays(arrays, {key: (self.binding.action_dim,)})
+        action = np.asarray(arrays[key], dtype=dtype)
+        if not np.all(np.abs(action) <= 1.0):
+            raise ValueError(f"saved {key.replace('_', ' ')} {action.tolist()} lies outside [-1, 1]")
+        return action
+
     def _expect_arrays(self, arrays: Mapping[str, np.ndarray], shapes: Mapping[str, Tuple[int, ...]]) -> None:
         """Check that ``arrays`` holds exactly ``shapes``' names with those shapes."""
         if set(arrays) != set(shapes):
@@ -351,23 +363,24 @@ class Agent(ABC):
         return agent
 
 
+class EpisodeBudgetAgent(Agent):
+    """An agent whose budget may count whole episodes (its config's ``budget_unit`` option, read
+    by :class:`~vilc_tasks.agents.rollout.TrainingBudget`) and whose GP fits grow with its data:
+    the base of PILCO and DEVILC."""
+
+    budget_units: ClassVar[Tuple[str, ...]] = BUDGET_UNITS
+    growing_fits: ClassVar[bool] = True
+
+    @property
+    def budget_unit(self) -> str:
+        """What ``train``'s budget counts: the ``budget_unit`` option."""
+        return self.config.budget_unit
+
+
 def _build_config(cls: type, config: Any, options: Mapping[str, Any]) -> Any:
     """Config dataclass instance from ``config`` (instance, mapping or None) plus ``options``."""
-    config_cls = cls.Config
-    valid = [f.name for f in dataclasses.fields(config_cls)]
-    if config is None:
-        config = {}
-    if isinstance(config, Mapping):
-        options = {**config, **options}
-        config = None
-    elif not isinstance(config, config_cls):
-        raise TypeError(
-            f"{cls.__name__} config must be a {config_cls.__name__} or a mapping, got {type(config).__name__}"
-        )
-    check_known_keys(f"agent {cls.name or cls.__name__!r}", options, valid)
-    if config is None:
-        return config_cls(**options)
-    return dataclasses.replace(config, **options)
+    return build_config(f"agent {cls.name or cls.__name__!r}", cls.Config, config, options)
 
 
-__all__ = ["FILE_FORMAT", "FILE_FORMAT_VERSION", "TRANSLATIONAL_AXES", "Agent", "EnvBinding", "NoConfig", "PathLike"]
+__all__ = ["BUDGET_UNITS", "FILE_FORMAT", "FILE_FORMAT_VERSION", "TRANSLATIONAL_AXES", "Agent", "EnvBinding",
+           "EpisodeBudgetAgent", "NoConfig", "PathLike"]

@@ -61,6 +61,11 @@ class _UntrainedAgent(Agent):
     def _on_bind(self, env: gym.Env, binding: EnvBinding) -> None:
         """Precompute what :meth:`act` needs from the env (nothing by default)."""
 
+    def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
+        """The held action (``self._action``, set at binding), whatever the observation."""
+        self._check_obs(obs)
+        return self._action.copy()
+
 
 @dataclass
 class FixedStiffnessConfig:
@@ -131,11 +136,6 @@ class FixedStiffnessAgent(_UntrainedAgent):
     def _set_stiffness(self, stiffness: np.ndarray) -> None:
         self._stiffness = np.asarray(stiffness, dtype=float)
         self._action = self.binding.stiffness_to_action(self._stiffness)
-
-    def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
-        """The constant action, whatever the observation."""
-        self._check_obs(obs)
-        return self._action.copy()
 
     def _arrays(self) -> Dict[str, np.ndarray]:
         return {"stiffness": self._stiffness}
@@ -254,17 +254,8 @@ class AdaptiveLawAgent(_UntrainedAgent):
             )
         self._action = action
 
-    def act(self, obs: np.ndarray, info: Optional[Mapping[str, Any]] = None) -> np.ndarray:
-        """The held adaptive-law action."""
-        self._check_obs(obs)
-        return self._action.copy()
-
     def _arrays(self) -> Dict[str, np.ndarray]:
         return {"action": self._action}
 
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
-        self._expect_arrays(arrays, {"action": (self.binding.action_dim,)})
-        action = np.asarray(arrays["action"], dtype=np.float32)
-        if not np.all(np.abs(action) <= 1.0):
-            raise ValueError(f"saved action {action.tolist()} lies outside [-1, 1]")
-        self._action = action
+        self._action = self._saved_action(arrays, "action", np.float32)

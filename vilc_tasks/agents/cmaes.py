@@ -28,7 +28,6 @@ the optimum than the best single sample.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Tuple
@@ -36,7 +35,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import cma
 import numpy as np
 
-from vilc_tasks.checks import check_known_keys
+from vilc_tasks.checks import build_config
 
 __all__ = ["BatchObjective", "CMAConfig", "CMAES", "CMAResult", "RunInfo"]
 
@@ -158,13 +157,7 @@ class CMAES:
     """
 
     def __init__(self, config: Optional[CMAConfig] = None, **options: Any) -> None:
-        check_known_keys("CMAES", options, [f.name for f in dataclasses.fields(CMAConfig)])
-        if config is None:
-            config = CMAConfig(**options)
-        elif not isinstance(config, CMAConfig):
-            raise TypeError(f"CMAES config must be a CMAConfig, got {type(config).__name__}")
-        elif options:
-            config = dataclasses.replace(config, **options)
+        config = build_config("CMAES", CMAConfig, config, options)
         self.config = config
 
     def minimize(self, objective: BatchObjective, x0: np.ndarray) -> CMAResult:

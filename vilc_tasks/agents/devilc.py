@@ -55,10 +55,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vilc_tasks.agents.base import Agent, EnvBinding
+from vilc_tasks.agents.base import EnvBinding, EpisodeBudgetAgent
 from vilc_tasks.agents.cmaes import CMAES, CMAConfig
 from vilc_tasks.agents.gp import ExactGP, GPConfig
-from vilc_tasks.agents.rollout import BUDGET_UNITS, TrainingBudget, check_budget_unit
+from vilc_tasks.agents.rollout import TrainingBudget, check_budget_unit
 from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 
 __all__ = ["DevilcAgent", "DevilcConfig", "policy_forward", "policy_size", "rollout_costs"]
@@ -217,14 +217,12 @@ class _Episode:
         return len(self.f)
 
 
-class DevilcAgent(Agent):
+class DevilcAgent(EpisodeBudgetAgent):
     """GP dynamics + NN stiffness policy searched by BIPOP/UH-CMA-ES (thesis ch. 10); see the module doc."""
 
     name: ClassVar[str] = "devilc"
     version: ClassVar[int] = 1
     Config: ClassVar[type] = DevilcConfig
-    budget_units: ClassVar[Tuple[str, ...]] = BUDGET_UNITS
-    growing_fits: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -233,11 +231,6 @@ class DevilcAgent(Agent):
         self.in_scale: Optional[np.ndarray] = None
         self.gp: Optional[ExactGP] = None
         self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
-
-    @property
-    def budget_unit(self) -> str:
-        """What ``train``'s budget counts: the ``budget_unit`` option."""
-        return self.config.budget_unit
 
     @classmethod
     def _why_not(cls, binding: EnvBinding, env: gym.Env) -> Optional[str]:

@@ -19,7 +19,6 @@ two MKL threads on the machines this project targets.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Dict, Optional, Tuple
@@ -28,7 +27,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vilc_tasks.checks import check_known_keys
+from vilc_tasks.checks import build_config
 
 __all__ = ["GPConfig", "ExactGP", "se_kernel", "select_subset"]
 
@@ -213,13 +212,7 @@ class ExactGP:
     """
 
     def __init__(self, config: Optional[GPConfig] = None, **options: Any) -> None:
-        check_known_keys("ExactGP", options, [f.name for f in dataclasses.fields(GPConfig)])
-        if config is None:
-            config = GPConfig(**options)
-        elif not isinstance(config, GPConfig):
-            raise TypeError(f"ExactGP config must be a GPConfig, got {type(config).__name__}")
-        elif options:
-            config = dataclasses.replace(config, **options)
+        config = build_config("ExactGP", GPConfig, config, options)
         self.config = config
         self.dtype = config.dtype
         self.train_nll: Optional[float] = None

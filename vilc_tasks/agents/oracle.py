@@ -217,11 +217,7 @@ class OracleAgent(Agent):
         return {"tuned_action": self._require_start()}
 
     def _restore_arrays(self, arrays: Mapping[str, np.ndarray]) -> None:
-        self._expect_arrays(arrays, {"tuned_action": (self.binding.action_dim,)})
-        action = np.asarray(arrays["tuned_action"], dtype=np.float64)
-        if not np.all(np.abs(action) <= 1.0):
-            raise ValueError(f"saved tuned action {action.tolist()} lies outside [-1, 1]")
-        self._tuned_action = action
+        self._tuned_action = self._saved_action(arrays, "tuned_action", np.float64)
 
 
 class _Schedule:

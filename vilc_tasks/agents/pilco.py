@@ -41,7 +41,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from vilc_tasks.agents.base import Agent, EnvBinding
+from vilc_tasks.agents.base import EnvBinding, EpisodeBudgetAgent
 from vilc_tasks.agents.gp import ExactGP, GPConfig
 from vilc_tasks.agents.moment_matching import (
     GPTensors,
@@ -55,7 +55,7 @@ from vilc_tasks.agents.moment_matching import (
     rbf_policy_moments,
     squashed,
 )
-from vilc_tasks.agents.rollout import BUDGET_UNITS, TrainingBudget, check_budget_unit
+from vilc_tasks.agents.rollout import TrainingBudget, check_budget_unit
 from vilc_tasks.agents.training_log import TrainingLog, check_log_folder, logs_training
 
 __all__ = ["PILCOAgent", "PILCOConfig", "rollout_cost", "rollout_cost_and_grad_time"]
@@ -280,14 +280,12 @@ class _Episode:
     reward: float  # the env's summed reward
 
 
-class PILCOAgent(Agent):
+class PILCOAgent(EpisodeBudgetAgent):
     """PILCO with GP dynamics, moment matching and L-BFGS policy search (module docstring)."""
 
     name: ClassVar[str] = "pilco"
     version: ClassVar[int] = 1
     Config: ClassVar[type] = PILCOConfig
-    budget_units: ClassVar[Tuple[str, ...]] = BUDGET_UNITS
-    growing_fits: ClassVar[bool] = True
 
     def __init__(self, config: Any = None, **options: Any) -> None:
         super().__init__(config, **options)
@@ -300,11 +298,6 @@ class PILCOAgent(Agent):
         self.contact_phase: Optional[float] = None  # phase value of contact establishment (two_models)
         self._held: Optional[np.ndarray] = None  # the episode's gains when the agent holds them itself
         self._log = TrainingLog()  # the TensorBoard log of a running train (logs_training)
-
-    @property
-    def budget_unit(self) -> str:
-        """What ``train``'s budget counts: the ``budget_unit`` option."""
-        return self.config.budget_unit
 
     def reset(self) -> None:
         """Start of an episode: with ``param_mode="episode"`` the next action is chosen afresh."""

@@ -25,13 +25,12 @@ from typing import Any, Callable, Optional, Protocol
 import numpy as np
 import torch
 
+from vilc_tasks.agents.base import BUDGET_UNITS
 from vilc_tasks.agents.penn import PENN
 
 Tensor = torch.Tensor
 RewardFn = Callable[[Tensor, Tensor, Tensor], Tensor]
 
-#: units of a training budget: env steps (the agent protocol's default) or whole episodes
-BUDGET_UNITS = ("steps", "episodes")
 #: longest episode an episode-counted budget runs (env steps): a guard against an env whose
 #: episodes never end
 MAX_EPISODE_STEPS = 100_000

@@ -24,6 +24,7 @@ from vilc_tasks.bench.profiles import Profile
 from vilc_tasks.bench.records import CHECKPOINT_DIR, MODEL_DIR, status_record
 from vilc_tasks.bench.tasks import DEFAULT_BACKEND, make_task_env, split_entry_task
 from vilc_tasks.bench.transfer import pretrained_agent
+from vilc_tasks.forwarding import Forwarded
 
 ENTRY = "entry"  # an (agent, task, seed) entry of the leaderboard: one line of results.jsonl
 MODEL = "model"  # a transfer agent's learning on the transfer source (one file per agent and seed)
@@ -49,20 +50,10 @@ class Job:
         """The label of the agent it runs."""
         return self.plan.label
 
-    @property
-    def task(self) -> str:
-        """The entry's task as recorded (``"<id>"`` or ``"<id>@<backend>"``); for a :data:`MODEL`
-        job, the transfer source on the entry's backend."""
-        return self.plan.task
-
-    @property
-    def seed(self) -> int:
-        return self.plan.seed
-
-    @property
-    def cpus(self) -> int:
-        """CPUs the job asks for; torch and BLAS use this many threads."""
-        return self.plan.cpus
+    task = Forwarded("plan", 'The entry\'s task as recorded (``"<id>"`` or ``"<id>@<backend>"``); for a '
+                     ":data:`MODEL` job, the transfer source on the entry's backend.")
+    seed = Forwarded("plan", "The training seed.")
+    cpus = Forwarded("plan", "CPUs the job asks for; torch and BLAS use this many threads.")
 
     @property
     def key(self) -> Tuple[str, str, str, int]:

@@ -28,6 +28,7 @@ from vilc_tasks.bench.profiles import FineTune, Profile
 from vilc_tasks.bench.tasks import entry_task, resolve_task_id, split_entry_task
 from vilc_tasks.checks import jsonable
 from vilc_tasks.errors import UnknownNameError
+from vilc_tasks.forwarding import Forwarded
 
 EntryKey = Tuple[str, str, int]
 
@@ -211,9 +212,8 @@ class EntryPlan:
     tensorboard: Optional[str] = None
     video: Optional[str] = None
 
-    @property
-    def label(self) -> str:
-        return self.agent.label
+    label = Forwarded("agent", "The agent's label.")
+    cpus = Forwarded("agent", "CPUs the entry asks for.")
 
     @property
     def task_id(self) -> str:
@@ -224,11 +224,8 @@ class EntryPlan:
         return split_entry_task(self.task)[1]
 
     @property
-    def cpus(self) -> int:
-        return self.agent.cpus
-
-    @property
     def key(self) -> EntryKey:
+        """(label, task, seed): the entry's key in the results."""
         return self.label, self.task, self.seed
 
     @property
@@ -257,21 +254,14 @@ class ModelPlan:
     backend: str
     seed: int
 
-    @property
-    def label(self) -> str:
-        return self.source.label
+    label = Forwarded("source", "The transfer agent's label.")
+    cpus = Forwarded("source", "CPUs the source learning asks for.")
+    key = EntryPlan.key
 
     @property
     def task(self) -> str:
+        """The transfer source on this backend, as recorded (``"<id>"`` or ``"<id>@<backend>"``)."""
         return entry_task(self.source.task, self.backend)
-
-    @property
-    def cpus(self) -> int:
-        return self.source.cpus
-
-    @property
-    def key(self) -> EntryKey:
-        return self.label, self.task, self.seed
 
 
 def source_plan(profile: Profile, label: str) -> SourcePlan:

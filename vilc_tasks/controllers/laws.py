@@ -28,6 +28,7 @@ from vilc_tasks.controllers.config import HFMCConfig, VICConfig, VICForceConfig
 from vilc_tasks.controllers.hfmc import HFMC
 from vilc_tasks.controllers.sensing import to_control_convention
 from vilc_tasks.controllers.tank import EnergyTank
+from vilc_tasks.forwarding import Forwarded
 
 # Motion-controlled task directions of HFMC: x, y, rx, ry, rz (z is force-controlled).
 HFMC_MOTION = np.array([0, 1, 3, 4, 5])
@@ -472,76 +473,24 @@ class LawFacade:
     ctrl: Any
     state: ArmStateBase
 
-    @property
-    def last_wrench(self) -> np.ndarray:
-        """Env-on-robot wrench (N, N m; world) sensed at the last simulation step."""
-        return self.state.last_wrench
-
-    @property
-    def peak_wrench(self) -> np.ndarray:
-        """Largest-force wrench sensed since the last action."""
-        return self.state.peak_wrench
-
-    @property
-    def goal_pos(self) -> np.ndarray:
-        return self.ctrl.goal_pos
-
-    @property
-    def goal_ori(self) -> np.ndarray:
-        return self.ctrl.goal_ori
-
-    @property
-    def applied_stiffness(self) -> np.ndarray:
-        """Translational stiffness acting now (N/m; HFMC: motion gains, 1/s^2)."""
-        return self.ctrl.applied_stiffness
-
-    @property
-    def stiffness(self) -> np.ndarray:
-        """Commanded translational stiffness (N/m), VIC laws."""
-        return self.ctrl.stiffness
-
-    @property
-    def adapted(self) -> np.ndarray:
-        return self.ctrl.adapted
-
-    @property
-    def k_min(self) -> np.ndarray:
-        return self.ctrl.k_min
-
-    @property
-    def k_max(self) -> np.ndarray:
-        return self.ctrl.k_max
-
-    @property
-    def force_mode(self) -> bool:
-        return getattr(self.ctrl, "force_mode", False)
-
-    @property
-    def adaptive_law(self) -> Any:
-        """The adaptive law of the force-tracking VIC mode."""
-        return self.ctrl.adaptive_law
-
-    @property
-    def tank(self) -> Any:
-        return self.ctrl.tank
-
-    @property
-    def hfmc(self) -> Any:
-        """The HFMC state (gains, integral) of the HFMC law."""
-        return self.ctrl.hfmc
-
-    def set_reference(self, pos: np.ndarray, ori: Optional[np.ndarray] = None) -> None:
-        """Set the world-frame pose reference (m, rotation matrix)."""
-        self.ctrl.set_reference(pos, ori)
-
-    def parameter_values(self) -> np.ndarray:
-        """Current values of the law parameters the action sets (see the law's ``parameter_values``)."""
-        return self.ctrl.parameter_values()
-
-    def set_normalised_stiffness(self, a: np.ndarray) -> None:
-        """Set the adapted axes' stiffness from a normalised action in [-1, 1]."""
-        self.ctrl.set_normalised_stiffness(a)
-
-    def set_stiffness(self, K: np.ndarray) -> None:
-        """Set the full translational stiffness diagonal (N/m), clipped to the bounds."""
-        self.ctrl.set_stiffness(K)
+    last_wrench = Forwarded("state", "Env-on-robot wrench (N, N m; world) sensed at the last simulation step.")
+    peak_wrench = Forwarded("state", "Largest-force wrench sensed since the last action.")
+    goal_pos = Forwarded("ctrl", "Position reference (m, world).")
+    goal_ori = Forwarded("ctrl", "Orientation reference (rotation matrix, world).")
+    applied_stiffness = Forwarded("ctrl", "Translational stiffness acting now (N/m; HFMC: motion gains, 1/s^2).")
+    stiffness = Forwarded("ctrl", "Commanded translational stiffness (N/m), VIC laws.")
+    adapted = Forwarded("ctrl", "Which translational axes the action adapts (bool per x, y, z).")
+    k_min = Forwarded("ctrl", "Lower stiffness bound per translational axis (N/m).")
+    k_max = Forwarded("ctrl", "Upper stiffness bound per translational axis (N/m).")
+    force_mode = Forwarded("ctrl", "Whether z tracks a force (the force-tracking VIC mode).", default=False)
+    adaptive_law = Forwarded("ctrl", "The adaptive law of the force-tracking VIC mode.")
+    tank = Forwarded("ctrl", "The energy tank of the VIC law.")
+    hfmc = Forwarded("ctrl", "The HFMC state (gains, integral) of the HFMC law.")
+    set_reference = Forwarded("ctrl", "``set_reference(pos, ori=None)``: the world-frame pose reference "
+                              "(m, rotation matrix).")
+    parameter_values = Forwarded("ctrl", "``parameter_values()``: current values of the law parameters the "
+                                 "action sets (see the law's ``parameter_values``).")
+    set_normalised_stiffness = Forwarded("ctrl", "``set_normalised_stiffness(a)``: the adapted axes' stiffness "
+                                         "from a normalised action in [-1, 1].")
+    set_stiffness = Forwarded("ctrl", "``set_stiffness(K)``: the full translational stiffness diagonal (N/m), "
+                              "clipped to the bounds.")

@@ -64,6 +64,13 @@ class SweepTipGripper(RigidTool):
 GRIPPER_MAPPING.setdefault("SweepTipGripper", SweepTipGripper)
 
 
+def set_joint_attributes(obj: MujocoXMLObject, suffix: str, **attributes: float) -> None:
+    """Set MJCF ``attributes`` (e.g. ``damping=10.0``) on ``obj``'s joint whose name ends with ``suffix``."""
+    joint = next(j for j in obj.worldbody.iter("joint") if j.get("name", "").endswith(suffix))
+    for key, value in attributes.items():
+        joint.set(key, str(value))
+
+
 class DrawerObject(MujocoXMLObject):
     """Cabinet with a drawer on a damped slide with dry friction and a U-shaped handle.
 
@@ -76,9 +83,7 @@ class DrawerObject(MujocoXMLObject):
     def __init__(self, name: str, damping: float = 10.0, friction: float = 8.0) -> None:
         super().__init__(str(ASSETS / "objects" / "drawer.xml"), name=name, joints=None, obj_type="all",
                          duplicate_collision_geoms=True)
-        slide = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("slide"))
-        slide.set("damping", str(damping))
-        slide.set("frictionloss", str(friction))
+        set_joint_attributes(self, "slide", damping=damping, frictionloss=friction)
 
 
 class SpringSurfaceObject(MujocoXMLObject):
@@ -97,6 +102,4 @@ class SpringSurfaceObject(MujocoXMLObject):
     def __init__(self, name: str, stiffness: float = 1000.0, damping: float = 5.0) -> None:
         super().__init__(str(ASSETS / "objects" / "spring_surface.xml"), name=name, joints=None, obj_type="all",
                          duplicate_collision_geoms=False)
-        joint = next(j for j in self.worldbody.iter("joint") if j.get("name", "").endswith("press"))
-        joint.set("stiffness", str(stiffness))
-        joint.set("damping", str(damping))
+        set_joint_attributes(self, "press", stiffness=stiffness, damping=damping)

@@ -50,11 +50,9 @@ class DrawerOpeningParams(TaskParams):
         lo, hi = (float(f) for f in self.friction_range)
         if not 0 <= lo <= hi:
             raise ValueError(f"friction_range must satisfy 0 <= low <= high (N), got {self.friction_range}")
-        if not (np.isfinite(self.damping) and self.damping >= 0):
-            raise ValueError(f"damping must be >= 0 N s/m, got {self.damping}")
-        self._normalise(distance=float(self.distance), t_command=float(self.t_command),
-                        ramp_time=max(float(self.ramp_time), 1e-6), friction_range=(lo, hi),
-                        damping=float(self.damping))
+        self._normalise(**self._numbers(non_negative=("damping",)), distance=float(self.distance),
+                        t_command=float(self.t_command), ramp_time=max(float(self.ramp_time), 1e-6),
+                        friction_range=(lo, hi))
 
 
 def pull_reference(t: float, start_pos: np.ndarray, distance: float, t_command: float,

@@ -47,10 +47,9 @@ class PushParams(TaskParams):
         off = np.asarray(self.offset, dtype=float).reshape(-1)
         if off.shape != (2,) or not np.all(np.isfinite(off)) or not np.linalg.norm(off) > 0:
             raise ValueError(f"offset must be a non-zero (dx, dy) in m, got {self.offset}")
-        if not self.table_friction >= 0:
-            raise ValueError(f"table_friction must be >= 0, got {self.table_friction}")
-        self._normalise(mass_range=(lo, hi), offset=(float(off[0]), float(off[1])), t_command=float(self.t_command),
-                        ramp_time=max(float(self.ramp_time), 1e-6), table_friction=float(self.table_friction))
+        self._normalise(**self._numbers(non_negative=("table_friction",)), mass_range=(lo, hi),
+                        offset=(float(off[0]), float(off[1])), t_command=float(self.t_command),
+                        ramp_time=max(float(self.ramp_time), 1e-6))
 
     def attributes(self) -> Dict[str, Any]:
         """The fields, with ``offset`` as a 3-vector (m, world; z = 0)."""

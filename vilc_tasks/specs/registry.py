@@ -9,6 +9,7 @@ simulator is imported.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, ClassVar, Dict, Mapping, Optional, Tuple, TypeVar
 
 from vilc_tasks.specs.base import TaskSpec, check_kwargs
@@ -57,6 +58,22 @@ class TaskParams:
         """Store checked, converted values on the frozen instance (for ``__post_init__``)."""
         for name, value in values.items():
             object.__setattr__(self, name, value)
+
+    def _numbers(self, positive: Tuple[str, ...] = (), non_negative: Tuple[str, ...] = ()) -> Dict[str, float]:
+        """The named fields as floats, each checked to be finite and > 0 (``positive``) or >= 0
+        (``non_negative``); ``ValueError`` naming the first that is not (for ``__post_init__``)."""
+        out: Dict[str, float] = {}
+        for names, sign, ok in ((positive, "> 0", lambda v: v > 0), (non_negative, ">= 0", lambda v: v >= 0)):
+            for name in names:
+                value = getattr(self, name)
+                try:
+                    v = float(value)
+                except (TypeError, ValueError):
+                    v = math.nan
+                if not (math.isfinite(v) and ok(v)):
+                    raise ValueError(f"{type(self).__name__}.{name} must be a finite number {sign}, got {value!r}")
+                out[name] = v
+        return out
 
     @property
     def spec(self) -> TaskSpec:

@@ -165,18 +165,10 @@ class SweepForceTrackingParams(TaskParams):
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.param_mode not in PARAM_MODES:
             raise ValueError(f"param_mode must be one of {PARAM_MODES}, got {self.param_mode!r}")
-        positive = ("desired_force", "surface_stiffness", "contact_time", "sweep_time", "steady_band")
-        non_negative = ("surface_damping", "friction", "force_noise_var", "approach_gap", "reference_depth",
-                        "sweep_length")
-        for name in positive:
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
-        for name in non_negative:
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {v!r}")
-        self._normalise(**{name: float(getattr(self, name)) for name in positive + non_negative})
+        self._normalise(**self._numbers(
+            positive=("desired_force", "surface_stiffness", "contact_time", "sweep_time", "steady_band"),
+            non_negative=("surface_damping", "friction", "force_noise_var", "approach_gap", "reference_depth",
+                          "sweep_length")))
 
     def controller_defaults(self) -> Dict[str, Any]:
         """The desired force, and ``SWEEP_GAMMA_P`` (VIC-force) or the surface stiffness (HFMC)."""

@@ -299,21 +299,14 @@ class WaterFillingParams(WaterParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.flow_rate > 0:
-            raise ValueError(f"flow_rate must be > 0 particles/s, got {self.flow_rate}")
-        if not self.spout_speed > 0:
-            raise ValueError(f"spout_speed must be > 0 m/s, got {self.spout_speed}")
-        if self.spout_speed / self.flow_rate < 2.5 * self.particle_radius:
+        numbers = self._numbers(positive=("flow_rate", "spout_speed"), non_negative=("pour_start",))
+        if numbers["spout_speed"] / numbers["flow_rate"] < 2.5 * self.particle_radius:
             raise ValueError(f"flow_rate {self.flow_rate} particles/s is too high for spout_speed "
                              f"{self.spout_speed} m/s: consecutive particles would overlap "
                              f"(need spout_speed / flow_rate >= 5 r)")
-        if self.pour_start < 0:
-            raise ValueError(f"pour_start must be >= 0 s, got {self.pour_start}")
         if not 0 <= self.spout_jitter <= 0.04:
             raise ValueError(f"spout_jitter must be in [0, 0.04] m, got {self.spout_jitter}")
-        self._normalise(flow_rate=float(self.flow_rate), pour_start=float(self.pour_start),
-                        spout_height=float(self.spout_height), spout_speed=float(self.spout_speed),
-                        spout_jitter=float(self.spout_jitter))
+        self._normalise(**numbers, spout_height=float(self.spout_height), spout_jitter=float(self.spout_jitter))
 
 
 @dataclass(frozen=True)
@@ -341,20 +334,14 @@ class WaterPouringParams(WaterParams):
         super().__post_init__()
         if not 0 < self.tilt_angle <= np.pi:
             raise ValueError(f"tilt_angle must be in (0, pi] rad, got {self.tilt_angle}")
-        if self.tilt_start < 0 or not self.tilt_duration > 0:
-            raise ValueError(f"need tilt_start >= 0 s and tilt_duration > 0 s, got {self.tilt_start}, "
-                             f"{self.tilt_duration}")
+        numbers = self._numbers(positive=("tilt_duration",), non_negative=("tilt_start", "settle_time"))
         size = tuple(float(v) for v in self.target_size)
         if len(size) != 3 or min(size) <= 0:
             raise ValueError(f"target_size must be 3 positive lengths (m), got {self.target_size}")
         if not size[2] + 0.02 < self.pour_height < 0.5:
             raise ValueError(f"pour_height must be in (target height + 0.02, 0.5) m, got {self.pour_height}")
-        if self.settle_time < 0:
-            raise ValueError(f"settle_time must be >= 0 s, got {self.settle_time}")
-        self._normalise(tilt_angle=float(self.tilt_angle), tilt_start=float(self.tilt_start),
-                        tilt_duration=float(self.tilt_duration), pour_height=float(self.pour_height),
-                        target_offset=float(self.target_offset), target_size=size,
-                        settle_time=float(self.settle_time))
+        self._normalise(**numbers, tilt_angle=float(self.tilt_angle), pour_height=float(self.pour_height),
+                        target_offset=float(self.target_offset), target_size=size)
 
     def controller_defaults(self) -> Dict[str, Any]:
         """The orientation stiffness ``POUR_ORI_STIFFNESS`` (N m/rad)."""

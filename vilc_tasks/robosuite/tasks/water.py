@@ -17,20 +17,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import find_elements
 
 from vilc_tasks.robosuite.base import RobosuiteTask, register_task, table_model
-from vilc_tasks.specs.water import (
-    WATER_BIT,
-    CupGeometry,
-    ParticleWaterBase,
-    WaterAccounting,
-    WaterFillingMixin,
-    WaterFillingParams,
-    WaterPouringMixin,
-    WaterPouringParams,
-    check_spout_height,
-    cup_dimensions,
-    target_cup_parts,
-    target_inner_box,
-)
+from vilc_tasks.specs import water as spec
 
 #: MuJoCo options for a stable sphere pile (values as ``<option>`` attributes)
 SOLVER_OPTIONS = {
@@ -40,7 +27,7 @@ SOLVER_OPTIONS = {
 CUP_GEOMS = ("cup_bottom", "cup_wall_px", "cup_wall_nx", "cup_wall_py", "cup_wall_ny")
 
 
-class ParticleWater(ParticleWaterBase):
+class ParticleWater(spec.ParticleWaterBase):
     """Water as ``n_particles`` free spheres of radius ``radius`` (m) and density ``density`` (kg/m^3).
 
     :meth:`build` adds the spheres to a task model and sets the solver options; :meth:`bind`
@@ -67,7 +54,7 @@ class ParticleWater(ParticleWaterBase):
         for geom in model.root.iter("geom"):
             if geom.get("name") in wet:
                 wet.discard(geom.get("name"))
-                geom.set("conaffinity", str(int(geom.get("conaffinity", "1")) | WATER_BIT))
+                geom.set("conaffinity", str(int(geom.get("conaffinity", "1")) | spec.WATER_BIT))
         if wet:
             raise ValueError(f"geoms {sorted(wet)} not found in the model")
         r = f"{self.radius:.6g}"
@@ -76,7 +63,7 @@ class ParticleWater(ParticleWaterBase):
                                  gravcomp="1")
             ET.SubElement(body, "freejoint", name=f"water{i}_joint")
             ET.SubElement(body, "geom", name=f"water{i}_geom", type="sphere", size=r, mass=f"{self.mass:.8g}",
-                          contype=str(WATER_BIT), conaffinity=str(WATER_BIT), condim="3",
+                          contype=str(spec.WATER_BIT), conaffinity=str(spec.WATER_BIT), condim="3",
                           friction=f"{self.friction} 0.005 0.0001", rgba="0.2 0.45 0.9 1", group="0")
             ET.SubElement(body, "geom", type="sphere", size=r, contype="0", conaffinity="0", mass="0",
                           rgba="0.2 0.45 0.9 1", group="1")
@@ -110,8 +97,8 @@ class ParticleWater(ParticleWaterBase):
         idx = np.atleast_1d(idx)
         m, d = self.m, self.d
         m.body_gravcomp[self.body[idx]] = 0.0
-        m.geom_contype[self.geom[idx]] = WATER_BIT
-        m.geom_conaffinity[self.geom[idx]] = WATER_BIT
+        m.geom_contype[self.geom[idx]] = spec.WATER_BIT
+        m.geom_conaffinity[self.geom[idx]] = spec.WATER_BIT
         q = np.zeros((len(idx), 7))
         q[:, :3] = pos
         q[:, 3] = 1.0
@@ -128,7 +115,7 @@ class ParticleWater(ParticleWaterBase):
 
 
 
-class HeldCup(CupGeometry):
+class HeldCup(spec.CupGeometry):
     """Inner volume of the ``CupGripper`` cup, read from the compiled model.
 
     ``grip_site`` is the centre of the floor; the cup opens towards -z of that frame.
@@ -141,7 +128,7 @@ class HeldCup(CupGeometry):
         site_id = m.site(self.PREFIX + "grip_site").id
         floor, wall = m.geom(self.PREFIX + "cup_bottom"), m.geom(self.PREFIX + "cup_wall_px")
         site_z = m.site_pos[site_id][2] + m.body_pos[m.site_bodyid[site_id]][2]
-        super().__init__(*cup_dimensions(floor.pos, floor.size, wall.pos, wall.size, site_z))
+        super().__init__(*spec.cup_dimensions(floor.pos, floor.size, wall.pos, wall.size, site_z))
 
 
 class HeldWaterScene:
@@ -170,8 +157,8 @@ class HeldWaterScene:
         self.water.park_all()
 
 
-@register_task(WaterFillingParams)
-class WaterFilling(WaterFillingMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
+@register_task(spec.WaterFillingParams)
+class WaterFilling(spec.WaterFillingMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
     """**Task card - WaterFilling** (thesis ch. 10 task c)
 
     **Overview**: the arm holds an empty cup (``CupGripper``, inner 0.118 m square, rim 0.079 m
@@ -208,8 +195,8 @@ class WaterFilling(WaterFillingMixin, HeldWaterScene, RobosuiteTask, Manipulatio
 
     def _setup_references(self) -> None:
         super()._setup_references()
-        check_spout_height(self.spout_height, self.cup.depth, self.water.radius)
-        self.accounting = WaterAccounting(self.water, self.cup)
+        spec.check_spout_height(self.spout_height, self.cup.depth, self.water.radius)
+        self.accounting = spec.WaterAccounting(self.water, self.cup)
 
 
 def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET.Element:
@@ -217,16 +204,16 @@ def target_cup_body(name: str, center: np.ndarray, inner: Sequence[float]) -> ET
     ``center`` (m, world), walls ``WALL`` thick, floor ``FLOOR_DEPTH`` thick; it touches the water
     and the robot."""
     body = ET.Element("body", name=name, pos=" ".join(f"{v:.6g}" for v in center))
-    bits = str(1 | WATER_BIT)
-    for part, (pos, size) in target_cup_parts(inner).items():
+    bits = str(1 | spec.WATER_BIT)
+    for part, (pos, size) in spec.target_cup_parts(inner).items():
         ET.SubElement(body, "geom", name=f"{name}_{part}", type="box", pos=" ".join(f"{v:.6g}" for v in pos),
                       size=" ".join(f"{v:.6g}" for v in size), contype=bits, conaffinity=bits,
                       rgba="0.85 0.55 0.3 0.7", group="1")
     return body
 
 
-@register_task(WaterPouringParams)
-class WaterPouring(WaterPouringMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
+@register_task(spec.WaterPouringParams)
+class WaterPouring(spec.WaterPouringMixin, HeldWaterScene, RobosuiteTask, ManipulationEnv):
     """**Task card - WaterPouring** (thesis ch. 10 task d)
 
     **Overview**: the arm holds a cup (``CupGripper``) full of water (``n_particles`` spheres,
@@ -271,8 +258,8 @@ class WaterPouring(WaterPouringMixin, HeldWaterScene, RobosuiteTask, Manipulatio
     def _setup_references(self) -> None:
         super()._setup_references()
         self.lattice = self._lattice()
-        box = target_inner_box(self._target_center(), self.target_size)
-        self.accounting = WaterAccounting(self.water, self.cup, box)
+        box = spec.target_inner_box(self._target_center(), self.target_size)
+        self.accounting = spec.WaterAccounting(self.water, self.cup, box)
 
     def _settle(self) -> None:
         """No level settle: the episode start moves the cup to the pouring pose and fills it (``_fill_cup``)."""
