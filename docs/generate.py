@@ -46,6 +46,8 @@ LEADERBOARD_PAGES = OUT / "leaderboard"
 STATIC = OUT / "static"
 MEDIA = STATIC / "media"
 LEADERBOARD = ROOT / "leaderboard" / "reference"
+#: where ``vilc-bench --profile reference --rerun-each --video`` writes: ``<profile>/<entry>.mp4``
+LEADERBOARD_VIDEOS = LEADERBOARD / "videos"
 
 #: the baseline each video shows, by the task's action kind: K_max, or the controller's hand-set gains
 VIDEO_AGENTS = {"stiffness": "stiff", "force_gains": "adaptive"}
@@ -559,11 +561,34 @@ def leaderboard_folders() -> List[Path]:
                   key=lambda p: [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", p.name)])
 
 
+def leaderboard_videos(profile: str) -> List[str]:
+    """The section of an experiment's page that shows the MP4s ``vilc-bench --rerun-each --video
+    leaderboard/reference/videos`` wrote for it (each copied to the site's ``_static/``); empty
+    if there is none."""
+    videos = sorted((LEADERBOARD_VIDEOS / profile).glob("*.mp4"))
+    if not videos:
+        return []
+    target = STATIC / "leaderboard" / profile
+    target.mkdir(parents=True, exist_ok=True)
+    lines = ["## Videos", "",
+             "The first evaluation episode of each entry in the Reruns table, replayed with the trained agent "
+             "(the bars show the stiffness or gains it commands), as the rerun wrote it.", ""]
+    for video in videos:
+        data = video.read_bytes()
+        if not (target / video.name).exists() or (target / video.name).read_bytes() != data:
+            (target / video.name).write_bytes(data)
+        src = f"../../_static/leaderboard/{profile}/{video.name}"
+        lines += [f"**{video.stem}**", "", "```{raw} html",
+                  f'<video controls muted loop playsinline preload="metadata" width="480" src="{src}">'
+                  f'<a href="{src}">{video.name}</a></video>', "```", ""]
+    return lines
+
+
 def write_leaderboard_pages() -> None:
     names = []
     for folder in leaderboard_folders():
         rel = os.path.relpath(folder / "leaderboard.md", LEADERBOARD_PAGES)
-        text = "\n".join(["```{include} " + rel, ":relative-images:", "```", ""])
+        text = "\n".join(["```{include} " + rel, ":relative-images:", "```", ""] + leaderboard_videos(folder.name))
         write_if_changed(LEADERBOARD_PAGES / f"{folder.name}.md", text)
         names.append(folder.name)
     for stale in LEADERBOARD_PAGES.glob("*.md"):

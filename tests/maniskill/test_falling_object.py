@@ -64,6 +64,8 @@ def test_ball_lands_and_adds_its_weight(single):
     assert f_rest == pytest.approx(weight, rel=0.1)
     assert all(abs(i["f_ext"][2]) < 0.05 for i in infos[:5])  # empty cup before the drop
     assert infos[-1]["balls_in_cup"] == 0  # the single variant removes the ball after 1 s
+    _, metrics, _ = single[2000.0]  # ... and it was in the cup when its hold ended: caught
+    assert metrics["balls_caught"] == 1 and metrics["success"] == 1.0
 
 
 def test_stiff_sags_less_than_compliant(single):
@@ -87,6 +89,7 @@ def test_sequence_compliant_keeps_all_balls():
     assert len(infos) == 90
     counts = [i["balls_in_cup"] for i in infos]
     assert counts[-1] == 4 and metrics["balls_in_cup"] == 4
+    assert metrics["balls_caught"] == 4 and metrics["success"] == 1.0
     assert counts == sorted(counts)  # once in, a ball stays in
 
 

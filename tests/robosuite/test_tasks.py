@@ -31,12 +31,16 @@ def test_falling_object_impact_spike_and_stiffness_reduces_deviation():
     dev_stiff = max(abs(i["eef_pos"][2] - i["goal_pos"][2]) for i in stiff)
     dev_soft = max(abs(i["eef_pos"][2] - i["goal_pos"][2]) for i in soft)
     assert dev_stiff < 0.01 and dev_soft > 3 * dev_stiff
+    # the ball rested in the stiff cup until its hold ended: caught, and the episode a success
+    metrics = stiff[-1]["episode_metrics"]
+    assert metrics["balls_caught"] == 1 and metrics["success"] == 1.0 and metrics["balls_in_cup"] == 0
 
 
 def test_falling_object_sequence_keeps_balls():
     infos = rollout("FallingObject", 2000.0, variant="sequence")
     assert infos[-1]["balls_in_cup"] == 4
     assert infos[-1]["episode_metrics"]["balls_in_cup"] == 4
+    assert infos[-1]["episode_metrics"]["balls_caught"] == 4 and infos[-1]["episode_metrics"]["success"] == 1.0
 
 
 def test_push_stiff_reaches_target_compliant_does_not():

@@ -665,6 +665,31 @@ def test_rerun_reproduces_a_recorded_entry_and_names_missing_ones(tmp_path) -> N
     assert "no finished record of stiff" in str(err.value)
 
 
+def test_rerun_each_reruns_one_entry_per_agent_and_the_leaderboard_lists_it(tmp_path) -> None:
+    from vilc_tasks.bench.records import RERUNS_FILE
+    from vilc_tasks.bench.reruns import rerun_each
+
+    profile = toy_profile(agents=("stiff", "force_scheduled"), seeds=(0, 1))
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    planned = dataclasses.replace(profile, agents=("stiff", "force_scheduled", "compliant"))
+    done = rerun_each(planned, tmp_path)
+    ran = {r["agent"]: r for r in done if r["status"] == "ok"}
+    assert set(ran) == {"stiff", "force_scheduled"}
+    for rec in ran.values():  # the same code reproduces its record exactly
+        assert rec["rerun"]["return_mean"] == rec["recorded"]["return_mean"]
+        assert rec["difference"]["episode_return_max"] == 0.0
+        assert rec["command"].endswith(f"--rerun {rec['agent']} {TOY_ID} {rec['seed']}")
+    assert [r["reason"] for r in done if r["agent"] == "compliant"] == ["no finished record yet"]
+    n = len(read_records(tmp_path / RERUNS_FILE))
+    if all(r["rerun"]["modified"] is False for r in ran.values()):  # a clean checkout: done entries are skipped
+        assert rerun_each(planned, tmp_path) == [] and len(read_records(tmp_path / RERUNS_FILE)) == n
+    text = write_report(tmp_path, profile=planned, plots=False).markdown
+    assert "## Reruns" in text and "- compliant: not rerun, no finished record yet." in text
+    assert f"--rerun stiff {TOY_ID}" in text
+    # an agent whose every entry took longer than the limit is left out, and said so
+    assert "more than 0 min" in rerun_each(profile, tmp_path, max_minutes=0.0)[0]["reason"]
+
+
 def test_readme_block_is_generated_from_the_results_and_nothing_else(tmp_path) -> None:
     from vilc_tasks.bench.headline import HEADLINE_HEADER
     from vilc_tasks.bench.report import README_END, README_START, update_readme

@@ -6,7 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vilc_tasks.study.claims import COST, REFERENCE, Claim, check, claims_table
+from vilc_tasks.study.claims import (
+    COST,
+    LEARNING_CURVE,
+    REFERENCE,
+    Claim,
+    check,
+    claims_table,
+    saturation_iteration,
+    verdict_notes,
+)
 
 TASK = "vilc/FallingObject-v0"
 
@@ -54,6 +63,43 @@ def test_table_lists_every_claim_with_its_verdict():
     rows = [line for line in lines if line.startswith("| ch. 10")]
     assert len(rows) == 2 and all("**holds**" in r and "stiff (the better fixed)" in r for r in rows)
     assert "Now: 2 holds." in "\n".join(lines)
+
+
+def test_verdict_notes_give_every_unresolved_verdict_seed_by_seed():
+    fixed = _records("stiff", [10, 10, 10])
+    held = Claim("ch. 10", "held claim", TASK, COST, "devilc", REFERENCE, experiment="ch10")
+    assert verdict_notes(fixed + _records("devilc", [5, 5.1, 4.9]), [held], []) == []  # it holds: no note
+    lines = verdict_notes(fixed + _records("devilc", [5, 30, 6]), [held], [])  # one seed decides it
+    assert lines[0] == "## Reading the verdicts"
+    note = next(line for line in lines if line.startswith("- **held claim**"))
+    assert "not resolved" in note and "seed 1: 30 vs 10 (3)" in note and "seed 0: 5 vs 10 (0.5)" in note
+    assert "Median episode cost" in note
+
+
+def _learner(curves):
+    """Records of an episode-based learner: 2 random episodes, then one policy episode per iteration."""
+    return [{"status": "ok", "profile": "reference-ch10", "agent": "devilc", "task": TASK, "backend": "robosuite",
+             "seed": seed, "return_mean": -1.0,
+             "train_stats": {"episode_costs": [c[0], c[0], *c[1:]],
+                             "episode_kinds": ["random", "random"] + ["policy"] * (len(c) - 1)}}
+            for seed, c in enumerate(curves)]
+
+
+def test_saturation_is_read_off_the_normalised_mean_curve():
+    assert saturation_iteration([100, 50, 20, 5, 4, 5, 4]) == 3  # (5 - 4) / 96 <= 0.1 from iteration 3 on
+    assert saturation_iteration([100, 5, 4, 60, 4]) == 4 and saturation_iteration([100, 5, 4, 60]) is None
+    claim = Claim("ch. 10.4", "saturates", TASK, LEARNING_CURVE, "devilc", "", relation="saturates", bound=3.0)
+    early = [[100, 40, 5, 4, 4, 4, 4]] * 3
+    assert check(claim, _learner(early)).verdict == "holds"
+    late = [[100, 90, 80, 70, 60, 50, 4]] * 3  # still falling after iteration 3
+    assert check(claim, _learner(late)).verdict == "does not hold"
+    at_the_bound = [[100, 90, 80, 4]] * 3  # reaches the band at the last iteration: cannot tell it stays
+    assert check(claim, _learner(at_the_bound)).verdict == "not resolved"
+    assert check(claim, _learner(early[:2])).verdict == "pending"
+    row = next(line for line in claims_table(_learner(early), [claim], []) if line.startswith("| ch. 10.4"))
+    assert "saturates at iteration 2 of 6" in row and "**holds**" in row
+    with pytest.raises(ValueError, match="bound"):
+        Claim("x", "y", TASK, LEARNING_CURVE, "devilc", "", relation="saturates")
 
 
 def test_similar_holds_inside_the_margin_and_fails_wholly_outside_it():

@@ -13,6 +13,7 @@ Examples::
     vilc-bench --profile thesis --estimate --jobs 16   # entries, process-hours, wall time
     vilc-bench --profile reference               # the three experiments -> leaderboard/reference/
     vilc-bench --profile reference --rerun stiff Push 0   # one recorded entry again, and how far it lands
+    vilc-bench --profile reference --rerun-each  # one entry per agent again, listed in the leaderboards
     vilc-bench --profile quick --tensorboard tb  # also TensorBoard logs of every learner's training
     vilc-bench --profile quick --video videos    # also an MP4 of each entry's first evaluation episode
 
@@ -36,6 +37,7 @@ from vilc_tasks.bench.plans import tensorboard_logs, videos
 from vilc_tasks.bench.profiles import GROUPS, PROFILES, Profile, get_profile
 from vilc_tasks.bench.records import MODEL_DIR, RESULTS_FILE, read_records
 from vilc_tasks.bench.report import update_readme, write_group_report, write_report
+from vilc_tasks.bench.reruns import rerun_each
 from vilc_tasks.bench.tasks import registered_tasks, resolve_task_id
 
 
@@ -116,6 +118,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--rerun", nargs=3, metavar=("AGENT", "TASK", "SEED"),
                         help="run one recorded entry of the output folder again and report how far it lands "
                              "from the recorded one (a group's member profile is found from the agent and task)")
+    parser.add_argument("--rerun-each", action="store_true",
+                        help="run one recorded entry per agent (its fastest) again, append how far each lands to "
+                             "<out>/reruns.jsonl and list them in the profile's leaderboard; entries rerun before "
+                             "at the same commit are skipped")
+    parser.add_argument("--rerun-max-minutes", type=float, default=30.0, metavar="M",
+                        help="with --rerun-each: leave out an agent whose fastest entry took more than M minutes "
+                             "(default 30; the leaderboard says so)")
     return parser
 
 
@@ -159,6 +168,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     if args.rerun is not None:
         return _rerun(args)
+    if args.rerun_each:
+        return _rerun_each(args)
     if args.readme is not None and args.profile not in GROUPS:
         print(f"vilc-bench: error: --readme needs a group profile, one of: {', '.join(GROUPS)}", file=sys.stderr)
         return 2
@@ -237,6 +248,32 @@ def _rerun(args: argparse.Namespace) -> int:
           f"largest episode difference {d['episode_return_max']:.3g}")
     for metric, value in sorted(d["metrics"].items()):
         print(f"  {metric}: {value:.3g}")
+    return 0
+
+
+def _rerun_each(args: argparse.Namespace) -> int:
+    names = GROUPS.get(args.profile, (args.profile,))
+    top = args.out or (Path("leaderboard") / args.profile if args.profile in GROUPS else Path("results") / names[0])
+    say = None if args.no_progress else (lambda msg: print(msg, flush=True))
+    try:
+        for name in names:
+            out_dir = top / name if args.profile in GROUPS else top
+            profile = get_profile(name)
+            with videos(args.video):
+                done = rerun_each(profile, out_dir, args.rerun_max_minutes, progress=say)
+            for rec in done:
+                if rec["status"] == "ok":
+                    d = rec["difference"]
+                    print(f"{name}: {rec['agent']} | {rec['task']} | seed {rec['seed']}: recorded "
+                          f"{rec['recorded']['return_mean']:.6g}, rerun {rec['rerun']['return_mean']:.6g} "
+                          f"(difference {d['return_mean']:.3g}, {d['return_mean_relative']:.1e} relative)")
+                else:
+                    print(f"{name}: {rec['agent']}: not rerun, {rec['reason']}")
+            _print_report(write_report(out_dir, title=f"vilc-bench leaderboard: {name}", plots=not args.no_plots,
+                                       profile=profile))
+    except (KeyError, ValueError, FileNotFoundError) as exc:
+        print(f"vilc-bench: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -24,6 +24,7 @@ from vilc_tasks.bench.profiles import Profile
 from vilc_tasks.checks import jsonable
 
 RESULTS_FILE = "results.jsonl"
+RERUNS_FILE = "reruns.jsonl"  # one entry per agent run again at a later commit (vilc_tasks.bench.reruns)
 MODEL_DIR = "models"  # learnt files of the transfer agents, one per (agent, seed)
 CHECKPOINT_DIR = "checkpoints"  # training checkpoints of unfinished entries (profiles with checkpoints)
 RECORD_SCHEMA = 1
@@ -210,7 +211,8 @@ def pending_keys(profile: Profile, records: Iterable[Mapping[str, Any]]) -> List
     return [key for key in entry_keys(validate_profile(profile)) if key not in done]
 
 
-__all__ = ["CHECKPOINT_DIR", "DONE_STATUSES", "MODEL_DIR", "RECORD_SCHEMA", "RESULTS_FILE", "RESULT_FOLDERS",
+__all__ = ["CHECKPOINT_DIR", "DONE_STATUSES", "MODEL_DIR", "RECORD_SCHEMA", "RERUNS_FILE", "RESULTS_FILE",
+           "RESULT_FOLDERS",
            "append_record", "code_version", "current_records", "entry_key", "entry_protocol", "latest_records",
            "now", "pending_keys", "planned_keys", "read_records", "record_matches", "remove_partial_writes",
            "status_record"]

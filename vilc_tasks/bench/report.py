@@ -35,6 +35,7 @@ from vilc_tasks.bench.plots import (  # noqa: F401  (re-exported)
 from vilc_tasks.bench.profiles import GROUPS, PROFILES, Profile, ReportExtras
 from vilc_tasks.bench.records import (  # noqa: F401  (latest_records: re-exported)
     DONE_STATUSES,
+    RERUNS_FILE,
     RESULTS_FILE,
     current_records,
     entry_key,
@@ -58,6 +59,7 @@ from vilc_tasks.bench.tables import (  # noqa: F401  (re-exported)
     leaderboard_markdown,
     leaderboard_sections,
     overall_table,
+    rerun_lines,
     summary_tables,
 )
 
@@ -155,6 +157,7 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
         pending=pending_entries(profile, records) if profile is not None else (),
         extras=extras,
     )
+    markdown += "\n" + "\n".join(rerun_lines(read_records(out_dir / RERUNS_FILE)))
     plot_paths.update({f"learning:{task}": p for task, p in curve_paths.items()})
     md_path = out_dir / MARKDOWN_FILE
     md_path.write_text(markdown, encoding="utf-8")

@@ -293,6 +293,35 @@ def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
                f"{', '.join(map(str, sorted(seeds)))}" for (task, agent), seeds in sorted(by_pair.items())] + [""])
 
 
+def rerun_lines(reruns: Sequence[Mapping[str, Any]]) -> List[str]:
+    """The ``--rerun-each`` section (:mod:`vilc_tasks.bench.reruns`): each agent's latest rerun,
+    its command, the recorded and the new mean return with their commits, and the differences;
+    empty if there is none."""
+    latest: Dict[str, Mapping[str, Any]] = {}
+    for r in reruns:
+        latest[r["agent"]] = r
+    if not latest:
+        return []
+
+    def commit(stamp: Mapping[str, Any]) -> str:
+        name = (stamp.get("commit") or "")[:10] or "not recorded"
+        return f"`{name}`" + (" (modified)" if stamp.get("modified") else "")
+
+    ran = [r for r in latest.values() if r["status"] == "ok"]
+    rows = [[r["agent"], f"`{r['command']}`", f"{fmt_number(r['recorded']['return_mean'])} "
+             f"({commit(r['recorded'])})", f"{fmt_number(r['rerun']['return_mean'])} ({commit(r['rerun'])})",
+             f"{r['difference']['return_mean']:.3g} ({r['difference']['return_mean_relative']:.1e})",
+             f"{r['difference']['episode_return_max']:.3g}"] for r in ran]
+    lines = ["## Reruns", "",
+             "One entry per agent (its fastest) run again by `vilc-bench --rerun-each` at a later commit: the "
+             "mean return as recorded and as rerun, the absolute (relative) difference of the mean return "
+             "and the largest difference of one episode's return.", ""]
+    if rows:
+        lines += markdown_table(["agent", "rerun", "recorded", "rerun at", "difference", "largest episode"], rows)
+    lines += [f"- {r['agent']}: not rerun, {r['reason']}." for r in latest.values() if r["status"] != "ok"]
+    return lines + [""]
+
+
 def leaderboard_sections(
     records: Sequence[Mapping[str, Any]],
     *,

@@ -82,7 +82,7 @@ class FallingObjectMixin:
         n = len(self.masses)
         self.drop_times, self.remove_times = np.full(n, np.inf), np.full(n, np.inf)
         self.drop_heights, self.drop_offsets = np.zeros(n), np.zeros((n, 2))
-        self._dropped, self._removed = np.zeros(n, bool), np.zeros(n, bool)
+        self._dropped, self._removed, self._caught = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
 
     def _episode_start(self) -> None:
         self._draw_drops()
@@ -101,6 +101,7 @@ class FallingObjectMixin:
         self.remove_times = self.drop_times + fall + self.hold_time if self.variant == "single" else np.full(n, np.inf)
         self._dropped = np.zeros(n, bool)
         self._removed = np.zeros(n, bool)
+        self._caught = np.zeros(n, bool)  # whether each parked ball was in the cup when its hold ended
 
     def _update_drops(self, t: float) -> None:
         """Drop the balls due at time ``t`` (s) above the home pose; park those whose hold is over."""
@@ -110,6 +111,7 @@ class FallingObjectMixin:
                 self._place(i, self.core.home_pos + offset)
                 self._dropped[i] = True
             if self._dropped[i] and not self._removed[i] and t >= self.remove_times[i]:
+                self._caught[i] = self._in_cup(i)
                 self._park(i)
                 self._removed[i] = True
 
@@ -125,15 +127,21 @@ class FallingObjectMixin:
         """Centre of ball ``i`` (m, world); read from the simulator by the backend."""
         raise NotImplementedError
 
+    def _in_cup(self, i: int) -> bool:
+        """Whether ball ``i`` lies within the cup's footprint, at most ``CUP_HEIGHT`` above its floor."""
+        pos, p = self.core.arm.state.pos, self.ball_pos(i)
+        return bool(np.all(np.abs(p[:2] - pos[:2]) < CUP_HALF_WIDTH) and -0.01 < p[2] - pos[2] < CUP_HEIGHT)
+
     def balls_in_cup(self) -> int:
         """Number of balls within the cup's footprint, at most ``CUP_HEIGHT`` above its floor."""
-        pos = self.core.arm.state.pos
-        n = 0
-        for i in range(len(self._dropped)):
-            p = self.ball_pos(i)
-            if np.all(np.abs(p[:2] - pos[:2]) < CUP_HALF_WIDTH) and -0.01 < p[2] - pos[2] < CUP_HEIGHT:
-                n += 1
-        return n
+        return sum(self._in_cup(i) for i in range(len(self._dropped)))
+
+    def balls_caught(self) -> Tuple[int, int]:
+        """(caught, dropped): of the balls dropped so far, those in the cup when their hold ended
+        ("single"; in play: in the cup now) or now ("sequence")."""
+        caught = [bool(self._caught[i]) if self._removed[i] else self._in_cup(i)
+                  for i in range(len(self._dropped)) if self._dropped[i]]
+        return sum(caught), len(caught)
 
     def object_pos(self) -> np.ndarray:
         """Position of the most recently dropped ball still in play (m), or zeros."""
@@ -149,4 +157,7 @@ class FallingObjectMixin:
     def episode_metrics(self) -> Dict[str, float]:
         out = self.core.episode_metrics()
         out["balls_in_cup"] = float(self.balls_in_cup())
+        caught, dropped = self.balls_caught()
+        out["balls_caught"] = float(caught)
+        out["success"] = float(dropped > 0 and caught == dropped)
         return out

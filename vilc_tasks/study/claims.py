@@ -54,17 +54,23 @@ VERDICTS = ("holds", "does not hold", "not resolved", "pending")
 MIN_SEEDS = 3
 
 
-#: how a claim relates the method to its baseline
-RELATIONS = ("lower", "similar", "at most")
+#: how a claim relates the method to its baseline (or, for "at most" and "saturates", to a bound)
+RELATIONS = ("lower", "similar", "at most", "saturates")
 #: "similar" holds when the whole interval of the ratio lies within 1 +- this
 SIMILAR_MARGIN = 0.10
+#: "saturates": the learning curve counts as saturated from the first iteration after which its
+#: normalised cost (0 = the curve's lowest, 1 = its highest) stays at or below this
+SATURATION_BAND = 0.10
+#: the quantity of a "saturates" claim: the cost of each training episode, in order
+LEARNING_CURVE = "learning curve"
 
 
 @dataclass(frozen=True)
 class Claim:
     """One claim: ``agent`` is lower than ``baseline`` in ``quantity`` on ``task`` (``relation``
-    "lower"), about as high ("similar": the ratio within 1 +- :data:`SIMILAR_MARGIN`), or at most
-    ``bound`` in the quantity's units ("at most", no baseline).
+    "lower"), about as high ("similar": the ratio within 1 +- :data:`SIMILAR_MARGIN`), at most
+    ``bound`` in the quantity's units ("at most", no baseline), or its learning saturates within
+    ``bound`` learning iterations ("saturates", quantity :data:`LEARNING_CURVE`, no baseline).
 
     Attributes:
         source: where the thesis makes it (section, figure or table), or "benchmark" for a
@@ -97,8 +103,8 @@ class Claim:
     def __post_init__(self) -> None:
         if self.relation not in RELATIONS:
             raise ValueError(f"unknown relation {self.relation!r}; valid relations are {list(RELATIONS)}")
-        if (self.relation == "at most") != math.isfinite(self.bound):
-            raise ValueError("a bound goes with the relation 'at most', and only with it")
+        if (self.relation in ("at most", "saturates")) != math.isfinite(self.bound):
+            raise ValueError("a bound goes with the relations 'at most' and 'saturates', and only with them")
 
 
 _S951 = "ch. 9.5.1"
@@ -134,6 +140,8 @@ _FIG116_LEFT = ("Deep MPVIC performed better on task a, the performance was simi
 _FIG116_RIGHT = ("Figure 11.6-right illustrates the transferability of our deep MPVIC in comparison with RL-based "
                  "approaches, where deep MPVIC demonstrates the major advantage")
 _PETS_TRANSFER = "PETS shows better task transferability compared to model-free RL"
+_SATURATES = ("The learning progress of the proposed DEVILC approach in Fig. 10.7 shows that the learning saturates "
+              "within 10 iterations providing a local optimal solution of the impedance adaptations strategy.")
 _LEARNER = {"sac": "SAC", "pets": "PETS"}
 
 #: the thesis's claims, each with its sentence, in the order the leaderboard lists them. Where the
@@ -149,6 +157,9 @@ CLAIMS: Tuple[Claim, ...] = (
           quote="the learned VILC continuously increases the robot stiffness increases while water is added to the "
                 "cup allowing only a small deviation of only 3mm from the desired pose",
           relation="at most", bound=3.0),
+    *(Claim("ch. 10.4 (Fig. 10.7)", "DEVILC's learning saturates within 10 iterations", task, LEARNING_CURVE,
+            "devilc", "", "Fig. 10.7 (normalised mean cost per iteration)", "ch10", quote=_SATURATES,
+            relation="saturates", bound=10.0) for task in CH10_TASKS),
     *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC costs less than {_LEARNER[rl]} on task a, where both learnt",
             CH11_A, COST, "mpvic", rl, experiment="ch11", quote=_FIG116_LEFT) for rl in ("sac", "pets")),
     *(Claim("ch. 11.4.2 (Fig. 11.6 left)", f"MPVIC performs like {_LEARNER[rl]} retrained on task b",
@@ -228,6 +239,8 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
     if baseline == REFERENCE:
         ref = reference_agent(summarise(r for r in recs if r["task"] == claim.task).get(claim.task, []))
         baseline = ref.agent if ref is not None else ""
+    if claim.relation == "saturates":
+        return _check_saturation(claim, recs)
     a = _per_seed(recs, claim.task, claim.agent, claim.quantity, dt)
     if claim.relation == "at most":
         return _check_bound(claim, a)
@@ -267,6 +280,59 @@ def _check_bound(claim: Claim, values: Mapping[int, float]) -> Verdict:
                    (float(x.max()), math.nan), int(x.size))
 
 
+def learning_iterations(record: Mapping[str, Any]) -> Optional[List[float]]:
+    """An episode-based learner's cost after each learning iteration: the mean cost of its random
+    first episodes (iteration 0), then each policy episode's (iteration i: the policy after i
+    model fits and searches); None where the record holds no such episodes."""
+    stats = record.get("train_stats") or {}
+    costs, kinds = stats.get("episode_costs"), stats.get("episode_kinds")
+    if not costs or not kinds or len(costs) != len(kinds):
+        return None
+    random = [float(c) for c, k in zip(costs, kinds) if k == "random"]
+    policy = [float(c) for c, k in zip(costs, kinds) if k != "random"]
+    return ([float(np.mean(random))] if random else []) + policy
+
+
+def saturation_iteration(curve: Sequence[float]) -> Optional[int]:
+    """The first iteration from which the curve, normalised to [0, 1] between its lowest and its
+    highest value, stays at or below :data:`SATURATION_BAND`; None for a curve that never settles
+    (its last value above the band) or is flat."""
+    x = np.asarray(curve, dtype=float)
+    span = float(x.max() - x.min()) if x.size else 0.0
+    if x.size < 2 or not span > 0:
+        return None
+    above = np.flatnonzero((x - x.min()) / span > SATURATION_BAND)
+    k = int(above[-1]) + 1 if above.size else 0
+    return k if k < x.size else None
+
+
+def _check_saturation(claim: Claim, records: Sequence[Mapping[str, Any]]) -> Verdict:
+    """A "saturates" claim, read as the thesis's Fig. 10.7: the seeds' mean cost after each
+    learning iteration, normalised to [0, 1], saturates within ``bound`` iterations. It holds
+    when it stays in :data:`SATURATION_BAND` from an iteration at most ``bound`` on, with at
+    least one later iteration to show it stays; it does not hold when it saturates later or not
+    within the iterations recorded beyond ``bound``; else (the curve ends at the bound) not resolved."""
+    curves = [c for c in (learning_iterations(r) for r in records
+                          if r.get("status") == "ok" and r["task"] == claim.task and r["agent"] == claim.agent)
+              if c]
+    if len(curves) < MIN_SEEDS:
+        return Verdict(claim, "pending", seeds=(len(curves), 0), paired=len(curves))
+    n = min(len(c) for c in curves)
+    mean = np.mean([c[:n] for c in curves], axis=0)
+    k = saturation_iteration(mean)
+    last = n - 1
+    if k is not None and k <= claim.bound and k < last:
+        verdict = "holds"
+    elif (k is not None and k > claim.bound) or (k is None and last > claim.bound):
+        verdict = "does not hold"
+    else:
+        verdict = "not resolved"
+    per_seed = tuple(saturation_iteration(c) for c in curves)
+    worst = max((s for s in per_seed if s is not None), default=math.nan)
+    return Verdict(claim, verdict, float(k) if k is not None else math.nan, claim.bound, "", math.nan,
+                   math.nan, math.nan, (len(curves), last), (float(worst), math.nan), len(curves))
+
+
 def _num(x: float) -> str:
     if not math.isfinite(x):
         return "-"
@@ -281,7 +347,13 @@ def _rows(records: Sequence[Mapping[str, Any]], claims: Sequence[Claim],
         v = check(claim, records, periods)
         counts[v.verdict] += 1
         what = "cost" if claim.quantity == COST else claim.quantity
-        if claim.relation == "at most":
+        if claim.relation == "saturates":
+            against = f"within {_num(claim.bound)} iterations"
+            ours = (f"{v.seeds[0]} seeds recorded" if v.verdict == "pending" else
+                    f"the seeds' mean curve saturates at iteration {_num(v.agent_mean)} of {v.seeds[1]} "
+                    f"(normalised cost <= {SATURATION_BAND:g} from there on; the latest seed's own curve: "
+                    f"{_num(v.worst[0])}; {v.seeds[0]} seeds)")
+        elif claim.relation == "at most":
             against = f"at most {_num(claim.bound)}"
             ours = (f"{v.seeds[0]} seeds recorded" if v.verdict == "pending" else
                     f"{_num(v.agent_mean)} [{_num(v.lo)}, {_num(v.hi)}] (worst seed {_num(v.worst[0])}; "
@@ -350,5 +422,48 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
     return lines
 
 
-__all__ = ["CLAIMS", "COST", "FINDINGS", "MIN_SEEDS", "REFERENCE", "RELATIONS", "SIMILAR_MARGIN", "VERDICTS", "Claim",
-           "Verdict", "check", "claims_table"]
+def _median_cost(records: Sequence[Mapping[str, Any]], task: str, agent: str) -> float:
+    rows = [s for s in summarise(r for r in records if r["task"] == task).get(task, []) if s.agent == agent]
+    return rows[0].median_episode_cost if rows else math.nan
+
+
+def verdict_notes(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS,
+                  findings: Sequence[Claim] = FINDINGS) -> List[str]:
+    """The Markdown section "Reading the verdicts": for every claim and finding that does not
+    hold or is not resolved, each paired seed's value on both sides and its ratio, and for the
+    cost the median episode cost of both sides (far below the mean where a few failed episodes
+    dominate it). Every figure comes from the records."""
+    recs = list(records)
+    periods = control_periods(recs)
+    lines: List[str] = []
+    for claim in (*claims, *findings):
+        v = check(claim, recs, periods)
+        if v.verdict not in ("does not hold", "not resolved") or claim.relation in ("at most", "saturates"):
+            continue
+        exp = latest_records(r for r in recs
+                             if not claim.experiment or str(r.get("profile", "")).endswith(f"-{claim.experiment}"))
+        dt = periods.get(claim.task)
+        a = _per_seed(exp, claim.task, claim.agent, claim.quantity, dt)
+        b = _per_seed(exp, claim.task, v.baseline, claim.quantity, dt)
+        seeds = sorted(set(a) & set(b))
+        per_seed = "; ".join(f"seed {s}: {_num(a[s])} vs {_num(b[s])} ({_num(a[s] / b[s]) if b[s] else '-'})"
+                             for s in seeds)
+        what = "cost" if claim.quantity == COST else claim.quantity
+        note = (f"- **{claim.text}** ({task_label(claim.task)}, {what}; {claim.agent} vs {v.baseline}): "
+                f"{v.verdict}. Per seed, {claim.agent} vs {v.baseline} (ratio): {per_seed}.")
+        if claim.quantity == COST:
+            note += (f" Median episode cost {_num(_median_cost(exp, claim.task, claim.agent))} vs "
+                     f"{_num(_median_cost(exp, claim.task, v.baseline))}.")
+        if v.success[0] is not None and v.success[1] is not None:
+            note += f" Successful episodes {100 * v.success[0]:.0f}% vs {100 * v.success[1]:.0f}%."
+        lines.append(note)
+    if not lines:
+        return []
+    return (["## Reading the verdicts", "",
+             "Every claim and finding above that does not hold or is not resolved, seed by seed, generated from "
+             "the same records: a verdict that one seed decides shows here.", ""] + lines + [""])
+
+
+__all__ = ["CLAIMS", "COST", "FINDINGS", "LEARNING_CURVE", "MIN_SEEDS", "REFERENCE", "RELATIONS", "SATURATION_BAND",
+           "SIMILAR_MARGIN", "VERDICTS", "Claim", "Verdict", "check", "claims_table", "learning_iterations",
+           "saturation_iteration", "verdict_notes"]

@@ -48,14 +48,16 @@ class FallingObject(FallingObjectMixin, ManiSkillTask):
     moves by millimetres. Then the ball bounces, or rolls, for a while. In the sequence the stiff
     arm's rebound throws balls out of the cup; a compliant one keeps all four.
 
-    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end,
+    ``balls_caught`` (in the cup when their hold ended; "sequence": at the end) and ``success``
+    (every dropped ball caught).
 
     **Measured figures**: docs/measurements.md (FallingObject).
     """
 
     AGENT = PandaCup
     CONTACT_OFFSET = 0.005  # m
-    TASK_STATE = ("drop_times", "remove_times", "drop_heights", "drop_offsets", "_dropped", "_removed")
+    TASK_STATE = ("drop_times", "remove_times", "drop_heights", "drop_offsets", "_dropped", "_removed", "_caught")
     balls: Sequence[Any] = ()
 
     # --- scene ----------------------------------------------------------------------------------

@@ -34,7 +34,9 @@ class FallingObject(FallingObjectMixin, RobosuiteTask, ManipulationEnv):
 
     **Randomisation**: drop heights and a +-1 cm horizontal offset of each drop.
 
-    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end.
+    **Metrics**: max/mean z deviation (m), peak sensed force (N), balls held in the cup at the end,
+    ``balls_caught`` (in the cup when their hold ended; "sequence": at the end) and ``success``
+    (every dropped ball caught).
 
     **Measured figures**: docs/measurements.md (FallingObject).
 
