@@ -217,8 +217,8 @@ def test_a_run_with_logs_writes_each_learners_logs_and_the_same_records(tmp_path
 
 
 def test_a_fine_tuning_logs_every_chunk_on_one_curve_and_the_same_records(tmp_path: Path) -> None:
-    """PETS learnt on one toy task (not logged: the transfer source's learning), bound to another
-    and fine-tuned there in two chunks: the chunks' episodes continue one curve."""
+    """PETS learnt on one toy task (its source learning logged on the source task), bound to
+    another and fine-tuned there in two chunks: the chunks' episodes continue one curve."""
     source, target = "vilc_test/ImpedanceToy-v0", "vilc_test/ImpedanceToyCalm-v0"
     for task, force in ((source, "step"), (target, "none")):
         if task not in gym.registry:
@@ -236,7 +236,10 @@ def test_a_fine_tuning_logs_every_chunk_on_one_curve_and_the_same_records(tmp_pa
     plain = records_of(tmp_path / "plain")
     assert len(plain) == 3 and records_of(tmp_path / "logged") == plain
     runs = tmp_path / "tb" / "tbft"
-    assert [p.name for p in runs.iterdir()] == ["pets-finetune-vilc_test_ImpedanceToyCalm-v0-seed0"]
+    assert sorted(p.name for p in runs.iterdir()) == ["pets-finetune-vilc_test_ImpedanceToyCalm-v0-seed0",
+                                                      "pets-vilc_test_ImpedanceToy-v0-seed0"]
+    source_logs = scalars(runs / "pets-vilc_test_ImpedanceToy-v0-seed0")  # the source model's 40 steps
+    assert [step for step, _ in source_logs[EPISODE_RETURN]] == [20, 40]
     logs = scalars(runs / "pets-finetune-vilc_test_ImpedanceToyCalm-v0-seed0")
     assert [step for step, _ in logs[EPISODE_RETURN]] == [20, 40]
     assert [step for step, _ in logs["model/train_loss"]] == [20, 40]  # each chunk's final fit

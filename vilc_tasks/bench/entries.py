@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Type
+from typing import Any, Callable, Dict, Mapping, Optional, Type, Union
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +17,7 @@ import numpy as np
 from vilc_tasks.agents.base import Agent
 from vilc_tasks.agents.registry import agent_class
 from vilc_tasks.bench.episodes import run_episode
-from vilc_tasks.bench.plans import EntryPlan
+from vilc_tasks.bench.plans import EntryPlan, ModelPlan
 from vilc_tasks.bench.records import RECORD_SCHEMA, code_version, now
 from vilc_tasks.bench.tasks import build_env, entry_task
 from vilc_tasks.bench.transfer import checkpoint_path, fine_tune, pretrained_agent, remove_path, slug
@@ -31,8 +31,9 @@ def entry_env(plan: EntryPlan) -> gym.Env:
     return build_env(plan.task_id, plan.backend, plan.env_kwargs, plan.agent.common)
 
 
-def tensorboard_folder(plan: EntryPlan, agent: Type[Agent]) -> Optional[str]:
-    """The folder of the TensorBoard logs of the entry ``plan``'s training,
+def tensorboard_folder(plan: Union[EntryPlan, ModelPlan], agent: Type[Agent]) -> Optional[str]:
+    """The folder of the TensorBoard logs of the entry ``plan``'s training (or of a transfer
+    agent's learning on its source, on the source task),
     ``<plan.tensorboard>/<profile>/<label>-<task>-seed<seed>``, or None: no logs asked for
     (:func:`~vilc_tasks.bench.plans.tensorboard_logs`), or an ``agent`` class that does not learn
     (:attr:`~vilc_tasks.agents.base.Agent.learns`) or takes no ``tensorboard_log`` option."""

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
 
 from vilc_tasks.agents.registry import agent_class
-from vilc_tasks.bench.entries import entry_env, run_entry
+from vilc_tasks.bench.entries import entry_env, run_entry, tensorboard_folder
 from vilc_tasks.bench.plans import EntryPlan, ModelPlan
 from vilc_tasks.bench.profiles import Profile
 from vilc_tasks.bench.records import CHECKPOINT_DIR, MODEL_DIR, status_record
@@ -137,7 +137,8 @@ def _run_entry_on(plan: EntryPlan, env: Any, out: Path) -> Dict[str, Any]:
 
 def _learn_model(plan: ModelPlan, out: Path) -> Dict[str, Any]:
     started = time.perf_counter()
-    _, samples = pretrained_agent(plan.source, plan.seed, out / MODEL_DIR, plan.backend)
+    logs = tensorboard_folder(plan, agent_class(plan.source.agent))
+    _, samples = pretrained_agent(plan.source, plan.seed, out / MODEL_DIR, plan.backend, logs)
     record = status_record("ok", plan.label, plan.task, plan.seed, plan.profile, samples=samples,
                            wall_time_s=time.perf_counter() - started)
     record["return_mean"] = float("nan")

@@ -247,12 +247,14 @@ class EntryPlan:
 
 @dataclass(frozen=True)
 class ModelPlan:
-    """A transfer agent's learning on the transfer source of one backend, for one seed."""
+    """A transfer agent's learning on the transfer source of one backend, for one seed; with the
+    folder below which it writes TensorBoard logs (:func:`tensorboard_logs`), or None."""
 
     profile: str
     source: SourcePlan
     backend: str
     seed: int
+    tensorboard: Optional[str] = None
 
     label = Forwarded("source", "The transfer agent's label.")
     cpus = Forwarded("source", "CPUs the source learning asks for.")
@@ -294,8 +296,9 @@ def entry_plan(profile: Profile, label: str, task: str, seed: int, *, record_tra
 
 
 def model_plan(profile: Profile, source: SourcePlan, seed: int, backend: str) -> ModelPlan:
-    """The learning of ``source``'s file for ``seed`` on ``backend``."""
-    return ModelPlan(profile.name, source, backend, int(seed))
+    """The learning of ``source``'s file for ``seed`` on ``backend`` (with the folder of
+    :func:`tensorboard_logs`, if one is set)."""
+    return ModelPlan(profile.name, source, backend, int(seed), _TENSORBOARD.get())
 
 
 __all__ = ["AgentPlan", "EntryKey", "EntryPlan", "ModelPlan", "SourcePlan", "agent_plan", "entry_keys", "entry_plan",

@@ -70,11 +70,12 @@ def model_ready(source: SourcePlan, seed: int, model_dir: Path, backend: str = D
     return int(stats.get("samples", -1)) == source.budget
 
 
-def pretrained_agent(source: SourcePlan, seed: int, model_dir: Path,
-                     backend: str = DEFAULT_BACKEND) -> Tuple[Agent, int]:
+def pretrained_agent(source: SourcePlan, seed: int, model_dir: Path, backend: str = DEFAULT_BACKEND,
+                     tensorboard_log: Optional[str] = None) -> Tuple[Agent, int]:
     """The transfer agent of ``seed``, learnt on the transfer source on ``backend`` (once: the
     file ``model_dir/<label>-seed<seed>[-<backend>].npz`` is reused by every later task and by a
-    resumed run, as long as the profile learns it alike: :func:`model_ready`).
+    resumed run, as long as the profile learns it alike: :func:`model_ready`). A learning of the
+    file writes TensorBoard logs to ``tensorboard_log``, where one is given; the file is the same.
 
     Returns:
         The agent built from that file (:meth:`~vilc_tasks.agents.base.Agent.from_model`, not
@@ -88,7 +89,7 @@ def pretrained_agent(source: SourcePlan, seed: int, model_dir: Path,
         checkpoint = checkpoint_path(source.label, entry_task(source.task, backend), seed, cls, source.checkpoints,
                                      Path(model_dir).parent / CHECKPOINT_DIR)
         try:
-            learner = cls(**source.options)
+            learner = cls(**source.options, **({"tensorboard_log": tensorboard_log} if tensorboard_log else {}))
             if checkpoint is not None:
                 learner.use_checkpoint(checkpoint)
             stats = learner.train(env, source.budget, seed)
