@@ -571,8 +571,9 @@ def leaderboard_videos(profile: str) -> List[str]:
     target = STATIC / "leaderboard" / profile
     target.mkdir(parents=True, exist_ok=True)
     lines = ["## Videos", "",
-             "The first evaluation episode of each entry in the Reruns table, replayed with the trained agent "
-             "(the bars show the stiffness or gains it commands), as the rerun wrote it.", ""]
+             "The first evaluation episode of each entry rerun with `--video`: those of the Reruns table, and the "
+             "reference on every task (the tuned constant; on force tracking the hand-set gains), each replayed "
+             "with the agent as the rerun trained it (the bars show the stiffness or gains it commands).", ""]
     for video in videos:
         data = video.read_bytes()
         if not (target / video.name).exists() or (target / video.name).read_bytes() != data:

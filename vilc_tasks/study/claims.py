@@ -349,10 +349,11 @@ def _rows(records: Sequence[Mapping[str, Any]], claims: Sequence[Claim],
         what = "cost" if claim.quantity == COST else claim.quantity
         if claim.relation == "saturates":
             against = f"within {_num(claim.bound)} iterations"
+            settles = (f"saturates at iteration {_num(v.agent_mean)} of {v.seeds[1]}" if math.isfinite(v.agent_mean)
+                       else f"has not settled by iteration {v.seeds[1]}, its last")
             ours = (f"{v.seeds[0]} seeds recorded" if v.verdict == "pending" else
-                    f"the seeds' mean curve saturates at iteration {_num(v.agent_mean)} of {v.seeds[1]} "
-                    f"(normalised cost <= {SATURATION_BAND:g} from there on; the latest seed's own curve: "
-                    f"{_num(v.worst[0])}; {v.seeds[0]} seeds)")
+                    f"the seeds' mean curve {settles} (normalised cost <= {SATURATION_BAND:g} from there on; the "
+                    f"latest seed's own curve: {_num(v.worst[0])}; {v.seeds[0]} seeds)")
         elif claim.relation == "at most":
             against = f"at most {_num(claim.bound)}"
             ours = (f"{v.seeds[0]} seeds recorded" if v.verdict == "pending" else
