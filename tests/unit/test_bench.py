@@ -271,6 +271,27 @@ def test_resume_runs_again_the_entries_a_changed_profile_makes_otherwise(tmp_pat
     assert run_benchmark(stiffer, tmp_path, progress=False, log=lambda m: None).ran == 0
 
 
+def test_rerecord_uncoded_runs_again_the_entries_whose_record_names_no_code(tmp_path) -> None:
+    """A record made before records carried their commit stands for its entry on a plain
+    resume; ``rerecord_uncoded`` runs it again, the new record naming its code supersedes it,
+    and a record that names its code is left alone."""
+    profile = toy_profile(agents=("compliant", "stiff"), seeds=(0,), eval_episodes=1)
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    path = tmp_path / RESULTS_FILE
+    records = read_records(path)
+    old = next(r for r in records if r["agent"] == "stiff")
+    path.write_text("".join(json.dumps({k: v for k, v in r.items() if not (r is old and k == "code")}) + "\n"
+                            for r in records))
+    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None).ran == 0
+    log: List[str] = []
+    again = run_benchmark(profile, tmp_path, progress=False, log=log.append, rerecord_uncoded=True)
+    assert again.ran == 1 and any("name no code" in m for m in log)
+    stiff = [r for r in read_records(path) if r["agent"] == "stiff"]
+    assert len(stiff) == 2 and "code" not in stiff[0] and stiff[1]["code"]["version"]
+    assert stiff[1]["return_mean"] == old["return_mean"]
+    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, rerecord_uncoded=True).ran == 0
+
+
 def test_failures_are_recorded_and_retried(tmp_path) -> None:
     broken = toy_profile(agents=("stiff",), seeds=(0,), env_kwargs={TOY_ID: {"adapted_dofs": ("q",)}})
     log: List[str] = []
@@ -647,6 +668,7 @@ def test_records_say_where_they_ran_and_the_bar_counts_entries(tmp_path) -> None
     assert summary.executor == "inprocess" and summary.ran == 2
     for rec in read_records(tmp_path / RESULTS_FILE):
         assert rec["executor"] == "inprocess" and rec["host"] and rec["cpus"] == 1
+        assert rec["machine"]["torch_cpu"] and rec["machine"]["cpu"]  # the kernels its floats came from
     done = [m for m in log if m.startswith("done")]
     assert len(done) == 2 and all("stiff | " + TOY_ID in m and "return" in m and m.endswith(" s") for m in done)
 
@@ -683,7 +705,9 @@ def test_rerun_each_reruns_one_entry_per_agent_and_the_leaderboard_lists_it(tmp_
     n = len(read_records(tmp_path / RERUNS_FILE))
     if all(r["rerun"]["modified"] is False for r in ran.values()):  # a clean checkout: done entries are skipped
         assert rerun_each(planned, tmp_path) == [] and len(read_records(tmp_path / RERUNS_FILE)) == n
+    assert all(rec["recorded"]["machine"] == rec["rerun"]["machine"] for rec in ran.values())
     text = write_report(tmp_path, profile=planned, plots=False).markdown
+    assert "| kernels |" in text and "| same |" in text
     assert "## Reruns" in text and "- compliant: not rerun, no finished record yet." in text
     assert f"--rerun stiff {TOY_ID}" in text
     # an agent whose every entry took longer than the limit is left out, and said so
@@ -905,3 +929,13 @@ def test_code_version_names_the_commit_and_ignores_the_results_folders(tmp_path)
     (tmp_path / "pkg/code.py").write_text("changed\n")
     assert _code_version(tmp_path, "0.1.0")["modified"] is True
     assert _code_version(tmp_path / "nowhere", "0.1.0") == {"version": "0.1.0", "commit": None, "modified": None}
+
+
+def test_same_kernels_compares_torch_and_blas_and_says_when_it_cannot_tell() -> None:
+    from vilc_tasks.bench.records import machine, same_kernels
+
+    here = machine()
+    assert same_kernels(here, dict(here)) is True
+    assert same_kernels(here, {**here, "cpu": "another model"}) is True  # the kernels decide, not the name
+    assert same_kernels(here, {**here, "torch_cpu": "AVX512" if here["torch_cpu"] != "AVX512" else "AVX2"}) is False
+    assert same_kernels(None, here) is None and same_kernels(here, {}) is None

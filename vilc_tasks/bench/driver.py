@@ -100,6 +100,7 @@ def run_benchmark(
     address: Optional[str] = None,
     max_retries: Optional[int] = None,
     on_submit: Optional[Callable[[Any, Any], None]] = None,
+    rerecord_uncoded: bool = False,
 ) -> RunSummary:
     """Run every (agent, task, seed) of ``profile`` not yet in ``out_dir/results.jsonl``.
 
@@ -127,6 +128,9 @@ def run_benchmark(
         address: Ray cluster address (``executor="ray"`` only).
         max_retries: starts after a worker died, per job (default: the executor's).
         on_submit: called with (executor, job) after each job is handed to the executor.
+        rerecord_uncoded: run again the entries whose record names no code (made before
+            records carried their commit), so that every record says what made it; the new
+            record supersedes the old one, which stays in the file.
     """
     started = time.perf_counter()
     log = log or tqdm.write
@@ -153,7 +157,9 @@ def run_benchmark(
         agents = {label: agent_plan(profile, label) for label in profile.agents}  # each label resolved once
         stale = [k for k in wanted if k in latest
                  and not record_matches(latest[k], entry_plan(profile, *k, agent=agents[k[0]]).protocol)]
-        pending = [k for k in wanted if k not in latest or k in stale]
+        uncoded = [k for k in wanted if rerecord_uncoded and k in latest and k not in stale
+                   and latest[k]["status"] == "ok" and not (latest[k].get("code") or {}).get("commit")]
+        pending = [k for k in wanted if k not in latest or k in stale or k in uncoded]
         summary.resumed = len(wanted) - len(pending)
         if summary.resumed:
             log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
@@ -161,6 +167,9 @@ def run_benchmark(
             log(f"{len(stale)} recorded entries were made with another budget, options, env or evaluation "
                 f"seeds than the profile now gives: running them again ({', '.join(map(str, stale[:5]))}"
                 f"{', ...' if len(stale) > 5 else ''})")
+        if uncoded:
+            log(f"{len(uncoded)} recorded entries name no code: running them again ({', '.join(map(str, uncoded[:5]))}"
+                f"{', ...' if len(uncoded) > 5 else ''})")
         with tqdm(total=len(pending), unit="entry", desc=profile.name, disable=not progress) as bar:
             writer = _ResultsWriter(path, summary, bar, log)
             plan = _Schedule.of(profile, agents, pending, out_dir, writer, log)

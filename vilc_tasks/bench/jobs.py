@@ -21,7 +21,7 @@ from vilc_tasks.agents.registry import agent_class
 from vilc_tasks.bench.entries import entry_env, run_entry, tensorboard_folder
 from vilc_tasks.bench.plans import EntryPlan, ModelPlan
 from vilc_tasks.bench.profiles import Profile
-from vilc_tasks.bench.records import CHECKPOINT_DIR, MODEL_DIR, status_record
+from vilc_tasks.bench.records import CHECKPOINT_DIR, MODEL_DIR, machine, status_record
 from vilc_tasks.bench.tasks import DEFAULT_BACKEND, make_task_env, split_entry_task
 from vilc_tasks.bench.transfer import pretrained_agent
 from vilc_tasks.forwarding import Forwarded
@@ -122,7 +122,7 @@ def execute(job: Job, executor: str, *, catch: bool = True) -> Dict[str, Any]:
                                error=f"{type(exc).__name__}: {exc}", stage=stage,
                                traceback=traceback.format_exc(limit=12),
                                wall_time_s=time.perf_counter() - started)
-    record.update(executor=executor, host=socket.gethostname(), cpus=job.cpus)
+    record.update(executor=executor, host=socket.gethostname(), cpus=job.cpus, machine=machine())
     if job.kind == MODEL:
         record["kind"] = MODEL
     return record

@@ -4,8 +4,8 @@
 entry: "ok" (trained and evaluated), "not_applicable" (with the reason) or "error" (with the
 stage and traceback, retried on the next run). This module reads and appends them
 (:func:`read_records`, :func:`append_record`), keys them (:func:`entry_key`), makes the
-status records (:func:`status_record`), stamps the code that made them (:func:`code_version`)
-and says whether a done record still stands for its entry in a profile (:func:`record_matches`,
+status records (:func:`status_record`), stamps the code and the machine's numeric kernels that
+made them (:func:`code_version`, :func:`machine`) and says whether a done record still stands for its entry in a profile (:func:`record_matches`,
 :func:`current_records`). The reports read the results through this module only.
 """
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import platform
 import subprocess
 from datetime import datetime, timezone
 from pathlib import Path
@@ -158,6 +159,48 @@ def _code_version(root: Path, version: str) -> Dict[str, Any]:
     return {"version": version, "commit": commit, "modified": None if status is None else bool(status)}
 
 
+def machine() -> Dict[str, Any]:
+    """The CPU and numeric kernels a record's floats come from: the CPU's model name, the
+    instruction set torch dispatches its CPU kernels to (``torch.backends.cpu.get_cpu_capability``,
+    which ``ATEN_CPU_CAPABILITY`` can lower) and every BLAS loaded in this process with the core
+    type it runs (``OPENBLAS_CORETYPE`` can set it; ``None`` without threadpoolctl).
+
+    A learner's record is reproduced bit for bit only on the same kernels: a GP fit or a
+    network update rounds differently under AVX-512 than under AVX2, and the policy search that
+    follows amplifies the difference as another training seed would. The physics of the
+    fixed-stiffness baselines does not depend on them on these tasks.
+    """
+    import torch
+
+    blas = None
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = "; ".join(sorted({f"{lib.get('internal_api')} {lib.get('version')} {lib.get('architecture')}"
+                                 for lib in threadpool_info() if lib.get("user_api") == "blas"})) or None
+    except Exception:  # threadpoolctl is optional: the record says it could not tell
+        blas = None
+    return {"cpu": _cpu_model(), "torch_cpu": torch.backends.cpu.get_cpu_capability(), "blas": blas}
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def same_kernels(first: Optional[Mapping[str, Any]], second: Optional[Mapping[str, Any]]) -> Optional[bool]:
+    """Whether two records' :func:`machine` stamps name the same torch and BLAS kernels (``None``
+    where either record has no stamp)."""
+    if not first or not second:
+        return None
+    return all(first.get(k) == second.get(k) for k in ("torch_cpu", "blas"))
+
+
 # -- whether a record stands for its entry ------------------------------------------
 def entry_protocol(profile: Profile, label: str, task: str, seed: int) -> Dict[str, Any]:
     """What the record of the entry (``label``, ``task`` as recorded, ``seed``) must have been
@@ -214,5 +257,5 @@ def pending_keys(profile: Profile, records: Iterable[Mapping[str, Any]]) -> List
 __all__ = ["CHECKPOINT_DIR", "DONE_STATUSES", "MODEL_DIR", "RECORD_SCHEMA", "RERUNS_FILE", "RESULTS_FILE",
            "RESULT_FOLDERS",
            "append_record", "code_version", "current_records", "entry_key", "entry_protocol", "latest_records",
-           "now", "pending_keys", "planned_keys", "read_records", "record_matches", "remove_partial_writes",
-           "status_record"]
+           "machine", "now", "pending_keys", "planned_keys", "read_records", "record_matches", "remove_partial_writes",
+           "same_kernels", "status_record"]

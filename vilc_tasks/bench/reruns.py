@@ -5,7 +5,8 @@ entry that took the least wall time (a label whose every entry took longer than
 ``max_minutes`` is left out and listed as such), runs it again with
 :func:`~vilc_tasks.bench.driver.rerun_entry` and appends what came of it to
 ``<out>/reruns.jsonl``: the entry, the recorded and the new mean return with the code that
-made each, and the differences. An entry rerun before at the same commit with unmodified code
+made each and the CPU kernels each ran on (:func:`~vilc_tasks.bench.records.machine`), and
+the differences. An entry rerun before at the same commit with unmodified code
 is not run again, so an interrupted run resumes. The profile's leaderboard lists the reruns
 (:func:`~vilc_tasks.bench.tables.rerun_lines`).
 """
@@ -36,7 +37,7 @@ def _stamp(record: Mapping[str, Any]) -> Dict[str, Any]:
     code = record.get("code") or {}
     return {"return_mean": record.get("return_mean"), "commit": code.get("commit"), "modified": code.get("modified"),
             "finished_at": record.get("finished_at"), "host": record.get("host"),
-            "wall_time_s": record.get("wall_time_s")}
+            "machine": record.get("machine"), "wall_time_s": record.get("wall_time_s")}
 
 
 def rerun_choices(profile: Profile, records: Sequence[Mapping[str, Any]],

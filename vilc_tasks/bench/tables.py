@@ -23,7 +23,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from vilc_tasks.bench.aggregate import PROFILE_PLOT, aggregate_table
 from vilc_tasks.bench.profiles import ReportExtras
-from vilc_tasks.bench.records import RESULTS_FILE, latest_records
+from vilc_tasks.bench.records import RESULTS_FILE, latest_records, same_kernels
 from vilc_tasks.bench.statistics import Estimate, bootstrap_ci
 from vilc_tasks.bench.summary import (
     FALLBACK_REFERENCE,
@@ -307,17 +307,27 @@ def rerun_lines(reruns: Sequence[Mapping[str, Any]]) -> List[str]:
         name = (stamp.get("commit") or "")[:10] or "not recorded"
         return f"`{name}`" + (" (modified)" if stamp.get("modified") else "")
 
+    def kernels(r: Mapping[str, Any]) -> str:
+        same = same_kernels(r["recorded"].get("machine"), r["rerun"].get("machine"))
+        if same is None:
+            return "not recorded"
+        return "same" if same else f"other ({r['recorded']['machine'].get('torch_cpu')})"
+
     ran = [r for r in latest.values() if r["status"] == "ok"]
     rows = [[r["agent"], f"`{r['command']}`", f"{fmt_number(r['recorded']['return_mean'])} "
              f"({commit(r['recorded'])})", f"{fmt_number(r['rerun']['return_mean'])} ({commit(r['rerun'])})",
              f"{r['difference']['return_mean']:.3g} ({r['difference']['return_mean_relative']:.1e})",
-             f"{r['difference']['episode_return_max']:.3g}"] for r in ran]
+             f"{r['difference']['episode_return_max']:.3g}", kernels(r)] for r in ran]
     lines = ["## Reruns", "",
              "One entry per agent (its fastest) run again by `vilc-bench --rerun-each` at a later commit: the "
-             "mean return as recorded and as rerun, the absolute (relative) difference of the mean return "
-             "and the largest difference of one episode's return.", ""]
+             "mean return as recorded and as rerun, the absolute (relative) difference of the mean return, "
+             "the largest difference of one episode's return, and whether the record was made on the same "
+             "CPU kernels (torch's instruction set and the BLAS core type). A learner reproduces its record "
+             "bit for bit only on the same kernels: under other kernels its fits round differently and its "
+             "training goes another way, as under another seed.", ""]
     if rows:
-        lines += markdown_table(["agent", "rerun", "recorded", "rerun at", "difference", "largest episode"], rows)
+        lines += markdown_table(["agent", "rerun", "recorded", "rerun at", "difference", "largest episode",
+                                 "kernels"], rows)
     lines += [f"- {r['agent']}: not rerun, {r['reason']}." for r in latest.values() if r["status"] != "ok"]
     return lines + [""]
 
