@@ -4,9 +4,10 @@
 entry: "ok" (trained and evaluated), "not_applicable" (with the reason) or "error" (with the
 stage and traceback, retried on the next run). This module reads and appends them
 (:func:`read_records`, :func:`append_record`), keys them (:func:`entry_key`), makes the
-status records (:func:`status_record`), stamps the code and the machine's numeric kernels that
-made them (:func:`code_version`, :func:`machine`) and says whether a done record still stands for its entry in a profile (:func:`record_matches`,
-:func:`current_records`). The reports read the results through this module only.
+status records (:func:`status_record`), stamps the code and the machine's numeric kernels
+that made them (:func:`code_version`, :func:`machine`) and says whether a done record still
+stands for its entry in a profile (:func:`record_matches`, :func:`current_records`). The
+reports read the results through this module only.
 """
 from __future__ import annotations
 
