@@ -271,10 +271,10 @@ def test_resume_runs_again_the_entries_a_changed_profile_makes_otherwise(tmp_pat
     assert run_benchmark(stiffer, tmp_path, progress=False, log=lambda m: None).ran == 0
 
 
-def test_rerecord_uncoded_runs_again_the_entries_whose_record_names_no_code(tmp_path) -> None:
+def test_redo_runs_again_the_entries_whose_record_names_no_code_or_all_of_them(tmp_path) -> None:
     """A record made before records carried their commit stands for its entry on a plain
-    resume; ``rerecord_uncoded`` runs it again, the new record naming its code supersedes it,
-    and a record that names its code is left alone."""
+    resume; ``redo="uncoded"`` runs it again, the new record naming its code supersedes it,
+    and a record that names its code is left alone; ``redo="all"`` runs every entry again."""
     profile = toy_profile(agents=("compliant", "stiff"), seeds=(0,), eval_episodes=1)
     run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
     path = tmp_path / RESULTS_FILE
@@ -284,12 +284,16 @@ def test_rerecord_uncoded_runs_again_the_entries_whose_record_names_no_code(tmp_
                             for r in records))
     assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None).ran == 0
     log: List[str] = []
-    again = run_benchmark(profile, tmp_path, progress=False, log=log.append, rerecord_uncoded=True)
+    again = run_benchmark(profile, tmp_path, progress=False, log=log.append, redo="uncoded")
     assert again.ran == 1 and any("name no code" in m for m in log)
     stiff = [r for r in read_records(path) if r["agent"] == "stiff"]
     assert len(stiff) == 2 and "code" not in stiff[0] and stiff[1]["code"]["version"]
     assert stiff[1]["return_mean"] == old["return_mean"]
-    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, rerecord_uncoded=True).ran == 0
+    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="uncoded").ran == 0
+    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="all").ran == 2
+    assert len(read_records(path)) == 5
+    with pytest.raises(ValueError, match="unknown redo 'some'.*uncoded"):
+        run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="some")
 
 
 def test_failures_are_recorded_and_retried(tmp_path) -> None:
@@ -939,3 +943,34 @@ def test_same_kernels_compares_torch_and_blas_and_says_when_it_cannot_tell() -> 
     assert same_kernels(here, {**here, "cpu": "another model"}) is True  # the kernels decide, not the name
     assert same_kernels(here, {**here, "torch_cpu": "AVX512" if here["torch_cpu"] != "AVX512" else "AVX2"}) is False
     assert same_kernels(None, here) is None and same_kernels(here, {}) is None
+
+
+def test_stiffness_force_correlation_pools_the_adapted_axes_and_is_undefined_for_a_constant() -> None:
+    from vilc_tasks.bench.episodes import stiffness_force_correlation
+
+    t = np.linspace(0.0, 1.0, 50)
+    force = np.zeros((50, 3))
+    force[:, 2] = -5.0 * t  # a weight growing downwards: its magnitude is what the stiffness follows
+    stiffness = np.full((50, 3), 500.0)
+    stiffness[:, 2] = 200.0 + 400.0 * t
+    assert stiffness_force_correlation(stiffness, force, ("z",)) == pytest.approx(1.0)
+    assert stiffness_force_correlation(stiffness[::-1], force, ("z",)) == pytest.approx(-1.0)
+    noisy = stiffness.copy()
+    noisy[:, 2] += 200.0 * np.random.default_rng(0).standard_normal(50)
+    assert 0.0 < stiffness_force_correlation(noisy, force, ("z",)) < 0.9
+    assert stiffness_force_correlation(np.full((50, 3), 800.0), force, ("z",)) is None  # a constant
+    assert stiffness_force_correlation(stiffness, force, ("Kp", "Ki")) is None  # force gains, no axis
+    assert stiffness_force_correlation(stiffness[:2], force[:2], ("z",)) is None
+    # x and z pooled: x's stiffness is held while its force varies, so the pooled r is below z's alone
+    force[:, 0] = 3.0 * np.sin(6 * t)
+    assert stiffness_force_correlation(stiffness, force, ("x", "z")) < 0.99
+
+
+def test_episodes_record_how_the_stiffness_follows_the_force(tmp_path) -> None:
+    from vilc_tasks.bench.episodes import STIFFNESS_FORCE_R
+
+    profile = toy_profile(agents=("stiff", "force_scheduled"), seeds=(0,), eval_episodes=1)
+    run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
+    recs = {r["agent"]: r for r in read_records(tmp_path / RESULTS_FILE)}
+    assert STIFFNESS_FORCE_R not in recs["stiff"]["metrics"]  # a constant stiffness follows nothing
+    assert recs["force_scheduled"]["metrics"][STIFFNESS_FORCE_R] > 0.5  # scheduled on the sensed force

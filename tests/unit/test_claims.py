@@ -111,7 +111,7 @@ def test_similar_holds_inside_the_margin_and_fails_wholly_outside_it():
     assert check(similar, base + _records("mpvic", 11 + rng.normal(0, 1.5, 5))).verdict == "not resolved"
 
 
-def test_at_most_compares_the_mean_over_seeds_with_the_bound():
+def test_a_bound_claim_compares_the_mean_over_seeds_with_its_bound():
     bound = Claim("ch. 10", "within 3 mm", TASK, "max_deviation_mm", "devilc", "", experiment="ch10",
                   relation="at most", bound=3.0)
     rec = lambda values: _records("devilc", values, metric="max_deviation_mm")  # noqa: E731
@@ -119,7 +119,15 @@ def test_at_most_compares_the_mean_over_seeds_with_the_bound():
     assert check(bound, rec([5.0, 5.5, 6.0])).verdict == "does not hold"
     assert check(bound, rec([1.0, 5.0, 3.0])).verdict == "not resolved"
     assert check(bound, rec([1.0, 1.1])).verdict == "pending"
-    for bad in (dict(relation="at most"), dict(relation="lower", bound=1.0), dict(relation="about")):
+    follows = Claim("ch. 10", "follows the force", TASK, "stiffness_force_r", "devilc", "", experiment="ch10",
+                    relation="at least", bound=0.7)
+    rec = lambda values: _records("devilc", values, metric="stiffness_force_r")  # noqa: E731
+    assert check(follows, rec([0.9, 0.92, 0.88])).verdict == "holds"
+    assert check(follows, rec([0.2, 0.3, 0.25])).verdict == "does not hold"
+    assert check(follows, rec([0.2, 0.95, 0.7])).verdict == "not resolved"
+    assert check(follows, rec([0.2, 0.95, 0.7])).worst[0] == 0.2  # the worst seed of "at least" is its lowest
+    for bad in (dict(relation="at most"), dict(relation="at least"), dict(relation="lower", bound=1.0),
+                dict(relation="about")):
         with pytest.raises(ValueError):
             Claim("ch. 10", "x", TASK, COST, "devilc", "", **bad)
 

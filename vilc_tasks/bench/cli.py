@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import List, Optional, Sequence
 
 from vilc_tasks.agents.registry import agent_names, agents_where
-from vilc_tasks.bench.driver import rerun_entry, run_benchmark
+from vilc_tasks.bench.driver import REDO_CHOICES, rerun_entry, run_benchmark
 from vilc_tasks.bench.estimate import estimate, format_estimate, format_progress
 from vilc_tasks.bench.estimate import progress as run_progress
 from vilc_tasks.bench.executors import DEFAULT_MAX_RETRIES, EXECUTORS, ExecutorError, check_address
@@ -106,9 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
                              "and the stiffness drawn in, to DIR/<profile>/<agent>-<task>-seed<seed>.mp4 (robosuite: "
                              "offscreen EGL; ManiSkill: SAPIEN); the records do not change")
     parser.add_argument("--fresh", action="store_true", help="move existing results aside instead of resuming")
-    parser.add_argument("--rerecord-uncoded", action="store_true",
-                        help="when resuming, run again every entry whose record names no code (made before records "
-                             "carried their commit); the new record supersedes it")
+    parser.add_argument("--redo", choices=REDO_CHOICES, metavar="WHICH",
+                        help="run done entries again, the new records superseding the old: 'uncoded' those whose "
+                             "record names no code (made before records carried their commit), 'all' every selected "
+                             "entry (narrow it with --agents/--tasks/--seeds)")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG stiffness-profile plots")
     parser.add_argument("--fail-fast", action="store_true",
@@ -197,7 +198,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     summary = run_benchmark(profile, out_dir, fresh=args.fresh, fail_fast=args.fail_fast,
                                             progress=not args.no_progress, executor=args.executor, jobs=args.jobs,
                                             address=args.address, max_retries=args.retries,
-                                            rerecord_uncoded=args.rerecord_uncoded)
+                                            redo=args.redo)
                 failed += len(summary.failed)
                 print(f"{name}: ran {summary.ran} entries, {summary.resumed} already done, "
                       f"{len(summary.not_applicable)} agent-task pairs not applicable, {len(summary.failed)} failed "

@@ -49,6 +49,9 @@ from vilc_tasks.bench.tasks import backend_has_task, entry_task, resolve_task_id
 from vilc_tasks.bench.transfer import model_ready
 from vilc_tasks.errors import UnknownNameError
 
+#: what ``run_benchmark(redo=...)`` runs again of the done entries
+REDO_CHOICES = ("uncoded", "all")
+
 
 @dataclass
 class RunSummary:
@@ -100,7 +103,7 @@ def run_benchmark(
     address: Optional[str] = None,
     max_retries: Optional[int] = None,
     on_submit: Optional[Callable[[Any, Any], None]] = None,
-    rerecord_uncoded: bool = False,
+    redo: Optional[str] = None,
 ) -> RunSummary:
     """Run every (agent, task, seed) of ``profile`` not yet in ``out_dir/results.jsonl``.
 
@@ -128,9 +131,11 @@ def run_benchmark(
         address: Ray cluster address (``executor="ray"`` only).
         max_retries: starts after a worker died, per job (default: the executor's).
         on_submit: called with (executor, job) after each job is handed to the executor.
-        rerecord_uncoded: run again the entries whose record names no code (made before
-            records carried their commit), so that every record says what made it; the new
-            record supersedes the old one, which stays in the file.
+        redo: run done entries again, their new records superseding the old ones (which stay
+            in the file): ``"uncoded"`` those whose record names no code (made before records
+            carried their commit), so that every record says what made it; ``"all"`` every
+            entry of ``profile`` (narrow it with ``--agents/--tasks/--seeds``), e.g. to record
+            a metric added since. None (the default): only pending and stale entries.
     """
     started = time.perf_counter()
     log = log or tqdm.write
@@ -157,9 +162,11 @@ def run_benchmark(
         agents = {label: agent_plan(profile, label) for label in profile.agents}  # each label resolved once
         stale = [k for k in wanted if k in latest
                  and not record_matches(latest[k], entry_plan(profile, *k, agent=agents[k[0]]).protocol)]
-        uncoded = [k for k in wanted if rerecord_uncoded and k in latest and k not in stale
-                   and latest[k]["status"] == "ok" and not (latest[k].get("code") or {}).get("commit")]
-        pending = [k for k in wanted if k not in latest or k in stale or k in uncoded]
+        if redo not in (None, *REDO_CHOICES):
+            raise ValueError(f"unknown redo {redo!r}; valid choices are {list(REDO_CHOICES)} or None")
+        again = [k for k in wanted if redo and k in latest and k not in stale and latest[k]["status"] == "ok"
+                 and (redo == "all" or not (latest[k].get("code") or {}).get("commit"))]
+        pending = [k for k in wanted if k not in latest or k in stale or k in again]
         summary.resumed = len(wanted) - len(pending)
         if summary.resumed:
             log(f"resuming {path}: {summary.resumed} of {len(wanted)} entries already done, skipping them")
@@ -167,9 +174,10 @@ def run_benchmark(
             log(f"{len(stale)} recorded entries were made with another budget, options, env or evaluation "
                 f"seeds than the profile now gives: running them again ({', '.join(map(str, stale[:5]))}"
                 f"{', ...' if len(stale) > 5 else ''})")
-        if uncoded:
-            log(f"{len(uncoded)} recorded entries name no code: running them again ({', '.join(map(str, uncoded[:5]))}"
-                f"{', ...' if len(uncoded) > 5 else ''})")
+        if again:
+            why = "name no code" if redo == "uncoded" else "are redone"
+            log(f"{len(again)} recorded entries {why}: running them again ({', '.join(map(str, again[:5]))}"
+                f"{', ...' if len(again) > 5 else ''})")
         with tqdm(total=len(pending), unit="entry", desc=profile.name, disable=not progress) as bar:
             writer = _ResultsWriter(path, summary, bar, log)
             plan = _Schedule.of(profile, agents, pending, out_dir, writer, log)
@@ -355,4 +363,4 @@ def rerun_entry(profile: Profile, out_dir: Path, agent: str, task: str, seed: in
         "metrics": {m: abs(rerun["metrics"].get(m, math.nan) - v) for m, v in recorded["metrics"].items()}}}
 
 
-__all__ = ["RunSummary", "rerun_entry", "run_benchmark"]
+__all__ = ["REDO_CHOICES", "RunSummary", "rerun_entry", "run_benchmark"]
