@@ -561,20 +561,35 @@ def leaderboard_folders() -> List[Path]:
                   key=lambda p: [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", p.name)])
 
 
+def _video_key(video: Path) -> Tuple[str, str, int]:
+    """(task slug, agent label, seed) of a video named ``<label>-<task slug>-seed<seed>.mp4``."""
+    stem, _, seed = video.stem.rpartition("-seed")
+    label, _, task = stem.partition("-vilc_")
+    return f"vilc_{task}", label, int(seed) if seed.isdigit() else -1
+
+
 def leaderboard_videos(profile: str) -> List[str]:
-    """The section of an experiment's page that shows the MP4s ``vilc-bench --rerun-each --video
-    leaderboard/reference/videos`` wrote for it (each copied to the site's ``_static/``); empty
-    if there is none."""
-    videos = sorted((LEADERBOARD_VIDEOS / profile).glob("*.mp4"))
-    if not videos:
+    """The section of an experiment's page that shows the MP4s ``vilc-bench --video
+    leaderboard/reference/videos`` wrote for it (each copied to the site's ``_static/``): per
+    task, one per agent (its lowest seed with a video); empty if there is none."""
+    chosen: Dict[Tuple[str, str], Path] = {}
+    for video in sorted((LEADERBOARD_VIDEOS / profile).glob("*.mp4"), key=_video_key):
+        task, label, _ = _video_key(video)
+        chosen.setdefault((task, label), video)
+    if not chosen:
         return []
     target = STATIC / "leaderboard" / profile
     target.mkdir(parents=True, exist_ok=True)
     lines = ["## Videos", "",
-             "The first evaluation episode of each entry rerun with `--video`: those of the Reruns table, and the "
-             "reference on every task (the tuned constant; on force tracking the hand-set gains), each replayed "
-             "with the agent as the rerun trained it (the bars show the stiffness or gains it commands).", ""]
-    for video in videos:
+             "The first evaluation episode of entries run with `--video` (those of the Reruns table and the "
+             "entries run since with videos), one per agent and task (its lowest seed with a video), each "
+             "replayed with the agent as that run trained it (the bars show the stiffness or gains it "
+             "commands).", ""]
+    task = None
+    for (video_task, _), video in chosen.items():
+        if video_task != task:
+            task = video_task
+            lines += [f"### {task.replace('_', '/', 1)}", ""]
         data = video.read_bytes()
         if not (target / video.name).exists() or (target / video.name).read_bytes() != data:
             (target / video.name).write_bytes(data)
