@@ -147,6 +147,9 @@ def test_the_thesis_claims_quote_the_thesis_and_the_findings_are_apart():
     lines = claims_table(_records("stiff", [10, 11, 12]) + _records("devilc", [5, 6, 5.5]), [CLAIM], FINDINGS)
     text = "\n".join(lines)
     assert "## Which thesis claims hold" in text and "## Benchmark findings" in text
+    # every row has as many cells as its header: no claim's words hold a table's cell separator
+    table = [line for line in claims_table([], CLAIMS, ()) if line.startswith("|")]
+    assert len({line.count("|") for line in table}) == 1, [line for line in table if "|" in line[1:-1]][:1]
 
 
 def test_success_stands_beside_the_cost_where_the_task_records_it():
