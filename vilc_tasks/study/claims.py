@@ -293,9 +293,15 @@ def check(claim: Claim, records: Iterable[Mapping[str, Any]],
                    (_success(recs, claim.task, claim.agent), _success(recs, claim.task, baseline)))
 
 
+def _summary(records: Sequence[Mapping[str, Any]], task: str, agent: str) -> Optional[Any]:
+    """The task summary row of ``agent`` on ``task`` (None where it has no record there)."""
+    return next((s for s in summarise(r for r in records if r["task"] == task).get(task, []) if s.agent == agent),
+                None)
+
+
 def _success(records: Sequence[Mapping[str, Any]], task: str, agent: str) -> Optional[float]:
-    rows = [s for s in summarise(r for r in records if r["task"] == task).get(task, []) if s.agent == agent]
-    return success_rate(rows[0]) if rows else None
+    row = _summary(records, task, agent)
+    return success_rate(row) if row is not None else None
 
 
 def _check_bound(claim: Claim, values: Mapping[int, float]) -> Verdict:
@@ -459,8 +465,8 @@ def claims_table(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] =
 
 
 def _median_cost(records: Sequence[Mapping[str, Any]], task: str, agent: str) -> float:
-    rows = [s for s in summarise(r for r in records if r["task"] == task).get(task, []) if s.agent == agent]
-    return rows[0].median_episode_cost if rows else math.nan
+    row = _summary(records, task, agent)
+    return row.median_episode_cost if row is not None else math.nan
 
 
 def verdict_notes(records: Iterable[Mapping[str, Any]], claims: Sequence[Claim] = CLAIMS,
