@@ -49,7 +49,6 @@ from vilc_tasks.checks import build_config, jsonable
 BUDGET_UNITS = ("steps", "episodes")
 
 A = TypeVar("A", bound="Agent")
-_env_name = env_name  # former private name, still imported by agents outside this package
 
 
 @dataclass
