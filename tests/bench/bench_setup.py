@@ -18,9 +18,10 @@ TASKS = ("vilc/FallingObject-v0", "vilc/Push-v0")
 ENV = {"horizon": 20, "hard_reset": False}
 BASELINES = ("compliant", "stiff", "force_scheduled")
 SMALL_MPC = {"hidden": (16,), "population": 20, "elites": 4, "iterations": 2, "particles": 5, "max_epochs": 2}
-# Fields that may differ between executors: timings, where the entry ran, the write time (and,
-# inside train_stats, the agents' own timings: see comparable).
-VOLATILE = ("train_time_s", "eval_time_s", "wall_time_s", "finished_at", "host", "executor", "attempts")
+# Fields that may differ between executors: timings, where the entry ran and on what kernels (a
+# Ray worker may be another machine), the write time (and, inside train_stats, the agents' own
+# timings: see comparable).
+VOLATILE = ("train_time_s", "eval_time_s", "wall_time_s", "finished_at", "host", "machine", "executor", "attempts")
 
 
 def tiny_profile(**changes) -> Profile:

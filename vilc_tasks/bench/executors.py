@@ -2,7 +2,7 @@
 
 Every executor runs :class:`~vilc_tasks.bench.jobs.Job` s through the same function,
 :func:`~vilc_tasks.bench.jobs.execute`, so an entry's record is the same under every executor;
-only its timings, ``host`` and ``executor`` differ.
+only its timings, ``host``, ``machine`` (on another host) and ``executor`` differ.
 
 The driver (:func:`vilc_tasks.bench.driver.run_benchmark`) alone writes ``results.jsonl``;
 executors only hand records back. A worker that dies mid-job (killed, out of memory) is

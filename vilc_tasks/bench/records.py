@@ -164,13 +164,15 @@ def machine() -> Dict[str, Any]:
     """The CPU and numeric kernels a record's floats come from: the CPU's model name, the
     instruction set torch dispatches its CPU kernels to (``torch.backends.cpu.get_cpu_capability``,
     which ``ATEN_CPU_CAPABILITY`` can lower) and every BLAS loaded in this process with the core
-    type it runs (``OPENBLAS_CORETYPE`` can set it; ``None`` without threadpoolctl).
+    type it runs (numpy's, scipy's and torch's are loaded first; ``OPENBLAS_CORETYPE`` can set the
+    type; ``None`` without threadpoolctl).
 
     A learner's record is reproduced bit for bit only on the same kernels: a GP fit or a
     network update rounds differently under AVX-512 than under AVX2, and the policy search that
     follows amplifies the difference as another training seed would. The physics of the
     fixed-stiffness baselines does not depend on them on these tasks.
     """
+    import scipy.linalg  # noqa: F401  (its BLAS is loaded, so that every process names the same ones)
     import torch
 
     blas = None
