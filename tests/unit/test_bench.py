@@ -7,6 +7,7 @@ import importlib.util
 import json
 import runpy
 import sys
+import time
 import types
 from importlib import metadata
 from pathlib import Path
@@ -714,6 +715,15 @@ def test_rerun_each_reruns_one_entry_per_agent_and_the_leaderboard_lists_it(tmp_
     assert "| kernels |" in text and "| same |" in text
     assert "## Reruns" in text and "- compliant: not rerun, no finished record yet." in text
     assert f"--rerun stiff {TOY_ID}" in text
+    assert "superseded" not in text
+    # once the rerun entry runs again, its rerun row says that the record it checked is superseded
+    stiff = next(r for r in done if r["agent"] == "stiff")
+    time.sleep(1.1)  # records are stamped to the second
+    run_benchmark(dataclasses.replace(profile, agents=("stiff",), seeds=(stiff["seed"],)), tmp_path,
+                  progress=False, log=lambda m: None, redo="all")
+    text = write_report(tmp_path, profile=planned, plots=False).markdown
+    row = next(line for line in text.splitlines() if line.startswith("| stiff |") and "--rerun stiff" in line)
+    assert "superseded by the record of" in row
     # an agent whose every entry took longer than the limit is left out, and said so
     assert "more than 0 min" in rerun_each(profile, tmp_path, max_minutes=0.0)[0]["reason"]
 

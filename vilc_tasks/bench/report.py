@@ -157,7 +157,7 @@ def write_report(out_dir: Path, *, title: Optional[str] = None, plots: bool = Tr
         pending=pending_entries(profile, records) if profile is not None else (),
         extras=extras,
     )
-    markdown += "\n" + "\n".join(rerun_lines(read_records(out_dir / RERUNS_FILE)))
+    markdown += "\n" + "\n".join(rerun_lines(read_records(out_dir / RERUNS_FILE), records))
     plot_paths.update({f"learning:{task}": p for task, p in curve_paths.items()})
     md_path = out_dir / MARKDOWN_FILE
     md_path.write_text(markdown, encoding="utf-8")

@@ -293,10 +293,13 @@ def pending_lines(pending: Sequence[Sequence[Any]]) -> List[str]:
                f"{', '.join(map(str, sorted(seeds)))}" for (task, agent), seeds in sorted(by_pair.items())] + [""])
 
 
-def rerun_lines(reruns: Sequence[Mapping[str, Any]]) -> List[str]:
+def rerun_lines(reruns: Sequence[Mapping[str, Any]], records: Sequence[Mapping[str, Any]] = ()) -> List[str]:
     """The ``--rerun-each`` section (:mod:`vilc_tasks.bench.reruns`): each agent's latest rerun,
     its command, the recorded and the new mean return with their commits, and the differences;
-    empty if there is none."""
+    empty if there is none. A rerun of a record that ``records`` (the current ones) no longer
+    hold, the entry having run again since, is marked superseded."""
+    current = {(r["agent"], r["task"], r["seed"]): r.get("finished_at") for r in latest_records(records)
+               if r.get("status") == "ok"}
     latest: Dict[str, Mapping[str, Any]] = {}
     for r in reruns:
         latest[r["agent"]] = r
@@ -313,9 +316,16 @@ def rerun_lines(reruns: Sequence[Mapping[str, Any]]) -> List[str]:
             return "not recorded"
         return "same" if same else f"other ({r['recorded']['machine'].get('torch_cpu')})"
 
+    def recorded(r: Mapping[str, Any]) -> str:
+        text = f"{fmt_number(r['recorded']['return_mean'])} ({commit(r['recorded'])})"
+        now = current.get((r["agent"], r["task"], r["seed"]))
+        if records and now is not None and now != r["recorded"].get("finished_at"):
+            text += f"; superseded by the record of {now[:10]}"
+        return text
+
     ran = [r for r in latest.values() if r["status"] == "ok"]
-    rows = [[r["agent"], f"`{r['command']}`", f"{fmt_number(r['recorded']['return_mean'])} "
-             f"({commit(r['recorded'])})", f"{fmt_number(r['rerun']['return_mean'])} ({commit(r['rerun'])})",
+    rows = [[r["agent"], f"`{r['command']}`", recorded(r),
+             f"{fmt_number(r['rerun']['return_mean'])} ({commit(r['rerun'])})",
              f"{r['difference']['return_mean']:.3g} ({r['difference']['return_mean_relative']:.1e})",
              f"{r['difference']['episode_return_max']:.3g}", kernels(r)] for r in ran]
     lines = ["## Reruns", "",
