@@ -49,7 +49,7 @@ from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
 from vilc_tasks.bench.episodes import run_episode
 from vilc_tasks.bench.profiles import get_profile
 from vilc_tasks.bench.records import RESULTS_FILE, latest_records, read_records
-from vilc_tasks.bench.statistics import bootstrap_ci
+from vilc_tasks.bench.statistics import mean_ci
 
 TASK = "vilc/CartesianCompliance-v0"
 PROFILE = "reference-ch11"
@@ -175,7 +175,7 @@ def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False,
                 c_oracle = -np.mean([oracle[seed][r] for r in eps])
                 if c_tuned > c_oracle:
                     scores.append((c_tuned - c_agent) / (c_tuned - c_oracle))
-        ratio, score = bootstrap_ci(ratios), bootstrap_ci(scores)
+        ratio, score = mean_ci(ratios, floor=0.0), mean_ci(scores)
         change = [e["step_change"] for e in entries if "step_change" in e]
         lines.append(f"| {name} | {fmt(ratio)} | {fmt(score)} | {np.mean(change):.0f} | {n} |" if change
                      else f"| {name} | {fmt(ratio)} | {fmt(score)} | | {n} |")

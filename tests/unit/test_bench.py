@@ -784,9 +784,11 @@ def test_readme_headline_gives_each_task_its_headroom_and_the_learners_scores(tm
     update_readme(readme, tmp_path / "group", ["custom"], link="group/README.md")
     block = readme.read_text().split(README_START)[1].split(README_END)[0]
     # headroom 1 - 7 / 11 on both seeds; mpvic's score (11 - 9) / 4 = 0.5 and (11 - 10) / 4 = 0.25,
-    # as the leaderboard's headroom table has them (tests/unit/test_tuned_oracle.py); stiff is no learner
-    assert "| custom | Push | 0.36 [0.36, 0.36], 2 seeds | mpvic 0.38 [0.25, 0.50] |" in block
-    assert "| custom | DrawerOpening | no oracle yet | cost / tuned: mpvic 1.75 [1.50, 2.00] |" in block
+    # as the leaderboard's headroom table has them (tests/unit/test_tuned_oracle.py); stiff is no learner.
+    # Two seeds: the t-interval is mean +- t(0.975, 1) |a - b| / 2 = 0.375 +- 12.706 x 0.125
+    assert "| custom | Push | 0.36 [0.36, 0.36], 2 seeds | mpvic 0.38 [-1.21, 1.96] |" in block
+    # mpvic's cost over tuned's: 30 / 20 and 40 / 20, so 1.75 +- 12.706 x 0.25, cut at 0
+    assert "| custom | DrawerOpening | no oracle yet | cost / tuned: mpvic 1.75 [0.00, 4.93] |" in block
     assert "[headroom](docs/headroom.md)" in block and "docs/leaderboard.md" not in block  # the pages that exist
     assert len(block.strip().splitlines()) <= 10
 

@@ -124,8 +124,9 @@ def test_samples_to_match_mpvic_read_off_the_fine_tuning_curves() -> None:
     md = leaderboard_markdown(records)
     transfer = md.split("## Transfer and fine-tuning")[1].split("\n## ")[0]
     sac_ft = next(line for line in transfer.splitlines() if "| sac-finetune |" in line)
-    # 15 000 samples = 0.15 x 1e5, beside the thesis's 38.6 x 1e5 on task b
-    assert "| 0.15 [0.1, 0.2] | 38.60 (x1e4 read: 3.86) |" in sac_ft
+    # 15 000 samples = 0.15 x 1e5 (t-interval over 2 seeds, 0.15 +- 12.706 x 0.05, cut at 0),
+    # beside the thesis's 38.6 x 1e5 on task b
+    assert "| 0.15 [0, 0.785] | 38.60 (x1e4 read: 3.86) |" in sac_ft
     assert "> budget (0.05)" in next(line for line in transfer.splitlines() if "| pets-finetune |" in line)
     mpvic = next(line for line in transfer.splitlines() if "| mpvic |" in line)
     assert "| 0 | 0 |" in mpvic  # transferred, matches itself with no extra samples; thesis: 0

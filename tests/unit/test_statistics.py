@@ -8,15 +8,16 @@ varies around the true one, normally or with heavy tails (Student t, 3 and 1.5 d
 freedom, as a seed that costs several times the others gives). The nominal 95% interval must
 cover the true ratio at least 93% of the time at 3 and at 5 seeds.
 
-The percentile bootstrap of the ratio of means, the previous interval, is shown not to:
-at 3 seeds it is about the seeds' range.
+The tables' interval of a mean over seeds, :func:`~vilc_tasks.bench.statistics.mean_ci` (a
+Student-t interval), is held to the same level on values drawn alike. The percentile bootstrap,
+the previous interval of both, is shown not to: at 3 seeds it is about the seeds' range.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from vilc_tasks.bench.statistics import bootstrap_ci, paired_ratio_ci
+from vilc_tasks.bench.statistics import bootstrap_ci, mean_ci, paired_ratio_ci
 
 TRUE_RATIO = 0.8
 TRIALS = 4000
@@ -44,6 +45,31 @@ def test_the_paired_log_ratio_interval_keeps_its_level_at_the_seeds_we_run(n, no
         est = paired_ratio_ci(*_draw(rng, n, noise))
         covered += est.lo <= TRUE_RATIO <= est.hi
     assert covered / TRIALS >= 0.93, covered / TRIALS
+
+
+@pytest.mark.parametrize("noise", ["normal", "t3", "t1.5"])
+@pytest.mark.parametrize("n", [3, 5])
+def test_the_tables_interval_of_a_mean_keeps_its_level_at_the_seeds_we_run(n, noise):
+    """Per-seed scores (a cost ratio, a headroom score) around a true mean, with normal or
+    heavy-tailed spread between seeds."""
+    rng = np.random.default_rng(11)
+    draw = {"normal": lambda: rng.normal(0.0, 1.0, n), "t3": lambda: rng.standard_t(3, n),
+            "t1.5": lambda: rng.standard_t(1.5, n)}[noise]
+    covered = 0
+    for _ in range(TRIALS):
+        est = mean_ci(0.8 + 0.3 * draw())
+        covered += est.lo <= 0.8 <= est.hi
+    assert covered / TRIALS >= 0.93, covered / TRIALS
+
+
+def test_the_interval_of_a_mean_leaves_out_missing_values_and_needs_two():
+    est = mean_ci([1.0, None, 3.0, float("nan")])
+    assert est.n == 2 and est.mean == 2.0 and est.lo < 2.0 < est.hi
+    assert not mean_ci([4.0]).has_interval and mean_ci([]).n == 0
+    assert mean_ci([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0, 3)
+    wide = mean_ci([0.1, 0.2])  # 0.15 +- 12.706 x 0.05
+    assert wide.lo == pytest.approx(0.15 - 0.6353, abs=1e-3)
+    assert mean_ci([0.1, 0.2], floor=0.0) == (wide.mean, 0.0, wide.hi, 2)  # a ratio or a count: cut at 0
 
 
 def test_the_interval_pairs_by_seed_and_needs_positive_values():

@@ -1,9 +1,10 @@
 """The statistics the leaderboard cites: means over seeds with their intervals, and the samples
 a training curve needs to reach a target.
 
-- Every mean over seeds carries a 95% percentile-bootstrap confidence interval
-  (:func:`bootstrap_ci`, ``scipy.stats.bootstrap`` with a fixed seed, so a report is
-  reproducible); with one seed there is no interval.
+- Every mean over seeds carries a 95% Student-t confidence interval (:func:`mean_ci`): at the
+  3 to 5 seeds we run it keeps its level (``tests/unit/test_statistics.py`` simulates it on
+  normal and heavy-tailed values), where a percentile bootstrap (:func:`bootstrap_ci`, kept
+  to show it) covers about 74% at 3 seeds; with one seed there is no interval.
 - A ratio of two positive quantities paired by seed (a claim's) has a paired t-interval on
   the per-seed log ratios (:func:`paired_ratio_ci`).
 - Across tasks, scores are aggregated with a geometric mean and a stratified bootstrap
@@ -27,7 +28,7 @@ BOOTSTRAP_SEED = 0
 _RNG_ARG = "rng" if "rng" in inspect.signature(bootstrap).parameters else "random_state"
 
 class Estimate(NamedTuple):
-    """A mean over seeds and its 95% bootstrap confidence interval (NaN bounds with one seed)."""
+    """A mean over seeds and its 95% confidence interval (NaN bounds with one seed)."""
 
     mean: float
     lo: float = math.nan
@@ -49,10 +50,34 @@ def _bootstrap(samples: Sequence[np.ndarray], statistic: Callable[..., np.ndarra
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def _finite(values: Sequence[Optional[float]]) -> np.ndarray:
+    return np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+
+
+def mean_ci(values: Sequence[Optional[float]], floor: Optional[float] = None) -> Estimate:
+    """Mean of ``values`` (one per seed; None and non-finite ones left out) with its 95%
+    Student-t interval, mean +- t(0.975, n - 1) s / sqrt(n); no interval for fewer than two
+    values, the value itself where they do not vary. ``floor``: the least value the quantity
+    can take (0 for a cost ratio or a sample count); the interval is cut there, which keeps
+    its coverage."""
+    x = _finite(values)
+    if x.size == 0:
+        return NO_ESTIMATE
+    mean = float(x.mean())
+    if x.size < 2:
+        return Estimate(mean, n=1)
+    if np.all(x == x[0]):
+        return Estimate(mean, mean, mean, x.size)
+    half = float(t_dist.ppf(0.5 + CONFIDENCE / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    lo = mean - half if floor is None else max(mean - half, float(floor))
+    return Estimate(mean, lo, mean + half, int(x.size))
+
+
 def bootstrap_ci(values: Sequence[float]) -> Estimate:
     """Mean of ``values`` (one per seed) with its 95% percentile-bootstrap interval; no
-    interval for fewer than two finite values. Deterministic (seed :data:`BOOTSTRAP_SEED`)."""
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    interval for fewer than two finite values. Deterministic (seed :data:`BOOTSTRAP_SEED`).
+    At 3 to 5 seeds it covers far less than 95%: the reports use :func:`mean_ci`."""
+    x = _finite(values)
     if x.size == 0:
         return NO_ESTIMATE
     mean = float(x.mean())
@@ -196,9 +221,9 @@ def curve_samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]],
     curves = [c for c, _ in pairs]
     per_seed = tuple(samples_to_reach(c, t) for c, t in pairs)
     budget = max(c[-1][0] for c in curves)
-    return SamplesToMatch(per_seed, budget, bootstrap_ci([s for s in per_seed if s is not None]))
+    return SamplesToMatch(per_seed, budget, mean_ci([s for s in per_seed if s is not None], floor=0.0))
 
 
 __all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CONFIDENCE", "NO_ESTIMATE", "Curve", "Estimate", "SamplesToMatch",
-           "bootstrap_ci", "curve_samples_to_match", "geometric_mean_ci", "paired_ratio_ci", "pointwise_ci",
-           "samples_to_match", "samples_to_reach"]
+           "bootstrap_ci", "curve_samples_to_match", "geometric_mean_ci", "mean_ci", "paired_ratio_ci",
+           "pointwise_ci", "samples_to_match", "samples_to_reach"]

@@ -1,7 +1,7 @@
 """Per-(agent, task) summaries of a results file: the scores the leaderboard's tables print.
 
-- Every mean over seeds carries a 95% percentile-bootstrap confidence interval
-  (:mod:`~vilc_tasks.bench.statistics`); with one seed there is no interval.
+- Every mean over seeds carries a 95% Student-t confidence interval
+  (:func:`~vilc_tasks.bench.statistics.mean_ci`); with one seed there is no interval.
 - A task's score is the **cost relative to a fixed reference** that every run has
   (:func:`reference_agent`): the constant stiffness :data:`TUNED_REFERENCE` tuned on training
   episodes where it ran, else the best of the fixed-stiffness baselines :data:`REFERENCE_AGENTS`
@@ -29,7 +29,7 @@ from typing import Any, Dict, Iterable, List, Mapping, NamedTuple, Optional, Seq
 import numpy as np
 
 from vilc_tasks.bench.records import latest_records
-from vilc_tasks.bench.statistics import NO_ESTIMATE, Curve, Estimate, bootstrap_ci, geometric_mean_ci
+from vilc_tasks.bench.statistics import NO_ESTIMATE, Curve, Estimate, geometric_mean_ci, mean_ci
 from vilc_tasks.bench.tasks import DEFAULT_BACKEND, split_entry_task
 
 #: the reference of every score where it ran: the constant stiffness tuned on training episodes
@@ -121,7 +121,7 @@ class AgentSummary:
         status: "ok" if any seed ran, else "not_applicable" or "error".
         seeds: seeds that ran.
         returns: each seed's mean episode return.
-        ret: mean of ``returns`` with its bootstrap interval.
+        ret: mean of ``returns`` with its Student-t interval.
         return_std: std over seeds of ``returns`` (0 with one seed).
         cost_ratios: each seed's mean episode cost over the reference's mean over seeds.
         cost_ratio: mean episode cost over the reference's (:func:`reference_agent`), with its
@@ -281,11 +281,11 @@ def _summary(task: str, agent: str, recs: Sequence[Mapping[str, Any]], dt: Optio
     if any(m in names for m in CENSORED_AT_EPISODE_END):
         names.append(SETTLED)
     return AgentSummary(
-        agent, task, "ok", tuple(r["seed"] for r in ok), returns, bootstrap_ci(returns),
+        agent, task, "ok", tuple(r["seed"] for r in ok), returns, mean_ci(returns),
         float(np.std(returns, ddof=1)) if len(returns) > 1 else 0.0,
         mean_cost=float(np.mean([r.get("mean_cost_mean", math.nan) for r in ok])),
         median_episode_cost=_median_episode_cost(ok),
-        metrics={m: bootstrap_ci([v for v in (seed_metric(r, m, dt) for r in ok) if v is not None]) for m in names},
+        metrics={m: mean_ci([v for v in (seed_metric(r, m, dt) for r in ok) if v is not None]) for m in names},
         samples=float(np.mean([r.get("samples", 0) for r in ok])),
         wall_time_s=float(np.mean([r.get("wall_time_s", math.nan) for r in ok])), note="; ".join(notes),
         trained_on=str(ok[0].get("trained_on") or task), transferred=bool(ok[0].get("transferred", False)),
@@ -350,7 +350,7 @@ def task_headroom(rows: Sequence[AgentSummary]) -> Optional[Headroom]:
         return None
     per_seed = [1.0 - _costs_on(oracle, eps) / _costs_on(tuned, eps) for eps in episodes.values()]
     every = [r for eps in episodes.values() for r in eps]
-    return Headroom(_costs_on(tuned, every), _costs_on(oracle, every), bootstrap_ci(per_seed), episodes)
+    return Headroom(_costs_on(tuned, every), _costs_on(oracle, every), mean_ci(per_seed), episodes)
 
 
 def headroom_scores(s: AgentSummary, rows: Sequence[AgentSummary], room: Headroom) -> Tuple[float, ...]:
@@ -394,10 +394,10 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> Dict[str, List[AgentSumma
             cost = -ref.return_on(sorted(own)) if own and own < set(ref.episode_returns) else ref_cost
             if cost > 0:
                 s.cost_ratios = tuple(-r / cost for r in s.returns)
-                s.cost_ratio = bootstrap_ci(s.cost_ratios)
+                s.cost_ratio = mean_ci(s.cost_ratios, floor=0.0)
             if room is not None:
                 s.headroom_scores = headroom_scores(s, rows, room)
-                s.headroom_score = bootstrap_ci(s.headroom_scores)
+                s.headroom_score = mean_ci(s.headroom_scores)
         rows.sort(key=lambda r: (r.status != "ok", _nan_last(r.cost_ratio.mean), _nan_last(-r.return_mean), r.agent))
     return tables
 

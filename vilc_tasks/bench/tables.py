@@ -1,6 +1,6 @@
 """The Markdown leaderboard of a results file.
 
-Cells of a mean over seeds read ``mean [lo, hi]``: the 95% percentile-bootstrap interval
+Cells of a mean over seeds read ``mean [lo, hi]``: the 95% Student-t interval over seeds
 (no interval with one seed). Tables, in order:
 
 - overall: per task, each agent's cost relative to the task's reference (one row names the
@@ -24,7 +24,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 from vilc_tasks.bench.aggregate import PROFILE_PLOT, aggregate_table
 from vilc_tasks.bench.profiles import ReportExtras
 from vilc_tasks.bench.records import RESULTS_FILE, latest_records, same_kernels
-from vilc_tasks.bench.statistics import Estimate, bootstrap_ci
+from vilc_tasks.bench.statistics import Estimate, mean_ci
 from vilc_tasks.bench.summary import (
     FALLBACK_REFERENCE,
     MIN_HEADROOM,
@@ -45,9 +45,9 @@ from vilc_tasks.bench.tasks import DEFAULT_BACKEND, split_entry_task
 #: Metrics listed first in a task's table when it reports them.
 PREFERRED_METRICS = ("success", "max_deviation_m", "mean_deviation_m", "final_error_m")
 # how the legends read the interval of "Cost / ref" (the claims resample the reference's seeds too)
-COST_RATIO_INTERVAL = ("its interval resamples the agent's seeds against the reference's mean, so it can differ "
-                       "from the interval of a claim, which pairs the two sides by seed (a paired t-interval on "
-                       "the per-seed log ratios)")
+COST_RATIO_INTERVAL = ("its interval is over the agent's per-seed costs against the reference's mean, so it can "
+                       "differ from the interval of a claim, which pairs the two sides by seed (a paired t-interval "
+                       "on the per-seed log ratios)")
 
 
 def fmt_number(x: Optional[float]) -> str:
@@ -267,7 +267,7 @@ def learning_episodes_table(task: str, records: Sequence[Mapping[str, Any]],
     body = []
     for i in range(length):
         label = f"{i + 1} (random)" if kinds.get(i) == "random" else str(i + 1)
-        body.append([label] + [fmt_estimate(bootstrap_ci([r[i] for r in learners[a][1] if len(r) > i])) for a in names])
+        body.append([label] + [fmt_estimate(mean_ci([r[i] for r in learners[a][1] if len(r) > i])) for a in names])
     for s in rows:
         if s.status != "ok" or (s.agent not in learners and s.samples > 0):
             continue
@@ -412,7 +412,7 @@ def leaderboard_markdown(
         f"# {title}", "",
         f"From `{source}` ({len(latest_records(records))} entries), {stamp}. {code_line(records)}", "",
         "Return: sum of rewards (= -cost) per evaluation episode, mean over seeds of each seed's mean "
-        "[95% bootstrap interval]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
+        "[95% Student-t interval over seeds]. Cost / ref: mean episode cost over the task's reference's (1 = as good, "
         f"< 1 better); {COST_RATIO_INTERVAL}. Median cost: the median cost (= -return) of "
         "all evaluation episodes of all seeds; far below the mean, a few failed episodes dominate the mean. "
         "Samples: training env steps per seed. "
