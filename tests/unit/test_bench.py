@@ -275,7 +275,10 @@ def test_resume_runs_again_the_entries_a_changed_profile_makes_otherwise(tmp_pat
 def test_redo_runs_again_the_entries_whose_record_names_no_code_or_all_of_them(tmp_path) -> None:
     """A record made before records carried their commit stands for its entry on a plain
     resume; ``redo="uncoded"`` runs it again, the new record naming its code supersedes it,
-    and a record that names its code is left alone; ``redo="all"`` runs every entry again."""
+    and a record that names its code is left alone; ``redo="all"`` runs every entry again that
+    this unmodified commit did not record."""
+    from vilc_tasks.bench.records import code_version
+
     profile = toy_profile(agents=("compliant", "stiff"), seeds=(0,), eval_episodes=1)
     run_benchmark(profile, tmp_path, progress=False, log=lambda m: None)
     path = tmp_path / RESULTS_FILE
@@ -291,8 +294,13 @@ def test_redo_runs_again_the_entries_whose_record_names_no_code_or_all_of_them(t
     assert len(stiff) == 2 and "code" not in stiff[0] and stiff[1]["code"]["version"]
     assert stiff[1]["return_mean"] == old["return_mean"]
     assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="uncoded").ran == 0
+    # "all" redoes what another commit recorded, and resumes: this commit's records stand
+    older = {"version": "0", "commit": "0" * 40, "modified": False}
+    path.write_text("".join(json.dumps({**r, "code": older}) + "\n" for r in read_records(path)))
     assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="all").ran == 2
     assert len(read_records(path)) == 5
+    clean = code_version()["modified"] is False
+    assert run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="all").ran == (0 if clean else 2)
     with pytest.raises(ValueError, match="unknown redo 'some'.*uncoded"):
         run_benchmark(profile, tmp_path, progress=False, log=lambda m: None, redo="some")
 
@@ -718,6 +726,9 @@ def test_rerun_each_reruns_one_entry_per_agent_and_the_leaderboard_lists_it(tmp_
     assert "superseded" not in text
     # once the rerun entry runs again, its rerun row says that the record it checked is superseded
     stiff = next(r for r in done if r["agent"] == "stiff")
+    results = tmp_path / RESULTS_FILE
+    older = {"version": "0", "commit": "0" * 40, "modified": False}  # as another commit recorded them
+    results.write_text("".join(json.dumps({**r, "code": older}) + "\n" for r in read_records(results)))
     time.sleep(1.1)  # records are stamped to the second
     run_benchmark(dataclasses.replace(profile, agents=("stiff",), seeds=(stiff["seed"],)), tmp_path,
                   progress=False, log=lambda m: None, redo="all")

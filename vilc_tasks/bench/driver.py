@@ -39,6 +39,7 @@ from vilc_tasks.bench.records import (
     RESULTS_FILE,
     Log,
     append_record,
+    code_version,
     entry_key,
     read_records,
     record_matches,
@@ -134,10 +135,13 @@ def run_benchmark(
         redo: run done entries again, their new records superseding the old ones (which stay
             in the file): ``"uncoded"`` those whose record names no code (made before records
             carried their commit), so that every record says what made it; ``"all"`` every
-            entry of ``profile`` (narrow it with ``--agents/--tasks/--seeds``), e.g. to record
-            a metric added since. None (the default): only pending and stale entries.
+            entry of ``profile`` (narrow it with ``--agents/--tasks/--seeds``) not already
+            recorded by this unmodified commit, so that an interrupted redo resumes, e.g. to
+            record a metric added since. None (the default): only pending and stale entries.
     """
     started = time.perf_counter()
+    if redo not in (None, *REDO_CHOICES):
+        raise ValueError(f"unknown redo {redo!r}; valid choices are {list(REDO_CHOICES)} or None")
     log = log or tqdm.write
     profile = validate_profile(profile)
     out_dir = Path(out_dir)
@@ -162,10 +166,7 @@ def run_benchmark(
         agents = {label: agent_plan(profile, label) for label in profile.agents}  # each label resolved once
         stale = [k for k in wanted if k in latest
                  and not record_matches(latest[k], entry_plan(profile, *k, agent=agents[k[0]]).protocol)]
-        if redo not in (None, *REDO_CHOICES):
-            raise ValueError(f"unknown redo {redo!r}; valid choices are {list(REDO_CHOICES)} or None")
-        again = [k for k in wanted if redo and k in latest and k not in stale and latest[k]["status"] == "ok"
-                 and (redo == "all" or not (latest[k].get("code") or {}).get("commit"))]
+        again = [k for k in wanted if redo and k in latest and k not in stale and _redo(latest[k], redo)]
         pending = [k for k in wanted if k not in latest or k in stale or k in again]
         summary.resumed = len(wanted) - len(pending)
         if summary.resumed:
@@ -189,6 +190,18 @@ def run_benchmark(
     finally:
         if own_executor:
             executor.close()
+
+
+def _redo(record: Mapping[str, Any], redo: str) -> bool:
+    """Whether ``run_benchmark(redo=redo)`` runs the entry of the done ``record`` again."""
+    if record["status"] != "ok":
+        return False
+    code = record.get("code") or {}
+    if redo == "uncoded":
+        return not code.get("commit")
+    now = code_version()
+    return not (now["commit"] and code.get("commit") == now["commit"] and code.get("modified") is False
+                and now["modified"] is False)
 
 
 class _ResultsWriter:
