@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--redo", choices=REDO_CHOICES, metavar="WHICH",
                         help="run done entries again, the new records superseding the old: 'uncoded' those whose "
                              "record names no code (made before records carried their commit), 'all' every selected "
-                             "entry (narrow it with --agents/--tasks/--seeds)")
+                             "entry this unmodified commit has not recorded (narrow it with --agents/--tasks/--seeds)")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the report from existing results")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG stiffness-profile plots")
     parser.add_argument("--fail-fast", action="store_true",
