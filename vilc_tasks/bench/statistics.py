@@ -54,13 +54,9 @@ def _finite(values: Sequence[Optional[float]]) -> np.ndarray:
     return np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
 
 
-def mean_ci(values: Sequence[Optional[float]], floor: Optional[float] = None) -> Estimate:
-    """Mean of ``values`` (one per seed; None and non-finite ones left out) with its 95%
-    Student-t interval, mean +- t(0.975, n - 1) s / sqrt(n); no interval for fewer than two
-    values, the value itself where they do not vary. ``floor``: the least value the quantity
-    can take (0 for a cost ratio or a sample count); the interval is cut there, which keeps
-    its coverage."""
-    x = _finite(values)
+def _without_spread(x: np.ndarray) -> Optional[Estimate]:
+    """The estimate of values that need no interval: none, one (no interval) or all equal (the
+    value itself); None where they spread."""
     if x.size == 0:
         return NO_ESTIMATE
     mean = float(x.mean())
@@ -68,7 +64,25 @@ def mean_ci(values: Sequence[Optional[float]], floor: Optional[float] = None) ->
         return Estimate(mean, n=1)
     if np.all(x == x[0]):
         return Estimate(mean, mean, mean, x.size)
-    half = float(t_dist.ppf(0.5 + CONFIDENCE / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return None
+
+
+def t_half_width(x: np.ndarray) -> float:
+    """Half the width of the 95% Student-t interval of the mean of ``x`` (at least 2 values)."""
+    return float(t_dist.ppf(0.5 + CONFIDENCE / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+
+
+def mean_ci(values: Sequence[Optional[float]], floor: Optional[float] = None) -> Estimate:
+    """Mean of ``values`` (one per seed; None and non-finite ones left out) with its 95%
+    Student-t interval, mean +- t(0.975, n - 1) s / sqrt(n); no interval for fewer than two
+    values, the value itself where they do not vary. ``floor``: the least value the quantity
+    can take (0 for a cost ratio or a sample count); the interval is cut there, which keeps
+    its coverage."""
+    x = _finite(values)
+    few = _without_spread(x)
+    if few is not None:
+        return few
+    mean, half = float(x.mean()), t_half_width(x)
     lo = mean - half if floor is None else max(mean - half, float(floor))
     return Estimate(mean, lo, mean + half, int(x.size))
 
@@ -78,15 +92,11 @@ def bootstrap_ci(values: Sequence[float]) -> Estimate:
     interval for fewer than two finite values. Deterministic (seed :data:`BOOTSTRAP_SEED`).
     At 3 to 5 seeds it covers far less than 95%: the reports use :func:`mean_ci`."""
     x = _finite(values)
-    if x.size == 0:
-        return NO_ESTIMATE
-    mean = float(x.mean())
-    if x.size < 2:
-        return Estimate(mean, n=1)
-    if np.all(x == x[0]):
-        return Estimate(mean, mean, mean, x.size)
+    few = _without_spread(x)
+    if few is not None:
+        return few
     lo, hi = _bootstrap([x], lambda s, axis=-1: np.mean(s, axis=axis))
-    return Estimate(mean, lo, hi, x.size)
+    return Estimate(float(x.mean()), lo, hi, x.size)
 
 
 def paired_ratio_ci(agent: Mapping[int, float], baseline: Mapping[int, float]) -> Estimate:
@@ -112,7 +122,7 @@ def paired_ratio_ci(agent: Mapping[int, float], baseline: Mapping[int, float]) -
     mean = float(np.exp(d.mean()))
     if d.size < 2:
         return Estimate(mean, n=1)
-    half = float(t_dist.ppf(0.5 + CONFIDENCE / 2, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size))
+    half = t_half_width(d)
     return Estimate(mean, float(np.exp(d.mean() - half)), float(np.exp(d.mean() + half)), int(d.size))
 
 
@@ -226,4 +236,4 @@ def curve_samples_to_match(curves: Sequence[Sequence[Tuple[float, float]]],
 
 __all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CONFIDENCE", "NO_ESTIMATE", "Curve", "Estimate", "SamplesToMatch",
            "bootstrap_ci", "curve_samples_to_match", "geometric_mean_ci", "mean_ci", "paired_ratio_ci",
-           "pointwise_ci", "samples_to_match", "samples_to_reach"]
+           "pointwise_ci", "samples_to_match", "samples_to_reach", "t_half_width"]

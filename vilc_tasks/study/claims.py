@@ -29,11 +29,10 @@ from dataclasses import dataclass
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
-from scipy.stats import t as t_dist
 
 from vilc_tasks.bench.episodes import STIFFNESS_FORCE_R
 from vilc_tasks.bench.records import latest_records
-from vilc_tasks.bench.statistics import paired_ratio_ci
+from vilc_tasks.bench.statistics import paired_ratio_ci, t_half_width
 from vilc_tasks.bench.summary import (
     TUNED_REFERENCE,
     control_periods,
@@ -310,7 +309,7 @@ def _check_bound(claim: Claim, values: Mapping[int, float]) -> Verdict:
     x = np.asarray(list(values.values()), dtype=float)
     if x.size < MIN_SEEDS:
         return Verdict(claim, "pending", seeds=(int(x.size), 0), paired=int(x.size))
-    half = float(t_dist.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    half = t_half_width(x)
     lo, hi = float(x.mean()) - half, float(x.mean()) + half
     below, above = hi < claim.bound, lo > claim.bound
     if claim.relation == "at least":
