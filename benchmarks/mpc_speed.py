@@ -6,14 +6,19 @@ The bound is the step's multiply-add count over the fp32 matmul rate of a
 large square matmul on the same threads. Three planners are timed:
 
 - "thesis, sampled": aleatoric noise sampled, all 20 particles run (the
-  PETS-style rollout); target <= 1.3x the bound.
+  PETS-style rollout);
 - "thesis": MPVIC's default rollout of member means, one particle per member
-  (the other 15 would repeat trajectories): ratio against its own FLOPs.
-- "fast": the fast preset; target >= 10 Hz.
+  (the other 15 would repeat trajectories): ratio against its own FLOPs;
+- "fast": the fast preset (the reference profile's), also at least 10 Hz.
 
-Each row also splits the ratio: the layers' matmuls alone at the rollout's shapes (the
-GEMM floor: small-K input and small-N output layers run below the 2048^2 rate), the
-model's forward passes (activations and variance bounds added), and the rest of the step.
+The target of each is 1.15x its bound. Each row also splits the ratio: the layers' matmuls
+alone at the rollout's shapes (the GEMM floor: small-K input and small-N output layers run
+below the 2048^2 rate), the model's forward passes (activations and variance bounds added),
+and the rest of the step. The matmul rate is measured again before each row, so that a load
+that changes during the run moves the bound with the step. A row's "per member" time is the
+same step with every member's forward pass run on its own (``PENN.BATCHED_ROWS = 0``, the
+implementation before the planner batched up to 400 rows per member): the ratio of the two is
+the batching's gain, and both plan the same actions bit for bit.
 
 Each is timed at every thread count given: on a machine whose cores are shared
 with other processes, one thread can beat two (the threads wait for each other).
@@ -33,7 +38,12 @@ import torch
 import torch.nn.functional as F
 
 from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
+from vilc_tasks.agents.penn import PENN
 from vilc_tasks.toys.impedance import ImpedanceToy
+
+
+#: each preset's step time over its matmul FLOP bound, at most
+TARGET_RATIO = 1.15
 
 
 def matmul_rate(n: int = 2048, repeats: int = 10) -> float:
@@ -62,7 +72,8 @@ def step_flops(agent: MPVICAgent) -> float:
 def time_forward(agent: MPVICAgent, repeats: int = 3, matmul_only: bool = False) -> float:
     """Wall time (s) of the ensemble forward passes of one MPC step alone, at the rollout's shapes
     (E members x pop * particles / E rows, ``horizon * iterations`` calls; best of ``repeats``).
-    With ``matmul_only`` just the layers' ``F.linear`` chain, no activation or variance bounds:
+    With ``matmul_only`` just the layers' matmul chain (batched over the members, or one
+    ``F.linear`` per member, as the model runs these shapes), no activation or variance bounds:
     the GEMM floor at these shapes."""
     cfg, model = agent.config, agent.model
     sampled = agent.dynamics.stochastic
@@ -75,6 +86,11 @@ def time_forward(agent: MPVICAgent, repeats: int = 3, matmul_only: bool = False)
         weights[-1] = (weights[-1][0][:, :out], weights[-1][1][:, :out])
 
     def chain() -> None:
+        if rows <= PENN.BATCHED_ROWS:  # as the model runs these shapes: all members in one call
+            h = x
+            for W, b in weights:
+                h = torch.baddbmm(b.unsqueeze(1), h, W.transpose(1, 2))
+            return
         for e in range(E):
             h = x[e]
             for W, b in weights:
@@ -127,24 +143,32 @@ def main() -> None:
             agents[label].train(env, budget=30, seed=0)  # one random episode: a fitted model of the preset's size
     for threads in args.threads:
         torch.set_num_threads(threads)
-        rate = matmul_rate()
-        print(f"torch threads {threads}; matmul ceiling {rate / 1e9:.1f} GFLOP/s (fp32, 2048^2)")
+        print(f"torch threads {threads}")
         for label, preset, sampled in rows:
-            report(label, preset, sampled, agents[label], env, rate, args.steps)
+            report(label, preset, sampled, agents[label], env, matmul_rate(), args.steps)
 
 
 def report(label: str, preset: str, sampled: bool, agent: MPVICAgent, env: ImpedanceToy, rate: float,
            steps: int) -> None:
     """Print one planner's step time, rate and ratio to the FLOP bound (``rate`` in FLOP/s)."""
     flops = step_flops(agent)
-    seconds = time_steps(agent, env, steps)
+    batched_rows, per_member, seconds = PENN.BATCHED_ROWS, np.inf, np.inf
+    for _ in range(2):  # the two layouts in turn, best of each: a load that comes and goes hits both
+        try:
+            PENN.BATCHED_ROWS = 0
+            per_member = min(per_member, time_steps(agent, env, steps))
+        finally:
+            PENN.BATCHED_ROWS = batched_rows
+        seconds = min(seconds, time_steps(agent, env, steps))
     bound = flops / rate
     gemm, forward = time_forward(agent, matmul_only=True), time_forward(agent)
-    target = "target <= 1.3x" if sampled else ("target >= 10 Hz" if preset == "fast" else "")
+    ratio = seconds / bound
+    verdict = "meets" if ratio <= TARGET_RATIO else "misses"
     print(
         f"{label:27s} {PRESETS[preset]}, hidden {agent.config.hidden}: {flops / 1e9:5.1f} GFLOP/step, "
-        f"{seconds * 1e3:6.0f} ms/step ({1.0 / seconds:5.1f} Hz), bound {bound * 1e3:5.0f} ms, "
-        f"ratio {seconds / bound:5.2f}x  {target}\n"
+        f"matmul ceiling {rate / 1e9:5.1f} GFLOP/s (fp32, 2048^2), bound {bound * 1e3:5.0f} ms\n"
+        f"{'':27s} {seconds * 1e3:6.0f} ms/step ({1.0 / seconds:5.1f} Hz), ratio {ratio:5.2f}x: {verdict} the "
+        f"{TARGET_RATIO}x target; per member {per_member * 1e3:6.0f} ms/step ({per_member / seconds:4.2f}x)\n"
         f"{'':27s} of the bound: the layers' matmuls alone at these shapes {gemm / bound:4.2f}x, "
         f"the model's forward passes {forward / bound:4.2f}x, the rest of the step (rollout, reward, CEM) "
         f"{(seconds - forward) / bound:4.2f}x"

@@ -105,3 +105,22 @@ def test_every_activation_fits_the_mean_and_plans_in_place(activation):
     with torch.enable_grad():
         grad_mean, _ = model.predict(torch.as_tensor(xt, dtype=torch.float32))
     assert np.allclose(grad_mean.detach().numpy(), mean, atol=1e-6)
+
+
+@pytest.mark.parametrize("rows", [7, 120, 450])
+def test_batched_and_per_member_forward_passes_agree(fitted, rows, monkeypatch):
+    """The planner's forward pass batches all members up to ``BATCHED_ROWS`` rows per member and
+    runs one matmul per member above: both layouts give the same predictions, for inputs shared
+    by the members and for one batch per member, with and without the variance head."""
+    gen = torch.Generator().manual_seed(rows)
+    inputs = (torch.randn(rows, 1, generator=gen), torch.randn(5, rows, 1, generator=gen))
+    layouts = {}
+    for threshold in (0, 10_000):
+        monkeypatch.setattr(PENN, "BATCHED_ROWS", threshold)
+        with torch.no_grad():
+            layouts[threshold] = [(fitted.predict(x), fitted.predict_mean(x)) for x in inputs]
+    for ((mean0, var0), only0), ((mean1, var1), only1) in zip(layouts[0], layouts[10_000]):
+        assert mean0.shape == mean1.shape == (5, rows, 1)
+        torch.testing.assert_close(mean0, mean1, rtol=1e-6, atol=1e-6)
+        torch.testing.assert_close(var0, var1, rtol=1e-6, atol=1e-9)
+        torch.testing.assert_close(only0, only1, rtol=1e-6, atol=1e-6)

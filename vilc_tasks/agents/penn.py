@@ -8,9 +8,11 @@ small regulariser. Inputs and targets are normalised with statistics fitted
 on the training data. Each member trains on its own bootstrap resample;
 training stops early on a holdout split.
 
-Members are evaluated in a plain Python loop of ``F.linear`` calls over
-stacked weights (all rows of a member in one call per layer): on 2 CPU cores that beats ``bmm`` / ``einsum`` over the
-stacked tensors (PLATFORM.md). Inputs may be shared by all members, (N, in),
+Members are evaluated in one batched matmul per layer over the stacked weights
+up to ``PENN.BATCHED_ROWS`` rows per member (a fit's minibatches, the fast
+planner), and in a plain Python loop of ``F.linear`` calls above it (the
+thesis planner's 800 rows per member), where on 2 CPU cores the loop beats
+``bmm`` / ``einsum`` (PLATFORM.md). Inputs may be shared by all members, (N, in),
 or given per member, (E, N, in), the layout trajectory sampling uses.
 """
 from __future__ import annotations
@@ -91,6 +93,8 @@ class PENN(nn.Module):
     #: torch's multi-tensor Adam: the same updates as its default one-tensor-at-a-time loop on
     #: CPU, in fewer calls (the fit's step cost is mostly per-call overhead at small batches)
     ADAM_OPTIONS: Dict[str, Any] = {"foreach": True}
+    #: rows per member up to which the forward pass batches all members (see ``_forward_normalised``)
+    BATCHED_ROWS: int = 400
 
     def __init__(self, config: PENNConfig, seed: int = 0) -> None:
         super().__init__()
@@ -124,10 +128,13 @@ class PENN(nn.Module):
         for xn (E, N, in) or (N, in)."""
         out = self.config.out_dim
         last = len(self.weights) - 1
-        # a fit's small batches run all members in one batched matmul per layer, (E, N, in) x
-        # (E, in, out) + (E, 1, out) (fewer calls: 1.7x faster at a batch of 32); the planner's
-        # large ones one matmul per member (faster there: batched was 10% slower at 800 rows)
-        batched = torch.is_grad_enabled()
+        # Up to BATCHED_ROWS rows per member (a fit's batches, the fast planner's 100 rows) all
+        # members run in one batched matmul per layer, (E, N, in) x (E, in, out) + (E, 1, out):
+        # fewer calls, 1.7x faster at a fit's batch of 32 and about 10% at 100 rows; above it one
+        # matmul per member (batched was 10% slower at the thesis planner's 800 rows). Both give
+        # the same numbers bit for bit (tested).
+        grad = torch.is_grad_enabled()
+        batched = grad or xn.shape[-2] <= self.BATCHED_ROWS
         members = [None] if batched else range(self.ensemble_size)
         means, logvars = [], []
         for e in members:
@@ -143,7 +150,7 @@ class PENN(nn.Module):
                     h = torch.matmul(h, W.transpose(1, 2)) + b.unsqueeze(1)
                 if i < last:
                     # in place when no gradient is recorded (planning): saves an allocation per layer
-                    h = self._act(h, inplace=not batched)
+                    h = self._act(h, inplace=not grad)
             means.append(h[..., :out])
             if with_logvar:
                 logvar = self.max_logvar - F.softplus(self.max_logvar - h[..., out:])
