@@ -41,7 +41,6 @@ from vilc_tasks.agents.mpvic import PRESETS, MPVICAgent
 from vilc_tasks.agents.penn import PENN
 from vilc_tasks.toys.impedance import ImpedanceToy
 
-
 #: each preset's step time over its matmul FLOP bound, at most
 TARGET_RATIO = 1.15
 
