@@ -17,7 +17,10 @@ training seed, the oracle's) and sets each against the recorded ``tuned`` consta
 - ``<row>+held``: each MPC row's own per-axis mean stiffness held constant on the same
   episodes: what the step-to-step chatter of that row costs;
 - ``tuned`` / ``oracle``: the leaderboard's bounds, run here for a task variant
-  (``--env-kwargs``), which has no records.
+  (``--env-kwargs``), which has no records;
+- ``pets-learnt`` / ``mpvic-learnt``: the agent with the reference profile's settings, learnt
+  on the task (the variant, with ``--env-kwargs``) itself for ``--learn-budget`` env steps from
+  the seed; the rows above use the models learnt on task a, as on the leaderboard.
 
 Every episode goes to ``--out`` (JSON lines; a rerun resumes), and the table printed at the end
 (cost over the tuned constant's [interval over seeds], headroom score, step-to-step stiffness
@@ -67,6 +70,10 @@ MPC_ROWS: Dict[str, Dict[str, Any]] = {
 
 #: rows that run the leaderboard's own bounds here (on a task variant, which has no records)
 BOUND_ROWS: Dict[str, Dict[str, Any]] = {"tuned": {}, "oracle": {"max_evals": 120}}
+#: rows that learn their model on the task itself: row -> agent (the reference profile's settings)
+LEARNT_ROWS: Dict[str, str] = {"pets-learnt": "pets", "mpvic-learnt": "mpvic"}
+#: env steps a learnt row trains for, unless --learn-budget says otherwise
+LEARN_BUDGET = 5_000
 
 
 def bound_agent(row: str, env: gym.Env, seed: int) -> Agent:
@@ -75,9 +82,21 @@ def bound_agent(row: str, env: gym.Env, seed: int) -> Agent:
     return agent
 
 
-def mpc_agent(row: str, env: gym.Env, seed: int) -> Agent:
+def learnt_agent(row: str, env: gym.Env, seed: int, budget: int) -> Agent:
+    name = LEARNT_ROWS[row]
+    agent = make_agent(name, **get_profile(PROFILE).agent_kwargs.get(name, {}))
+    started = time.perf_counter()
+    agent.train(env, budget, seed)
+    print(f"{row:>18s} seed {seed}: learnt on {budget} env steps in {time.perf_counter() - started:.0f} s",
+          flush=True)
+    return agent
+
+
+def mpc_agent(row: str, env: gym.Env, seed: int, learn_budget: int = LEARN_BUDGET) -> Agent:
     if row in BOUND_ROWS:
         return bound_agent(row, env, seed)
+    if row in LEARNT_ROWS:
+        return learnt_agent(row, env, seed, learn_budget)
     spec = MPC_ROWS[row]
     options = {**PRESETS[spec["preset"]], "refit_growth": 0.1, "force_smoothing": spec.get("force_smoothing", 0.0)}
     if spec["model"] == "analytic":
@@ -185,7 +204,10 @@ def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default=TASK, help="a ch. 11 task id or short name (default: %(default)s)")
-    parser.add_argument("--rows", nargs="+", default=list(MPC_ROWS), choices=list(BOUND_ROWS) + list(MPC_ROWS))
+    parser.add_argument("--rows", nargs="+", default=list(MPC_ROWS),
+                        choices=list(BOUND_ROWS) + list(MPC_ROWS) + list(LEARNT_ROWS))
+    parser.add_argument("--learn-budget", type=int, default=LEARN_BUDGET,
+                        help="env steps of the learnt rows (default: %(default)s)")
     parser.add_argument("--env-kwargs", type=json.loads, default={}, metavar="JSON",
                         help='a task variant, e.g. \'{"force_profile": "pulses"}\' (then run the rows tuned and '
                              'oracle too: the records hold the default task only)')
@@ -204,7 +226,8 @@ def main() -> None:
     if not args.table_only:
         env = gym.make(task, **{**profile.env_kwargs.get(task, {}), **args.env_kwargs})
         for row in args.rows:
-            run_row(row, lambda e, s, row=row: mpc_agent(row, e, s), env, args.seeds, args.episodes, args.out)
+            run_row(row, lambda e, s, row=row: mpc_agent(row, e, s, args.learn_budget), env, args.seeds,
+                    args.episodes, args.out)
             held: Dict[int, List[float]] = {}
             for entry in done_keys(args.out).values():
                 if entry["row"] == row:
