@@ -20,7 +20,10 @@ training seed, the oracle's) and sets each against the recorded ``tuned`` consta
   (``--env-kwargs``), which has no records;
 - ``pets-learnt`` / ``mpvic-learnt``: the agent with the reference profile's settings, learnt
   on the task (the variant, with ``--env-kwargs``) itself for ``--learn-budget`` env steps from
-  the seed; the rows above use the models learnt on task a, as on the leaderboard.
+  the seed; the rows above use the models learnt on task a, as on the leaderboard;
+- ``devilc-learnt`` / ``devilc-latent`` (with ``--profile reference-ch10``, DEVILC's tasks):
+  DEVILC as the profile trains it, and the same with its GP rollouts drawn from the latent
+  function's variance, without the observation noise (``include_noise=False``).
 
 Every episode goes to ``--out`` (JSON lines; a rerun resumes), and the table printed at the end
 (cost over the tuned constant's [interval over seeds], headroom score, step-to-step stiffness
@@ -31,6 +34,8 @@ change |dK| in N/m) is made from that file alone.
     python benchmarks/ablation_cc.py --task Push --out docs/ablation_push.jsonl --doc docs/headroom.md
     python benchmarks/ablation_cc.py --env-kwargs '{"force_profile": "pulses"}' --rows tuned oracle penn-fast \
         --episodes 1 --out docs/ablation_cc_pulses.jsonl
+    python benchmarks/ablation_cc.py --profile reference-ch10 --task Push --rows devilc-latent \
+        --out docs/ablation_devilc_push.jsonl
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Sequence
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -56,7 +61,14 @@ from vilc_tasks.bench.statistics import mean_ci
 
 TASK = "vilc/CartesianCompliance-v0"
 PROFILE = "reference-ch11"
-FOLDER = Path("leaderboard/reference") / PROFILE
+#: the recorded agents each profile's table lists beside the rows run here
+RECORDED_AGENTS: Dict[str, Tuple[str, ...]] = {"reference-ch11": ("mpvic", "pets", "stiff"),
+                                               "reference-ch10": ("devilc", "stiff")}
+
+
+def folder(profile: str) -> Path:
+    """The reference leaderboard's folder of ``profile``."""
+    return Path("leaderboard/reference") / profile
 MPC_ROWS: Dict[str, Dict[str, Any]] = {
     "penn-fast": {"model": "penn", "preset": "fast"},
     "penn-thesis": {"model": "penn", "preset": "thesis"},
@@ -70,9 +82,11 @@ MPC_ROWS: Dict[str, Dict[str, Any]] = {
 
 #: rows that run the leaderboard's own bounds here (on a task variant, which has no records)
 BOUND_ROWS: Dict[str, Dict[str, Any]] = {"tuned": {}, "oracle": {"max_evals": 120}}
-#: rows that learn their model on the task itself: row -> agent (the reference profile's settings)
-LEARNT_ROWS: Dict[str, str] = {"pets-learnt": "pets", "mpvic-learnt": "mpvic"}
-#: env steps a learnt row trains for, unless --learn-budget says otherwise
+#: rows that learn on the task itself: row -> (agent, options over the reference profile's settings)
+LEARNT_ROWS: Dict[str, Tuple[str, Dict[str, Any]]] = {
+    "pets-learnt": ("pets", {}), "mpvic-learnt": ("mpvic", {}),
+    "devilc-learnt": ("devilc", {}), "devilc-latent": ("devilc", {"include_noise": False})}
+#: env steps a learnt row trains for, where neither --learn-budget nor the profile's budget says
 LEARN_BUDGET = 5_000
 
 
@@ -82,28 +96,31 @@ def bound_agent(row: str, env: gym.Env, seed: int) -> Agent:
     return agent
 
 
-def learnt_agent(row: str, env: gym.Env, seed: int, budget: int) -> Agent:
-    name = LEARNT_ROWS[row]
-    agent = make_agent(name, **get_profile(PROFILE).agent_kwargs.get(name, {}))
+def learnt_agent(row: str, env: gym.Env, seed: int, budget: Optional[int], profile: str) -> Agent:
+    name, options = LEARNT_ROWS[row]
+    spec = get_profile(profile)
+    agent = make_agent(name, **{**spec.agent_kwargs.get(name, {}), **options})
+    budget = budget if budget is not None else spec.agent_budgets.get(name, LEARN_BUDGET)
     started = time.perf_counter()
     agent.train(env, budget, seed)
-    print(f"{row:>18s} seed {seed}: learnt on {budget} env steps in {time.perf_counter() - started:.0f} s",
+    print(f"{row:>18s} seed {seed}: learnt on a budget of {budget} in {time.perf_counter() - started:.0f} s",
           flush=True)
     return agent
 
 
-def mpc_agent(row: str, env: gym.Env, seed: int, learn_budget: int = LEARN_BUDGET) -> Agent:
+def mpc_agent(row: str, env: gym.Env, seed: int, learn_budget: Optional[int] = None,
+              profile: str = PROFILE) -> Agent:
     if row in BOUND_ROWS:
         return bound_agent(row, env, seed)
     if row in LEARNT_ROWS:
-        return learnt_agent(row, env, seed, learn_budget)
+        return learnt_agent(row, env, seed, learn_budget, profile)
     spec = MPC_ROWS[row]
     options = {**PRESETS[spec["preset"]], "refit_growth": 0.1, "force_smoothing": spec.get("force_smoothing", 0.0)}
     if spec["model"] == "analytic":
         agent = MPVICAgent(sample_noise=False, **options)
         agent.use_analytic_model(env, mass=1.0)
         return agent
-    agent = MPVICAgent.from_model(str(FOLDER / "models" / f"mpvic-seed{seed}.npz"), **options)
+    agent = MPVICAgent.from_model(str(folder(profile) / "models" / f"mpvic-seed{seed}.npz"), **options)
     agent.bind(env, seed)
     return agent
 
@@ -122,8 +139,8 @@ def done_keys(path: Path) -> Dict[tuple, Dict[str, Any]]:
 
 
 def run_row(row: str, make: Callable[[gym.Env, int], Agent], env: gym.Env, seeds: Sequence[int],
-            episodes: int, out: Path) -> None:
-    profile = get_profile(PROFILE)
+            episodes: int, out: Path, profile_name: str = PROFILE) -> None:
+    profile = get_profile(profile_name)
     done = done_keys(out)
     for seed in seeds:
         todo = [r for r in profile.eval_seeds(seed)[:episodes] if (row, seed, r) not in done]
@@ -145,7 +162,8 @@ def run_row(row: str, make: Callable[[gym.Env, int], Agent], env: gym.Env, seeds
                   f"|dK| {entry['step_change']:.0f} N/m ({entry['seconds']:.0f} s)", flush=True)
 
 
-def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]], task: str) -> Dict[int, Dict[int, float]]:
+def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]], task: str,
+             profile: str = PROFILE) -> Dict[int, Dict[int, float]]:
     """seed -> reset seed -> return of ``agent``: this file's row of that name if it has one
     (a task variant), else the recorded entries on the task."""
     out: Dict[int, Dict[int, float]] = {}
@@ -153,7 +171,7 @@ def recorded(agent: str, rows: Mapping[str, List[Mapping[str, Any]]], task: str)
         for e in rows[agent]:
             out.setdefault(int(e["seed"]), {})[int(e["reset_seed"])] = float(e["return"])
         return out
-    for r in latest_records(read_records(FOLDER / RESULTS_FILE)):
+    for r in latest_records(read_records(folder(profile) / RESULTS_FILE)):
         if r["agent"] == agent and r["task"] == task and r["status"] == "ok":
             out[int(r["seed"])] = {int(e["reset_seed"]): float(e["return"]) for e in r["episodes"]}
     return out
@@ -166,16 +184,17 @@ def fmt(e: Any) -> str:
     return "" if not math.isfinite(e.mean) else f"{e.mean:.2f}"
 
 
-def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False, task: str = TASK) -> List[str]:
+def table(out: Path, seeds: Sequence[int], episodes: int, variant: bool = False, task: str = TASK,
+          profile: str = PROFILE) -> List[str]:
     rows: Dict[str, List[Mapping[str, Any]]] = {}
     for entry in done_keys(out).values():
         rows.setdefault(entry["row"], []).append(entry)
-    tuned, oracle = recorded("tuned", rows, task), recorded("oracle", rows, task)
+    tuned, oracle = recorded("tuned", rows, task, profile), recorded("oracle", rows, task, profile)
     lines = ["| Variant | cost / tuned [95% CI] | headroom score | step-to-step dK (N/m) | episodes |",
              "|---|---|---|---|---|"]
     series: Dict[str, List[Mapping[str, Any]]] = {}
     if not variant:
-        named = {f"{agent} (recorded)": recorded(agent, {}, task) for agent in ("mpvic", "pets", "stiff")}
+        named = {f"{agent} (recorded)": recorded(agent, {}, task, profile) for agent in RECORDED_AGENTS[profile]}
         series = {name: [{"seed": s, "reset_seed": r, "return": ret} for s, eps in recs.items()
                          for r, ret in eps.items()] for name, recs in named.items()}
     series.update(rows)
@@ -206,8 +225,10 @@ def main() -> None:
     parser.add_argument("--task", default=TASK, help="a ch. 11 task id or short name (default: %(default)s)")
     parser.add_argument("--rows", nargs="+", default=list(MPC_ROWS),
                         choices=list(BOUND_ROWS) + list(MPC_ROWS) + list(LEARNT_ROWS))
-    parser.add_argument("--learn-budget", type=int, default=LEARN_BUDGET,
-                        help="env steps of the learnt rows (default: %(default)s)")
+    parser.add_argument("--learn-budget", type=int,
+                        help=f"training budget of the learnt rows (default: the profile's, else {LEARN_BUDGET} steps)")
+    parser.add_argument("--profile", default=PROFILE, choices=list(RECORDED_AGENTS),
+                        help="the reference experiment whose tasks, episodes and records are used")
     parser.add_argument("--env-kwargs", type=json.loads, default={}, metavar="JSON",
                         help='a task variant, e.g. \'{"force_profile": "pulses"}\' (then run the rows tuned and '
                              'oracle too: the records hold the default task only)')
@@ -219,23 +240,23 @@ def main() -> None:
                         help="also write the table into this file's block named after the --out file's stem")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    profile = get_profile(PROFILE)
+    profile = get_profile(args.profile)
     task = next((t for t in profile.tasks if args.task in (t, t.split("/")[1].rsplit("-", 1)[0])), None)
     if task is None:
-        raise SystemExit(f"unknown task {args.task!r}; {PROFILE}'s tasks are {list(profile.tasks)}")
+        raise SystemExit(f"unknown task {args.task!r}; {args.profile}'s tasks are {list(profile.tasks)}")
     if not args.table_only:
         env = gym.make(task, **{**profile.env_kwargs.get(task, {}), **args.env_kwargs})
         for row in args.rows:
-            run_row(row, lambda e, s, row=row: mpc_agent(row, e, s, args.learn_budget), env, args.seeds,
-                    args.episodes, args.out)
+            run_row(row, lambda e, s, row=row: mpc_agent(row, e, s, args.learn_budget, args.profile), env,
+                    args.seeds, args.episodes, args.out, args.profile)
             held: Dict[int, List[float]] = {}
             for entry in done_keys(args.out).values():
                 if entry["row"] == row:
                     held.setdefault(entry["seed"], []).append(entry["mean_stiffness"])
             if row not in BOUND_ROWS:
                 run_row(f"{row}+held", lambda e, s: held_agent(np.mean(held[s], axis=0), e), env,
-                        [s for s in args.seeds if s in held], args.episodes, args.out)
-    lines = table(args.out, args.seeds, args.episodes, variant=bool(args.env_kwargs), task=task)
+                        [s for s in args.seeds if s in held], args.episodes, args.out, args.profile)
+    lines = table(args.out, args.seeds, args.episodes, variant=bool(args.env_kwargs), task=task, profile=args.profile)
     print("\n".join(lines))
     if args.doc is not None:
         write_block(args.doc, args.out.stem, lines)

@@ -157,3 +157,31 @@ def test_bad_use_is_rejected():
         agent.act(np.zeros(13))
     with pytest.raises(ValueError, match="budget must be a positive"):
         agent.train(ImpedanceToy(), budget=0, seed=0)
+
+
+def test_rollouts_without_the_observation_noise_spread_less(trained):
+    """``include_noise=False`` draws each rollout step from the latent function's variance only:
+    the same normal draws then move the sampled states less, so the costs of a stiffness policy
+    over many rollouts spread less than with the GP's observation noise added."""
+    from vilc_tasks.agents.devilc import rollout_costs
+
+    env, agent, _ = trained
+    gp, n, T, S = agent.gp, 1, PUSH["horizon"], 64
+    assert bool((gp.noise_var > 0).all())
+    gen = torch.Generator().manual_seed(0)
+    dtype = gp.dtype
+    noise = torch.randn(T, S, 2 * n, generator=gen, dtype=dtype)
+    forces = torch.zeros(S, T, n, dtype=dtype)
+    forces[:, T // 3: 2 * T // 3] = 10.0
+    args = (torch.as_tensor(agent.theta, dtype=dtype)[None], gp, torch.zeros(S, 2 * n, dtype=dtype), forces,
+            torch.zeros(S, T, n, dtype=dtype))
+    k_range = tuple(torch.as_tensor(np.asarray(k), dtype=dtype) for k in (env.action_low, env.action_high))
+    spread = {}
+    for include_noise in (True, False):
+        per_sample = torch.stack([rollout_costs(*args[:2], args[2][i:i + 1], args[3][i:i + 1], args[4][i:i + 1],
+                                                noise[:, i:i + 1], torch.as_tensor(agent.in_offset, dtype=dtype),
+                                                torch.as_tensor(agent.in_scale, dtype=dtype), k_range,
+                                                agent._step_cost(env), agent.config.hidden, include_noise)[0]
+                                  for i in range(S)])
+        spread[include_noise] = float(per_sample.std())
+    assert spread[False] < spread[True]

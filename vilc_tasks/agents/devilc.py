@@ -25,7 +25,8 @@ on the expected cost over Monte-Carlo rollouts of the GP. One objective call
 rolls out the whole population at once: every candidate runs ``mc_samples``
 rollouts, sample j starting from the first state of a recorded episode and
 replaying that episode's f_ext and goal sequence step by step (thesis eq. 10.4);
-the next state is drawn from the GP's marginal predictive (noise included).
+the next state is drawn from the GP's marginal predictive (observation noise included; with
+``include_noise=False`` from the latent function's, as PILCO propagates by default).
 Within one call every candidate sees the same episodes and the same normal
 draws (common random numbers), so candidates are ranked on the same noise.
 The cost of a step is minus the task's own pure reward
@@ -84,6 +85,9 @@ class DevilcConfig:
         cma_max_iter: generations per CMA-ES run.
         search_evals: objective evaluations (candidate policies scored) per policy
             search, restarts and UH re-evaluations included.
+        include_noise: draw each rollout step from the GP's predictive with its observation
+            noise (True, the recorded default) or from the latent function's (False): the
+            noise then stays out of the rollouts' states.
         warm_start: start each search from the previous policy (else from zero).
         final_search: search once more on all the data after the last episode.
         budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps, the agent
@@ -103,6 +107,7 @@ class DevilcConfig:
     cma_restarts: int = 1
     cma_max_iter: int = 60
     search_evals: int = 4000
+    include_noise: bool = True
     warm_start: bool = True
     final_search: bool = True
     budget_unit: str = "steps"
@@ -122,7 +127,7 @@ class DevilcConfig:
                 raise ValueError(f"{name} must be an int >= {minimum}{' or None' if optional else ''}, got {value!r}")
         if not (isinstance(self.cma_sigma0, (int, float)) and math.isfinite(self.cma_sigma0) and self.cma_sigma0 > 0):
             raise ValueError(f"cma_sigma0 must be a positive step size, got {self.cma_sigma0!r}")
-        for name in ("warm_start", "final_search"):
+        for name in ("include_noise", "warm_start", "final_search"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
@@ -164,6 +169,7 @@ def rollout_costs(
     stiffness_range: Tuple[Tensor, Tensor],
     step_cost: Callable[[Tensor, Tensor, Tensor], Tensor],
     hidden: int,
+    include_noise: bool = True,
 ) -> Tensor:
     """Mean summed cost of every candidate policy over S sampled GP rollouts of T steps.
 
@@ -178,6 +184,8 @@ def rollout_costs(
         stiffness_range: (K_min, K_max), each (n,) N/m.
         step_cost: cost of a step from (e', v', action), each (P, S, n) -> (P, S).
         hidden: hidden units of the policy.
+        include_noise: draw the next state with the GP's observation noise (else the latent
+            function's variance only).
 
     Returns:
         (P,) expected cumulative cost.
@@ -193,7 +201,7 @@ def rollout_costs(
         x_pol = (torch.cat([e, v, f], -1) - in_offset) / in_scale
         action = policy_forward(theta, x_pol, hidden, n)
         K = k_min + 0.5 * (action + 1.0) * (k_max - k_min)
-        mean, var = gp.predict(torch.cat([e, v, f, K], -1), include_noise=True)
+        mean, var = gp.predict(torch.cat([e, v, f, K], -1), include_noise=include_noise)
         delta = mean + var.sqrt() * noise[t]
         e = e + delta[..., :n] - goal_steps[:, t]
         v = v + delta[..., n:]
@@ -384,7 +392,8 @@ class DevilcAgent(EpisodeBudgetAgent):
             noise = torch.randn(T, cfg.mc_samples, 2 * n, generator=torch_gen, dtype=dtype)
             with torch.no_grad():
                 costs = rollout_costs(torch.as_tensor(thetas, dtype=dtype), self.gp, starts[pick], forces[pick],
-                                      goal_steps[pick], noise, offset, scale, k_range, step_cost, cfg.hidden)
+                                      goal_steps[pick], noise, offset, scale, k_range, step_cost, cfg.hidden,
+                                      cfg.include_noise)
             return costs.numpy()
 
         dim = policy_size(3 * n, cfg.hidden, n)
