@@ -9,7 +9,9 @@ cost: the median over the learnt training episodes of predicted / actual episode
 search's ``predicted_costs`` against the episode it ran next). A ratio well above 1 means the
 model forecasts costs the arm does not have, e.g. noise it cannot explain from (e, v, f, K).
 
-    python benchmarks/devilc_headroom.py [leaderboard/reference/reference-ch10]
+    python benchmarks/devilc_headroom.py [leaderboard/reference/reference-ch10] [--doc docs/headroom.md]
+
+``--doc`` writes the table into the file's ``<!-- devilc_headroom:start -->`` ... ``end`` block.
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Dict, List, Mapping, Tuple
 
 import numpy as np
+from ablation_cc import write_block  # the same folder: a script's own folder is on sys.path
 
 from vilc_tasks.bench.records import RESULTS_FILE, latest_records, read_records
 
@@ -75,7 +78,12 @@ def table(folder: Path) -> List[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", nargs="?", type=Path, default=FOLDER)
-    print("\n".join(table(parser.parse_args().folder)))
+    parser.add_argument("--doc", type=Path, help="also write the table into this file's devilc_headroom block")
+    args = parser.parse_args()
+    lines = table(args.folder)
+    print("\n".join(lines))
+    if args.doc is not None:
+        write_block(args.doc, "devilc_headroom", lines)
 
 
 if __name__ == "__main__":
