@@ -131,8 +131,8 @@ class PENN(nn.Module):
         # Up to BATCHED_ROWS rows per member (a fit's batches, the fast planner's 100 rows) all
         # members run in one batched matmul per layer, (E, N, in) x (E, in, out) + (E, 1, out):
         # fewer calls, 1.7x faster at a fit's batch of 32 and about 10% at 100 rows; above it one
-        # matmul per member (batched was 10% slower at the thesis planner's 800 rows). Both give
-        # the same numbers bit for bit (tested).
+        # matmul per member (batched was 10% slower at the thesis planner's 800 rows). The two
+        # agree to float rounding (tested), and planned the same actions bit for bit here.
         grad = torch.is_grad_enabled()
         batched = grad or xn.shape[-2] <= self.BATCHED_ROWS
         members = [None] if batched else range(self.ensemble_size)
