@@ -21,9 +21,10 @@ training seed, the oracle's) and sets each against the recorded ``tuned`` consta
 - ``pets-learnt`` / ``mpvic-learnt``: the agent with the reference profile's settings, learnt
   on the task (the variant, with ``--env-kwargs``) itself for ``--learn-budget`` env steps from
   the seed; the rows above use the models learnt on task a, as on the leaderboard;
-- ``devilc-learnt`` / ``devilc-latent`` (with ``--profile reference-ch10``, DEVILC's tasks):
-  DEVILC as the profile trains it, and the same with its GP rollouts drawn from the latent
-  function's variance, without the observation noise (``include_noise=False``).
+- ``devilc-learnt`` / ``devilc-latent`` / ``devilc-goal`` (with ``--profile reference-ch10``,
+  DEVILC's tasks): DEVILC as the profile trains it; the same with its GP rollouts drawn from the
+  latent function's variance, without the observation noise (``include_noise=False``); and with
+  the reference's move over each step as a GP input (``goal_input=True``).
 
 Every episode goes to ``--out`` (JSON lines; a rerun resumes), and the table printed at the end
 (cost over the tuned constant's [interval over seeds], headroom score, step-to-step stiffness
@@ -85,7 +86,8 @@ BOUND_ROWS: Dict[str, Dict[str, Any]] = {"tuned": {}, "oracle": {"max_evals": 12
 #: rows that learn on the task itself: row -> (agent, options over the reference profile's settings)
 LEARNT_ROWS: Dict[str, Tuple[str, Dict[str, Any]]] = {
     "pets-learnt": ("pets", {}), "mpvic-learnt": ("mpvic", {}),
-    "devilc-learnt": ("devilc", {}), "devilc-latent": ("devilc", {"include_noise": False})}
+    "devilc-learnt": ("devilc", {}), "devilc-latent": ("devilc", {"include_noise": False}),
+    "devilc-goal": ("devilc", {"goal_input": True})}
 #: env steps a learnt row trains for, where neither --learn-budget nor the profile's budget says
 LEARN_BUDGET = 5_000
 

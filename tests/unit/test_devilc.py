@@ -185,3 +185,28 @@ def test_rollouts_without_the_observation_noise_spread_less(trained):
                                   for i in range(S)])
         spread[include_noise] = float(per_sample.std())
     assert spread[False] < spread[True]
+
+
+def test_goal_input_adds_the_reference_move_to_the_model_and_survives_save_load(tmp_path):
+    """``goal_input=True`` gives the GP the goal's change over each step as a fifth input per
+    axis; the agent saves and loads with it, and a file of the four-input model is refused."""
+    env = ImpedanceToy(dofs=("z",), **PUSH)
+    small = dict(n_random_episodes=1, search_evals=150, gp_iterations=30, final_search=True)
+    agent = DevilcAgent(goal_input=True, **small)
+    agent.train(env, budget=2 * PUSH["horizon"], seed=7)
+    assert agent.gp.input_dim == 5
+    path = tmp_path / "goal.npz"
+    agent.save(path)
+    loaded = Agent.load(path, env=env)
+    obs, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(agent.act(obs), loaded.act(obs))
+    plain = DevilcAgent(**small)
+    plain.train(env, budget=2 * PUSH["horizon"], seed=7)
+    assert plain.gp.input_dim == 4
+    plain.save(tmp_path / "plain.npz")
+    with np.load(tmp_path / "plain.npz") as data:
+        arrays = dict(data)
+    goal_agent = DevilcAgent(goal_input=True, **small)
+    goal_agent._bind(env)
+    with pytest.raises(ValueError, match="expected 5 -> 2"):
+        goal_agent._restore_arrays({k: v for k, v in arrays.items() if not k.startswith("__")})

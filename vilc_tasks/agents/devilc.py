@@ -4,6 +4,7 @@ Model: one GP per output DoF (an :class:`~vilc_tasks.agents.gp.ExactGP` with E =
 independent outputs, n = adapted axes) on
 
     input  (e_t, v_t, f_t, K_t)            (m, m/s, N, N/m; adapted axes only)
+           [+ goal_{t+1} - goal_t with ``goal_input``, m: the reference's move over the step]
     output (x_{t+1} - x_t, v_{t+1} - v_t)  (m, m/s)
 
 with x the end-effector position, e_t = x_t - goal_t its offset from the
@@ -88,6 +89,10 @@ class DevilcConfig:
         include_noise: draw each rollout step from the GP's predictive with its observation
             noise (True, the recorded default) or from the latent function's (False): the
             noise then stays out of the rollouts' states.
+        goal_input: give the GP the reference's move over each step (goal_{t+1} - goal_t) as
+            an input as well (False, the recorded default: the model sees (e, v, f, K) only,
+            so on a task whose reference moves, e.g. Push, it cannot tell the arm's following
+            it from noise).
         warm_start: start each search from the previous policy (else from zero).
         final_search: search once more on all the data after the last episode.
         budget_unit: what ``train``'s budget counts: ``"steps"`` (env steps, the agent
@@ -108,6 +113,7 @@ class DevilcConfig:
     cma_max_iter: int = 60
     search_evals: int = 4000
     include_noise: bool = True
+    goal_input: bool = False
     warm_start: bool = True
     final_search: bool = True
     budget_unit: str = "steps"
@@ -127,7 +133,7 @@ class DevilcConfig:
                 raise ValueError(f"{name} must be an int >= {minimum}{' or None' if optional else ''}, got {value!r}")
         if not (isinstance(self.cma_sigma0, (int, float)) and math.isfinite(self.cma_sigma0) and self.cma_sigma0 > 0):
             raise ValueError(f"cma_sigma0 must be a positive step size, got {self.cma_sigma0!r}")
-        for name in ("include_noise", "warm_start", "final_search"):
+        for name in ("include_noise", "goal_input", "warm_start", "final_search"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
@@ -170,6 +176,7 @@ def rollout_costs(
     step_cost: Callable[[Tensor, Tensor, Tensor], Tensor],
     hidden: int,
     include_noise: bool = True,
+    goal_input: bool = False,
 ) -> Tensor:
     """Mean summed cost of every candidate policy over S sampled GP rollouts of T steps.
 
@@ -186,6 +193,7 @@ def rollout_costs(
         hidden: hidden units of the policy.
         include_noise: draw the next state with the GP's observation noise (else the latent
             function's variance only).
+        goal_input: the GP's inputs end with the step's goal change (``goal_steps[:, t]``).
 
     Returns:
         (P,) expected cumulative cost.
@@ -201,7 +209,8 @@ def rollout_costs(
         x_pol = (torch.cat([e, v, f], -1) - in_offset) / in_scale
         action = policy_forward(theta, x_pol, hidden, n)
         K = k_min + 0.5 * (action + 1.0) * (k_max - k_min)
-        mean, var = gp.predict(torch.cat([e, v, f, K], -1), include_noise=include_noise)
+        inputs = [e, v, f, K] + ([goal_steps[:, t].expand(P, S, n)] if goal_input else [])
+        mean, var = gp.predict(torch.cat(inputs, -1), include_noise=include_noise)
         delta = mean + var.sqrt() * noise[t]
         e = e + delta[..., :n] - goal_steps[:, t]
         v = v + delta[..., n:]
@@ -364,7 +373,9 @@ class DevilcAgent(EpisodeBudgetAgent):
         """Fit the GP on every recorded step, then search the policy on it."""
         cfg = self.config
         n = self.binding.action_dim
-        X = np.concatenate([np.concatenate([ep.e[:-1], ep.v[:-1], ep.f, ep.K], 1) for ep in episodes])
+        X = np.concatenate([np.concatenate([ep.e[:-1], ep.v[:-1], ep.f, ep.K]
+                                           + ([np.diff(ep.goal, axis=0)] if cfg.goal_input else []), 1)
+                            for ep in episodes])
         Y = np.concatenate([np.concatenate([np.diff(ep.e + ep.goal, axis=0), np.diff(ep.v, axis=0)], 1)
                             for ep in episodes])
         t0 = time.perf_counter()
@@ -393,7 +404,7 @@ class DevilcAgent(EpisodeBudgetAgent):
             with torch.no_grad():
                 costs = rollout_costs(torch.as_tensor(thetas, dtype=dtype), self.gp, starts[pick], forces[pick],
                                       goal_steps[pick], noise, offset, scale, k_range, step_cost, cfg.hidden,
-                                      cfg.include_noise)
+                                      cfg.include_noise, cfg.goal_input)
             return costs.numpy()
 
         dim = policy_size(3 * n, cfg.hidden, n)
@@ -425,9 +436,10 @@ class DevilcAgent(EpisodeBudgetAgent):
         self._expect_arrays(own, {"theta": (policy_size(3 * n, self.config.hidden, n),),
                                   "in_offset": (3 * n,), "in_scale": (3 * n,)})
         gp = ExactGP().load_state_dict(gp_state)
-        if (gp.input_dim, gp.output_dim) != (4 * n, 2 * n):
+        inputs = (5 if self.config.goal_input else 4) * n
+        if (gp.input_dim, gp.output_dim) != (inputs, 2 * n):
             raise ValueError(
-                f"saved GP maps {gp.input_dim} inputs to {gp.output_dim} outputs, expected {4 * n} -> {2 * n} "
+                f"saved GP maps {gp.input_dim} inputs to {gp.output_dim} outputs, expected {inputs} -> {2 * n} "
                 f"for {n} adapted DoFs"
             )
         if not (np.all(np.isfinite(own["theta"])) and np.all(own["in_scale"] > 0)):
