@@ -4,7 +4,6 @@ Model: one GP per output DoF (an :class:`~vilc_tasks.agents.gp.ExactGP` with E =
 independent outputs, n = adapted axes) on
 
     input  (e_t, v_t, f_t, K_t)            (m, m/s, N, N/m; adapted axes only)
-           [+ goal_{t+1} - goal_t with ``goal_input``, m: the reference's move over the step]
     output (x_{t+1} - x_t, v_{t+1} - v_t)  (m, m/s)
 
 with x the end-effector position, e_t = x_t - goal_t its offset from the
@@ -16,6 +15,8 @@ starts within a step shows in the model's noise until it is sensed. The thesis's
 [x, dx/dt]; using the offset from the reference makes the model independent of
 where the task puts its goal, and a moving reference (Push) enters the rollout
 through the replayed goal sequence: e_{t+1} = e_t + dx - (goal_{t+1} - goal_t).
+With ``goal_input`` the reference's move over the step, goal_{t+1} - goal_t (m), is a
+fifth input per axis.
 
 Policy: K_t = pi(e_t, v_t, f_t) = a network with one hidden layer of 32 tanh
 units and a tanh output, i.e. the normalised action in [-1, 1]^n; its inputs are
